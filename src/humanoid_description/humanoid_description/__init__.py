@@ -1,0 +1,1 @@
+"""The one robot description (URDF) and loaders for MuJoCo and Pinocchio."""

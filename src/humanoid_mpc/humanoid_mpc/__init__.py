@@ -1,0 +1,1 @@
+"""Landing MPC on the lumped-mass model, OSQP."""

@@ -1,0 +1,13 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>humanoid_mpc</name>
+  <version>0.1.0</version>
+  <description>Landing MPC on the lumped-mass model, OSQP.</description>
+  <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
+  <license>BSD-3-Clause</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>humanoid_msgs</exec_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""AAKD and KD kino-dynamic planners and the plan_motion service."""

@@ -1,0 +1,24 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'humanoid_planner'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    description='AAKD and KD kino-dynamic planners and the plan_motion service.',
+    license='BSD-3-Clause',
+    entry_points={
+        'console_scripts': [
+            'planner_node = humanoid_planner.planner_node:main',
+        ],
+    },
+)

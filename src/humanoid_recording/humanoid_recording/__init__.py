@@ -1,0 +1,1 @@
+"""rosbag2-format MCAP recorder, player and reader."""

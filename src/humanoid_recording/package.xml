@@ -1,0 +1,12 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>humanoid_recording</name>
+  <version>0.1.0</version>
+  <description>rosbag2-format MCAP recorder, player and reader.</description>
+  <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
+  <license>BSD-3-Clause</license>
+  <exec_depend>rclpy</exec_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

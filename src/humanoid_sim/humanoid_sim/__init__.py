@@ -1,0 +1,1 @@
+"""MuJoCo simulator node with the actuator/battery model at every physics step."""

@@ -1,0 +1,1 @@
+"""Whole-body impulse control and the contact-phase state machine."""

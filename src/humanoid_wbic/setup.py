@@ -1,0 +1,25 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'humanoid_wbic'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    description='Whole-body impulse control and the contact-phase state machine.',
+    license='BSD-3-Clause',
+    entry_points={
+        'console_scripts': [
+            'wbic_node = humanoid_wbic.wbic_node:main',
+            'phase_manager_node = humanoid_wbic.phase_manager_node:main',
+        ],
+    },
+)
