@@ -5,11 +5,15 @@ joints. (The design notes say 18; their own joint list also sums to 16.)
 
 Joint order, the order of every joint array in messages, libraries and configs:
 
-    0 left_hip_yaw     5 right_hip_yaw     10 left_shoulder_pitch   13 right_shoulder_pitch
-    1 left_hip_abad    6 right_hip_abad    11 left_shoulder_abad    14 right_shoulder_abad
-    2 left_hip_pitch   7 right_hip_pitch   12 left_elbow            15 right_elbow
-    3 left_knee        8 right_knee
-    4 left_ankle       9 right_ankle
+    0 left_hip_yaw     5 left_shoulder_pitch     8 right_hip_yaw    13 right_shoulder_pitch
+    1 left_hip_abad    6 left_shoulder_abad      9 right_hip_abad   14 right_shoulder_abad
+    2 left_hip_pitch   7 left_elbow             10 right_hip_pitch  15 right_elbow
+    3 left_knee                                 11 right_knee
+    4 left_ankle                                12 right_ankle
+
+It is the depth-first order in which Pinocchio (child links sorted by name) and MuJoCo (file
+order) both walk the URDF, so model arrays need no re-indexing; model.load_pinocchio_model
+checks it.
 
 Contact order (four point contacts, the order of every contact array):
 
@@ -20,8 +24,7 @@ SIDES = ('left', 'right')
 LEG_JOINTS = ('hip_yaw', 'hip_abad', 'hip_pitch', 'knee', 'ankle')
 ARM_JOINTS = ('shoulder_pitch', 'shoulder_abad', 'elbow')
 
-JOINT_NAMES = tuple(f'{side}_{j}' for side in SIDES for j in LEG_JOINTS) + tuple(
-    f'{side}_{j}' for side in SIDES for j in ARM_JOINTS)
+JOINT_NAMES = tuple(f'{side}_{j}' for side in SIDES for j in LEG_JOINTS + ARM_JOINTS)
 NUM_JOINTS = len(JOINT_NAMES)
 
 CONTACT_NAMES = ('left_toe', 'left_heel', 'right_toe', 'right_heel')

@@ -1,0 +1,107 @@
+"""The landing reference of the paper (Section III-B, after eq. (21)).
+
+* CoM x, y: over the centre of the contact points in contact (the paper: all four, the robot
+  lands on full contact). The contact points come from the robot state at every solve, so a
+  foot that slips moves the target with it.
+* CoM z: ``height_offset`` (0.05 m) above the CoM height at touchdown, latched at touchdown.
+* Orientation: the landing (touchdown) posture, pitch clipped to +-``pitch_limit`` (0.8 rad).
+* Velocities: zero.
+
+Trajectory: a constant set-point over the horizon, x_ref(k) = x_set for k = 1..N, as in the
+paper. An interpolation from the current state would be a second, hand-made plan of the landing
+layered on top of the one the MPC optimises; with the constant set-point the MPC itself decides
+how fast to absorb the impact, through Q and R, over its 1.5 s horizon, and the closed-loop tests
+show it settling within the horizon from the hardest touchdowns we test.
+"""
+
+import numpy as np
+from humanoid_description.joints import NUM_CONTACTS
+
+from humanoid_mpc.lumped_mass import (
+    ORIENTATION,
+    POSITION,
+    STATE_DIM,
+    as_contacts,
+    as_state,
+)
+from humanoid_mpc.rotation import PITCH
+
+Z_AXIS = 2
+
+
+def as_contact_mask(contact_mask, horizon=None):
+    """A boolean contact mask (NUM_CONTACTS,), or (horizon, NUM_CONTACTS) if horizon is given.
+
+    Accepts booleans or 0/1 numbers; a (NUM_CONTACTS,) mask is broadcast over the horizon.
+    """
+    mask = np.asarray(contact_mask)
+    if mask.dtype != bool:
+        if not np.issubdtype(mask.dtype, np.number) or not np.all(np.isin(mask, (0, 1))):
+            raise ValueError(f'contact_mask must hold booleans or 0/1, got {contact_mask!r}')
+        mask = mask.astype(bool)
+    if horizon is None:
+        if mask.shape != (NUM_CONTACTS,):
+            raise ValueError(f'contact_mask must have shape ({NUM_CONTACTS},), not {mask.shape}')
+        return mask
+    if mask.shape == (NUM_CONTACTS,):
+        return np.broadcast_to(mask, (horizon, NUM_CONTACTS)).copy()
+    if mask.shape != (horizon, NUM_CONTACTS):
+        raise ValueError(f'contact_mask must have shape ({NUM_CONTACTS},) or '
+                         f'({horizon}, {NUM_CONTACTS}), not {mask.shape}')
+    return mask
+
+
+def contact_centre(contacts, contact_mask=None):
+    """Mean of the contact points in contact (all of them if no mask); ValueError if none."""
+    points = as_contacts(contacts)
+    mask = np.ones(NUM_CONTACTS, dtype=bool) if contact_mask is None \
+        else as_contact_mask(contact_mask)
+    if not mask.any():
+        raise ValueError('no contact point in contact: the landing reference is undefined')
+    return points[mask].mean(axis=0)
+
+
+class LandingReference:
+    """The paper's landing set-point: touchdown values latched, contacts read at every solve."""
+
+    def __init__(self, touchdown_state, height_offset, pitch_limit):
+        """Latch the touchdown CoM height and posture from ``touchdown_state`` (12,).
+
+        height_offset: m above the touchdown CoM height, >= 0. pitch_limit: rad, in (0, pi/2).
+        """
+        state = as_state(touchdown_state, 'touchdown_state')
+        height_offset = float(height_offset)
+        pitch_limit = float(pitch_limit)
+        if not np.isfinite(height_offset) or height_offset < 0.0:
+            raise ValueError(f'height_offset must be finite and >= 0, not {height_offset}')
+        if not 0.0 < pitch_limit < np.pi / 2:
+            raise ValueError(f'pitch_limit must be in (0, pi/2), not {pitch_limit}')
+        self._height = state[POSITION][Z_AXIS] + height_offset
+        orientation = state[ORIENTATION].copy()
+        orientation[PITCH] = np.clip(orientation[PITCH], -pitch_limit, pitch_limit)
+        self._orientation = orientation
+
+    @property
+    def height(self):
+        """The CoM height of the set-point, m (world z)."""
+        return self._height
+
+    @property
+    def orientation(self):
+        """The Euler angles (roll, pitch, yaw) of the set-point (a copy)."""
+        return self._orientation.copy()
+
+    def setpoint(self, contacts, contact_mask=None):
+        """The set-point state (12,) over the current contact points (NUM_CONTACTS, 3)."""
+        target = np.zeros(STATE_DIM)
+        target[ORIENTATION] = self._orientation
+        centre = contact_centre(contacts, contact_mask)
+        target[POSITION] = np.array([centre[0], centre[1], self._height])
+        return target
+
+    def trajectory(self, contacts, horizon, contact_mask=None):
+        """The constant reference x_ref(k), k = 1..horizon, as an array (horizon, 12)."""
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f'horizon must be a positive integer, not {horizon!r}')
+        return np.tile(self.setpoint(contacts, contact_mask), (int(horizon), 1))
+
