@@ -1,0 +1,54 @@
+"""Topic and service names and the QoS of each, for every node of the graph.
+
+QoS choices (documented once, used everywhere):
+- state and commands (robot_state, joint_command, joint_states, odom, actuator_state,
+  battery, mpc_solution): reliable, volatile, keep-last 50. Reliable because in lock-step a
+  lost command or state stalls a tick; depth 50 so a recorder or a slow subscriber that falls
+  a few ticks behind loses nothing.
+- latched facts (motion_plan, control_phase): reliable, transient-local, keep-last 1, so a
+  node that starts late still gets the latest plan and phase.
+- /clock: best-effort is rosgraph's default for /clock publishers in rclcpp; here it is
+  reliable keep-last 10 (a recorder must see every tick; rclpy's time source subscribes with
+  a compatible profile).
+"""
+
+ROBOT_STATE = '/robot_state'
+JOINT_COMMAND = '/joint_command'
+JOINT_STATES = '/joint_states'
+ODOM = '/odom'
+BATTERY = '/battery'
+ACTUATOR_STATE = '/actuator_state'
+CLOCK = '/clock'
+MOTION_PLAN = '/motion_plan'
+MPC_SOLUTION = '/mpc_solution'
+CONTROL_PHASE = '/control_phase'
+PLAN_MOTION_SERVICE = '/plan_motion'
+EXECUTE_MOTION_ACTION = '/execute_motion'
+RESET_SERVICE = '/sim/reset'
+PUSH_SERVICE = '/sim/apply_push_disturbance'
+
+STREAM_DEPTH = 50
+
+
+def stream_qos():
+    """QoS of state and command streams."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched_qos():
+    """QoS of latched facts (plan, phase)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def clock_qos():
+    """QoS of /clock."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
