@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = humanoid_sim.sim_node:main',
+            'pd_stand_node = humanoid_sim.pd_stand_node:main',
         ],
     },
 )

@@ -1,0 +1,64 @@
+# Landing MPC (humanoid_mpc), Section III-B of the paper, eq. (15)-(21).
+# Read by humanoid_mpc.config.load_mpc_config (and, later, by mpc_node as a ROS parameter file).
+# Units: s, Hz, N, m, kg, rad.
+mpc_node:
+  ros__parameters:
+    # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s), solved at 10 Hz.
+    dt: 0.1
+    horizon: 15
+    rate_hz: 10.0
+
+    # Friction pyramid |f_x|, |f_y| <= mu f_z. The pyramid's corners reach sqrt(2) mu f_z, so
+    # 0.6 stays inside a true cone of ~0.85 (rubber feet on a floor); MuJoCo's default
+    # sliding friction is 1.0.
+    mu: 0.6
+
+    # Normal force per contact point (four points: toe and heel of each foot).
+    # f_z_min: 0, the paper's f_z > 0 (a small positive bound would stop the MPC from planning
+    #   to unload a heel to pitch the body, which it needs after a flip).
+    # f_z_max: 300 N per point = 600 N per foot, 1200 N in all = 5.8 x body weight (21 kg x
+    #   9.81 = 206 N). Bounded by the knee: with a vertical foot force F along the hip-ankle
+    #   line, tau_knee = F l1 l2 sin(q) / d (thigh l1 0.25 m, shank l2 0.28 m, d the hip-ankle
+    #   distance); the 136 N m knee then carries 1030 N per leg at q = 60 deg, 730 N at 90 deg
+    #   and 600 N at 120 deg (a deep crouch). 600 N per foot keeps the deepest landing crouch
+    #   within the knee limit. It stops a 4 m/s fall at (1200 - 206) / 21 = 47 m/s^2, i.e.
+    #   within 0.17 m of CoM travel.
+    #   Not modelled here: the ankle (52.2 N m) limits the toe/heel split of one foot to
+    #   |0.085 f_toe - 0.05 f_heel| <= 52 N m; at 300 N per point this holds up to the bound.
+    f_z_min: 0.0
+    f_z_max: 300.0
+
+    # Weights of eq. (20). Bryson-style: weight_i = 1 / (acceptable error_i)^2, then the
+    # balance tuned on the closed-loop tests (test/unit/test_mpc.py):
+    #   Theta (roll, pitch, yaw): 0.05 rad -> 400; yaw a little softer (no gravity torque).
+    #   p (x, y, z): 0.02 m -> 2500; z lower so the impact is absorbed, not fought.
+    #   omega: a damping term, ~1 rad/s -> 1.
+    #   p_dot: ~0.5 m/s -> 4.
+    # R: 1 / (f_z_max)^2 ~ 1e-5 per N^2.
+    q_diag: [400.0, 400.0, 200.0, 2500.0, 2500.0, 1000.0, 1.0, 1.0, 1.0, 4.0, 4.0, 4.0]
+    r_weight: 1.0e-5
+
+    # Reference: CoM 0.05 m above its touchdown height, |pitch| clipped to 0.8 rad.
+    height_offset: 0.05
+    pitch_limit: 0.8
+
+    # Lumped mass. The robot is 21 kg. body_inertia [ixx, iyy, izz] (or [ixx, iyy, izz, ixy,
+    # ixz, iyz]) about the CoM in the base frame: diag(0.6, 0.55, 0.2) kg m^2 is a PLACEHOLDER;
+    # it must come from the robot description's composite (centroidal) inertia at the standing
+    # pose, once the URDF exists.
+    mass: 21.0
+    body_inertia: [0.6, 0.55, 0.2]
+    gravity: 9.81
+
+    # 'zoh': exact zero-order-hold discretisation of the lumped-mass model; 'euler': eq. (19)
+    # literally (forces reach p and Theta one step late). See humanoid_mpc/lumped_mass.py.
+    discretisation: zoh
+
+    # OSQP. Polishing gives the active set exactly (the forces are then accurate to ~1e-6 N);
+    # the time limit (s, 0 = none) keeps a bad solve inside the 0.1 s period: the fallback is
+    # then the last solution shifted by one step.
+    osqp_eps_abs: 1.0e-5
+    osqp_eps_rel: 1.0e-5
+    osqp_max_iter: 4000
+    osqp_polishing: true
+    osqp_time_limit_s: 0.05

@@ -1,0 +1,41 @@
+#!/usr/bin/env python3
+"""Microseconds per ActuatorModel.clip / torque_limits call for the 16 joints (a figure, not a test).
+
+Run: PYTHONPATH=src/humanoid_actuators:src/humanoid_description .venv/bin/python \
+         scripts/bench_actuators.py
+"""
+
+import timeit
+
+import numpy as np
+from humanoid_actuators import load_default_battery, load_default_model
+
+
+def microseconds_per_call(statement, repeat=7, number=20000):
+    """Best-of-``repeat`` time of one call of ``statement``, in microseconds."""
+    return min(timeit.repeat(statement, repeat=repeat, number=number)) / number * 1e6
+
+
+def main():
+    """Time the hot-path calls with random speeds and commands."""
+    model = load_default_model()
+    battery = load_default_battery()
+    rng = np.random.default_rng(0)
+    no_load = model.no_load_speed()
+    joint_velocity = rng.uniform(-1.0, 1.0, 16) * no_load
+    tau_command = rng.uniform(-1.2, 1.2, 16) * model.peak_torque
+    bus_voltage = 52.0
+
+    calls = {
+        'clip': lambda: model.clip(tau_command, joint_velocity, bus_voltage),
+        'torque_limits': lambda: model.torque_limits(joint_velocity, bus_voltage),
+        'battery.power_drawn': lambda: battery.power_drawn(joint_velocity, tau_command),
+        'battery.bus_voltage': lambda: battery.bus_voltage(2500.0),
+        'numpy a * b (16,), reference': lambda: joint_velocity * tau_command,
+    }
+    for name, call in calls.items():
+        print(f'{name:32s} {microseconds_per_call(call):7.2f} us per call (16 joints)')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,146 @@
+#!/usr/bin/env bash
+# Start the graph's nodes, each with its parameter file from config/, logging to a run folder.
+# Ctrl-C or SIGTERM stops every node within 5 s (SIGINT, then SIGKILL after 4 s).
+#
+# usage: scripts/start.sh [--run-dir DIR] [--nodes sim,wbic,...] [--domain-id N]
+#                         [--no-record] [--open-network] [--param NODE:NAME:=VALUE]...
+#   nodes: sim planner mpc wbic phase_manager recorder (default: all of them); pd_stand
+#          (a minimal joint-PD controller for tests, instead of wbic)
+#   --domain-id: default $ROS_DOMAIN_ID, else the first free id in 1..100 (one graph per id)
+#   --open-network: discover nodes on other hosts (default: localhost only)
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+# shellcheck disable=SC1091
+. "$root/scripts/env.sh"
+
+run_dir=""
+nodes="sim,planner,mpc,wbic,phase_manager,recorder"
+record=1
+domain_id="${ROS_DOMAIN_ID:-}"
+declare -a extra_params=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --run-dir) run_dir="$2"; shift 2 ;;
+        --nodes) nodes="$2"; shift 2 ;;
+        --domain-id) domain_id="$2"; shift 2 ;;
+        --no-record) record=0; shift ;;
+        --open-network) export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; shift ;;
+        --param) extra_params+=("$2"); shift 2 ;;
+        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        *) echo "start.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    esac
+done
+[ "$record" = 1 ] || nodes="$(echo "$nodes" | tr ',' '\n' | grep -vx recorder | paste -sd, -)"
+
+# One graph per domain id: a lock file held (via an open descriptor) while this script lives.
+lock_dir="${TMPDIR:-/tmp}/humanoid_ros_domains"
+mkdir -p "$lock_dir"
+take_domain() {
+    exec 9>"$lock_dir/domain_$1.lock"
+    flock -n 9
+}
+if [ -n "$domain_id" ]; then
+    if ! [[ "$domain_id" =~ ^[0-9]+$ ]] || [ "$domain_id" -gt 232 ]; then
+        echo "start.sh: ROS domain id must be 0..232, not '$domain_id'" >&2; exit 2
+    fi
+    if ! take_domain "$domain_id"; then
+        echo "start.sh: a graph is already running on ROS domain id $domain_id; stop it or" \
+             "pick another id (--domain-id)" >&2
+        exit 3
+    fi
+else
+    for id in $(seq 1 100); do
+        if take_domain "$id"; then domain_id="$id"; break; fi
+    done
+    [ -n "$domain_id" ] || { echo "start.sh: no free ROS domain id in 1..100" >&2; exit 3; }
+fi
+export ROS_DOMAIN_ID="$domain_id"
+
+run_dir="${run_dir:-$root/runs/$(date +%Y%m%d_%H%M%S)_$$}"
+mkdir -p "$run_dir/logs"
+export ROS_LOG_DIR="$run_dir/logs/ros"
+echo "$ROS_DOMAIN_ID" > "$run_dir/domain_id"
+echo $$ > "$run_dir/start.pid"
+
+module_of() {
+    case "$1" in
+        sim) echo "humanoid_sim.sim_node sim.yaml" ;;
+        planner) echo "humanoid_planner.planner_node planner.yaml" ;;
+        mpc) echo "humanoid_mpc.mpc_node mpc.yaml" ;;
+        wbic) echo "humanoid_wbic.wbic_node wbic.yaml" ;;
+        phase_manager) echo "humanoid_wbic.phase_manager_node phase_manager.yaml" ;;
+        recorder) echo "humanoid_recording.recorder_node recording.yaml" ;;
+        pd_stand) echo "humanoid_sim.pd_stand_node pd_stand.yaml" ;;
+        *) return 1 ;;
+    esac
+}
+
+declare -a pids=()
+declare -a names=()
+stopping=0
+stop_all() {
+    [ "$stopping" = 1 ] && return
+    stopping=1
+    echo "start.sh: stopping ${names[*]}"
+    # The recorder goes last, so that it records the others' last words.
+    for i in "${!pids[@]}"; do
+        [ "${names[$i]}" = recorder ] || kill -INT "${pids[$i]}" 2>/dev/null || true
+    done
+    for _ in $(seq 1 30); do
+        alive=0
+        for i in "${!pids[@]}"; do
+            [ "${names[$i]}" = recorder ] && continue
+            kill -0 "${pids[$i]}" 2>/dev/null && alive=1
+        done
+        [ "$alive" = 0 ] && break
+        sleep 0.1
+    done
+    for i in "${!pids[@]}"; do
+        [ "${names[$i]}" = recorder ] && kill -INT "${pids[$i]}" 2>/dev/null || true
+    done
+    for _ in $(seq 1 10); do
+        alive=0
+        for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        [ "$alive" = 0 ] && break
+        sleep 0.1
+    done
+    for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
+    wait 2>/dev/null || true
+    echo "start.sh: stopped"
+}
+trap 'stop_all; exit 0' INT TERM
+trap 'stop_all' EXIT
+
+for name in ${nodes//,/ }; do
+    spec="$(module_of "$name")" || { echo "start.sh: unknown node '$name'" >&2; exit 2; }
+    module="${spec% *}"
+    params="$root/config/${spec#* }"
+    [ -f "$params" ] || { echo "start.sh: missing parameter file $params" >&2; exit 2; }
+    if ! python3 -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('$module') is None)"; then
+        echo "start.sh: node '$name' ($module) is not installed" >&2; exit 2
+    fi
+    declare -a node_args=(--ros-args -r "__node:=${name}_node" --params-file "$params")
+    [ "$name" = sim ] || node_args+=(-p use_sim_time:=true)
+    if [ "$name" = recorder ]; then node_args+=(-p "output:=$run_dir/bag"); fi
+    for p in "${extra_params[@]+"${extra_params[@]}"}"; do
+        [ "${p%%:*}" = "$name" ] && node_args+=(-p "${p#*:}")
+    done
+    python3 -m "$module" "${node_args[@]}" > "$run_dir/logs/$name.log" 2>&1 &
+    pids+=($!)
+    names+=("$name")
+    echo "start.sh: $name (pid $!) on ROS domain $ROS_DOMAIN_ID, log $run_dir/logs/$name.log"
+done
+echo "start.sh: graph running in $run_dir; Ctrl-C to stop"
+
+# Stay in the foreground; report a node that dies (the others go to their safe states).
+declare -A reported=()
+while true; do
+    for i in "${!pids[@]}"; do
+        if [ -z "${reported[$i]:-}" ] && ! kill -0 "${pids[$i]}" 2>/dev/null; then
+            reported[$i]=1
+            echo "start.sh: node ${names[$i]} exited; see $run_dir/logs/${names[$i]}.log" >&2
+        fi
+    done
+    sleep 0.2 &
+    wait $! || true
+done

@@ -1,0 +1,336 @@
+"""MuJoCo simulation of the MIT Humanoid with its actuator and battery model (no ROS inside).
+
+Every physics step does what the motor drivers and the battery do on the robot:
+  1. the joint command (PD + feed-forward) is evaluated at physics rate,
+  2. the torque is clipped to the interval the actuator model allows at the present joint
+     speed and bus voltage (eq. (1)-(3)),
+  3. MuJoCo integrates one step,
+  4. the battery model turns the power drawn (eq. (4)) into the bus voltage of the next step
+     (eq. (5)). The one-step lag (1 ms) is far below the pack's electrical time constants that
+     matter here and keeps the step explicit.
+Joint armature (reflected rotor inertia), viscous damping and Coulomb friction come from the
+actuator configuration and are MuJoCo joint properties (implicit, stable at 1 kHz).
+"""
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from humanoid_description.joints import CONTACT_NAMES, FOOT_LINKS, JOINT_NAMES, NUM_JOINTS
+from humanoid_description.model import (build_mujoco_spec, load_pinocchio_model,
+                                        start_surface_height)
+from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+
+# A touch sensor reading above this force (N) counts as contact: well above the sensor noise of
+# resting contact jitter, well below a foot's share of the weight (21 kg * 9.81 / 4 = 52 N).
+CONTACT_FORCE_THRESHOLD = 5.0
+
+
+@dataclass
+class JointCommandArrays:
+    """A joint command as arrays in joint order; damping=True ignores all but kd_damping."""
+
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    tau_ff: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    damping: bool = False
+
+
+def damping_command(kd):
+    """A command that only damps the joints (safe mode)."""
+    zeros = np.zeros(NUM_JOINTS)
+    return JointCommandArrays(zeros, zeros, zeros, zeros, np.full(NUM_JOINTS, float(kd)), True)
+
+
+def validate_command(command):
+    """Raise ValueError if a command has wrong lengths, non-finite values or negative gains."""
+    for field in ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd'):
+        value = np.asarray(getattr(command, field), dtype=float)
+        if value.shape != (NUM_JOINTS,):
+            raise ValueError(f'{field} has {value.size} entries, expected {NUM_JOINTS}')
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f'{field} holds NaN or inf')
+        if field in ('kp', 'kd') and np.any(value < 0.0):
+            raise ValueError(f'{field} is negative for joint '
+                             f'{JOINT_NAMES[int(np.argmax(value < 0.0))]}')
+
+
+@dataclass
+class Perturbation:
+    """Sim-only model changes for robustness trials (controllers are not told)."""
+
+    link_mass_scale: float = 0.05        # each link's mass scaled by U(1 - s, 1 + s)
+    ground_friction_range: tuple = (0.6, 1.0)
+    joint_position_noise: float = 0.0    # rad, std of the noise on published joint angles
+    contact_jitter_s: float = 0.0        # s, max delay of the contact flags
+
+
+class HumanoidSimulator:
+    """The robot in a scene, stepped with the actuator/battery plugin.
+
+    Named accessors over MuJoCo's raw arrays; a seeded numpy Generator is passed in for the
+    perturbations and sensor noise; the model is validated when built.
+    """
+
+    def __init__(self, actuator_model, battery, scene='flat', scene_height=None,
+                 physics_rate_hz=1000.0, control_rate_hz=500.0, ground_friction=0.8,
+                 actuator_plugin=True, rng=None, perturbation=None):
+        if physics_rate_hz < 1000.0:
+            raise ValueError(f'physics rate {physics_rate_hz} Hz is below 1 kHz')
+        steps = physics_rate_hz / control_rate_hz
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError('physics rate must be an integer multiple of the control rate')
+        self.actuators = actuator_model
+        self.battery = battery
+        self.actuator_plugin = bool(actuator_plugin)
+        self.physics_dt = 1.0 / physics_rate_hz
+        self.steps_per_tick = int(round(steps))
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.perturbation = perturbation
+        self.ground_friction = float(ground_friction)
+        self._pin_model = load_pinocchio_model()
+        self.build(scene, scene_height)
+
+    # ----------------------------------------------------------------- model and reset
+    def build(self, scene, scene_height=None):
+        """(Re)build the MuJoCo model of a scene and reset to the stand pose."""
+        friction = self.ground_friction
+        if self.perturbation is not None:
+            low, high = self.perturbation.ground_friction_range
+            friction = float(self.rng.uniform(low, high))
+        params = {'armature': self.actuators.reflected_inertia,
+                  'damping': self.actuators.damping, 'friction': self.actuators.friction}
+        spec = build_mujoco_spec(scene, scene_height, params, friction, self.physics_dt)
+        self.model = spec.compile()
+        if self.perturbation is not None and self.perturbation.link_mass_scale > 0.0:
+            s = self.perturbation.link_mass_scale
+            scale = self.rng.uniform(1.0 - s, 1.0 + s, size=self.model.nbody)
+            scale[0] = 1.0
+            self.model.body_mass[:] *= scale
+            self.model.body_inertia[:] *= scale[:, None]
+        self.data = mujoco.MjData(self.model)
+        self.scene = scene
+        self.scene_height = scene_height
+        self.applied_ground_friction = friction
+        self._validate_model()
+        self._joint_qpos = np.array([self.model.jnt_qposadr[self.model.joint(n).id]
+                                     for n in JOINT_NAMES])
+        self._joint_dof = np.array([self.model.jnt_dofadr[self.model.joint(n).id]
+                                    for n in JOINT_NAMES])
+        self._touch_adr = np.array([self.model.sensor_adr[self.model.sensor(f'{c}_touch').id]
+                                    for c in CONTACT_NAMES])
+        self._foot_bodies = {self.model.body(name).id for name in FOOT_LINKS}
+        self._leg_side = self._body_leg_sides()
+        self._joint_lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
+        self._joint_upper = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 1]
+        self.reset()
+
+    def _validate_model(self):
+        if self.model.nu != NUM_JOINTS:
+            raise ValueError(f'model has {self.model.nu} actuators, expected {NUM_JOINTS}')
+        names = [self.model.actuator(i).name for i in range(self.model.nu)]
+        if tuple(names) != JOINT_NAMES:
+            raise ValueError(f'actuator order {names} differs from JOINT_NAMES')
+        if self.model.nsensor != len(CONTACT_NAMES):
+            raise ValueError('expected one touch sensor per contact point')
+
+    def _body_leg_sides(self):
+        sides = {}
+        for body in range(self.model.nbody):
+            name = self.model.body(body).name
+            for side in ('left', 'right'):
+                if name.startswith(side) and any(p in name for p in ('leg', 'foot', 'toe',
+                                                                      'heel')):
+                    sides[body] = side
+        return sides
+
+    def reset(self, pose='stand', base_position=None):
+        """Reset time, state, battery and command to a named pose on the start surface."""
+        q_joints = pose_joint_positions(pose)
+        mujoco.mj_resetData(self.model, self.data)
+        surface = start_surface_height(self.scene, self.scene_height)
+        height = base_height_on_surface(self._pin_model, q_joints, surface)
+        position = np.array([0.0, 0.0, height + 0.002])
+        if base_position is not None:
+            position = np.asarray(base_position, dtype=float)
+            if position.shape != (3,) or not np.all(np.isfinite(position)):
+                raise ValueError('base_position must be 3 finite numbers')
+        self.data.qpos[0:3] = position
+        self.data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+        self.data.qpos[self._joint_qpos] = q_joints
+        mujoco.mj_forward(self.model, self.data)
+        self.bus_voltage = self.battery.full_voltage
+        self.battery_power = 0.0
+        self.bus_floor_active = False
+        self.tau_requested = np.zeros(NUM_JOINTS)
+        self.tau_applied = np.zeros(NUM_JOINTS)
+        self.saturated = np.zeros(NUM_JOINTS, dtype=bool)
+        self.saturated_steps = np.zeros(NUM_JOINTS, dtype=np.int64)
+        self.physics_steps = 0
+        self.steps_outside_limits = 0
+        self.tick = 0
+        self.command = JointCommandArrays(q_joints.copy(), np.zeros(NUM_JOINTS),
+                                          np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS),
+                                          np.zeros(NUM_JOINTS))
+        self._push_force = np.zeros(3)
+        self._push_body = 0
+        self._push_steps_left = 0
+        self._contact_history = []
+
+    # ----------------------------------------------------------------- accessors
+    @property
+    def time(self):
+        return float(self.data.time)
+
+    @property
+    def base_position(self):
+        return self.data.qpos[0:3].copy()
+
+    @property
+    def base_quaternion_wxyz(self):
+        return self.data.qpos[3:7].copy()
+
+    @property
+    def base_rotation(self):
+        return self.data.xmat[self.model.body('base').id].reshape(3, 3).copy()
+
+    @property
+    def base_linear_velocity_world(self):
+        # MuJoCo's free joint: linear velocity in the world frame, angular in the body frame.
+        return self.data.qvel[0:3].copy()
+
+    @property
+    def base_angular_velocity_world(self):
+        return self.base_rotation @ self.data.qvel[3:6]
+
+    @property
+    def joint_positions(self):
+        return self.data.qpos[self._joint_qpos].copy()
+
+    @property
+    def joint_velocities(self):
+        return self.data.qvel[self._joint_dof].copy()
+
+    @property
+    def joint_lower_limits(self):
+        return self._joint_lower.copy()
+
+    @property
+    def joint_upper_limits(self):
+        return self._joint_upper.copy()
+
+    @property
+    def foot_normal_forces(self):
+        return self.data.sensordata[self._touch_adr].copy()
+
+    @property
+    def foot_contacts(self):
+        return self.foot_normal_forces > CONTACT_FORCE_THRESHOLD
+
+    @property
+    def com_position(self):
+        return self.data.subtree_com[self.model.body('base').id].copy()
+
+    def non_foot_contacts(self):
+        """Names of robot bodies other than the feet touching the world or the other leg."""
+        bodies = set()
+        for i in range(self.data.ncon):
+            contact = self.data.contact[i]
+            b1 = int(self.model.geom_bodyid[contact.geom1])
+            b2 = int(self.model.geom_bodyid[contact.geom2])
+            leg_to_leg = (b1 in self._leg_side and b2 in self._leg_side
+                          and self._leg_side[b1] != self._leg_side[b2])
+            for body in (b1, b2):
+                if body == 0:
+                    continue
+                if body not in self._foot_bodies or leg_to_leg:
+                    bodies.add(self.model.body(body).name)
+        return sorted(bodies)
+
+    # ----------------------------------------------------------------- commands
+    def set_command(self, command):
+        """Validate and hold a command until the next one (ValueError if it is bad)."""
+        if not command.damping:
+            validate_command(command)
+        self.command = command
+
+    def apply_push(self, body, impulse, duration):
+        """TEST-ONLY DISTURBANCE: spread an impulse (N s, world) on a body over duration s."""
+        impulse = np.asarray(impulse, dtype=float)
+        if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
+            raise ValueError('impulse must be 3 finite numbers')
+        if not 0.0 < duration <= 1.0:
+            raise ValueError('duration must be in (0, 1] s')
+        body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if body_id < 1:
+            raise ValueError(f'unknown body {body!r}')
+        steps = max(1, int(round(duration / self.physics_dt)))
+        self._push_body = body_id
+        self._push_force = impulse / (steps * self.physics_dt)
+        self._push_steps_left = steps
+
+    # ----------------------------------------------------------------- stepping
+    def _motor_torque(self, q, qd):
+        c = self.command
+        if c.damping:
+            return -c.kd * qd
+        return c.tau_ff + c.kp * (c.q_des - q) + c.kd * (c.qd_des - qd)
+
+    def physics_step(self):
+        """One physics step with the actuator/battery plugin."""
+        q = self.data.qpos[self._joint_qpos]
+        qd = self.data.qvel[self._joint_dof]
+        tau = self._motor_torque(q, qd)
+        if self.actuator_plugin:
+            applied, saturated = self.actuators.clip(tau, qd, self.bus_voltage)
+            self.saturated = saturated
+            self.saturated_steps += saturated
+            power = self.battery.power_drawn(qd, applied)
+            state = self.battery.bus_state(power)
+            self.battery_power = power
+            self.bus_voltage = state.voltage
+            self.bus_floor_active = state.floor_active
+        else:
+            applied = tau
+        self.tau_requested = tau
+        self.tau_applied = applied
+        self.data.ctrl[:] = applied
+        if self._push_steps_left > 0:
+            self.data.xfrc_applied[self._push_body, 0:3] = self._push_force
+            self._push_steps_left -= 1
+        else:
+            self.data.xfrc_applied[self._push_body, 0:3] = 0.0
+        mujoco.mj_step(self.model, self.data)
+        self.physics_steps += 1
+
+    def step_tick(self):
+        """Advance one control tick (steps_per_tick physics steps)."""
+        for _ in range(self.steps_per_tick):
+            self.physics_step()
+        self.tick += 1
+
+    def clear_step_counters(self):
+        """Reset the per-publish saturation counters."""
+        self.saturated_steps[:] = 0
+        self.physics_steps = 0
+
+    def measured_joint_positions(self):
+        """Joint angles as the encoders report them (with the perturbation's noise)."""
+        q = self.joint_positions
+        if self.perturbation is not None and self.perturbation.joint_position_noise > 0.0:
+            q = q + self.rng.normal(0.0, self.perturbation.joint_position_noise, NUM_JOINTS)
+        return q
+
+    def measured_foot_contacts(self):
+        """Contact flags, delayed by up to the perturbation's jitter."""
+        contacts = self.foot_contacts
+        if self.perturbation is None or self.perturbation.contact_jitter_s <= 0.0:
+            return contacts
+        delay_ticks = int(self.rng.integers(0, 1 + int(self.perturbation.contact_jitter_s
+                                                       / (self.physics_dt
+                                                          * self.steps_per_tick))))
+        self._contact_history.append(contacts)
+        self._contact_history = self._contact_history[-(delay_ticks + 1) - 10:]
+        return self._contact_history[max(0, len(self._contact_history) - 1 - delay_ticks)]

@@ -1,0 +1,49 @@
+"""Filtered (damped) inverses used by the WBIC: kinematic pseudo-inverse and dynamically
+consistent inverse.
+
+Damping, documented once
+------------------------
+Every inverse of a task's Gram matrix S (S = J Jᵀ for the kinematic pseudo-inverse, S = J A⁻¹ Jᵀ
+for the dynamically consistent inverse) goes through ``filtered_inverse(S, eps)``: S = U diag(s) Uᵀ
+and each eigenvalue is inverted as
+
+    1/s        for s >= eps      (exact: no damping on a well-conditioned direction)
+    s/eps²     for s <  eps      (damped least squares with variable damping λ² = eps² − s²:
+                                  the gain ramps to zero as s -> 0)
+
+This is continuous at s = eps and zero at s = 0. So on well-conditioned tasks the null-space
+projectors are exact (a lower-priority task disturbs a higher one only at round-off), while rank
+loss (the toe-heel line of a foot, a straight knee, a task fully inside the null space of the
+tasks above it) gives bounded, vanishing gains instead of a blow-up. eps is in the units of S:
+m² or rad² per rad² for J Jᵀ, 1/kg (or 1/(kg m²)) for J A⁻¹ Jᵀ; see config/wbic.yaml.
+"""
+import numpy as np
+from scipy.linalg import lapack
+
+
+def filtered_inverse(gram, eps):
+    """Eigenvalue-filtered inverse of a symmetric positive semi-definite matrix (see module)."""
+    n = gram.shape[0]
+    if n == 0:
+        return np.zeros((0, 0))
+    if eps <= 0.0:
+        raise ValueError(f'eps must be > 0, not {eps}')
+    w, u, info = lapack.dsyevd(gram, compute_v=1, lower=0)
+    if info != 0 or not np.all(np.isfinite(w)):
+        raise np.linalg.LinAlgError(f'eigen-decomposition failed (info {info})')
+    inv = np.where(w >= eps, 1.0 / np.maximum(w, eps), np.maximum(w, 0.0) / (eps * eps))
+    return (u * inv) @ u.T
+
+
+def pseudo_inverse(jac, eps):
+    """Filtered right pseudo-inverse J⁺ = Jᵀ (J Jᵀ)⁻¹ (nv x m)."""
+    return jac.T @ filtered_inverse(jac @ jac.T, eps)
+
+
+def dynamically_consistent_inverse(jac, minv, eps):
+    """Filtered dynamically consistent inverse J̄ = A⁻¹ Jᵀ (J A⁻¹ Jᵀ)⁻¹ (nv x m).
+
+    minv: the inverse mass matrix A⁻¹ (symmetric).
+    """
+    jac_minv = jac @ minv
+    return jac_minv.T @ filtered_inverse(jac_minv @ jac.T, eps)
