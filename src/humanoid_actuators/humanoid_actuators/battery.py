@@ -100,10 +100,15 @@ class Battery:
         Sums over the last axis; a float for (16,) inputs, an array for batches.
         """
         mechanical = np.multiply(joint_velocity, tau_applied)
-        motoring = np.maximum(mechanical, 0.0).sum(axis=-1)
-        braking = np.minimum(mechanical, 0.0).sum(axis=-1)
-        total = motoring / self._efficiency + braking * self._efficiency
-        return float(total) if np.ndim(total) == 0 else total
+        # sum(p / eta for p > 0) + sum(p eta for p < 0) = eta sum(p) + (1/eta - eta) sum(p > 0).
+        if mechanical.ndim == 1:
+            net = float(mechanical.sum())
+            motoring = float(np.maximum(mechanical, 0.0).sum())
+        else:
+            net = mechanical.sum(axis=-1)
+            motoring = np.maximum(mechanical, 0.0).sum(axis=-1)
+        efficiency = self._efficiency
+        return efficiency * net + (1.0 / efficiency - efficiency) * motoring
 
     def bus_state(self, power, v_init=None):
         """BusState(voltage, floor_active) of eq. (5) for total power ``power`` (W)."""

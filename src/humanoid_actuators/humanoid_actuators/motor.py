@@ -195,8 +195,9 @@ class ActuatorModel:
         saturating_gain = torque_constant * (1.0 - slope_ratio)
         # A module without saturation has saturating_gain 0; its clip bound only has to be finite.
         saturation_clip = np.minimum(saturation_current, current_limit)
-        self._doubled_index = _frozen(np.concatenate((np.arange(count), np.arange(count))))
-        self._doubled_index = self._doubled_index.astype(np.intp)
+        doubled_index = np.concatenate((np.arange(count), np.arange(count)))
+        doubled_index.flags.writeable = False
+        self._doubled_index = doubled_index
         self._signed_electrical_per_joint = doubled(pole_pairs * gear, -1.0)
         self._inductance_sq = doubled(inductance ** 2)
         self._resistance_sq = doubled(resistance ** 2)
@@ -319,8 +320,13 @@ class ActuatorModel:
         bounds at qd. So one sequence of ~20 numpy operations on (32,) arrays, all with array
         operands and no broadcasting (the cheap case in numpy), gives both ends.
         """
-        speed = np.asarray(joint_velocity)[..., self._doubled_index]
-        speed *= self._signed_electrical_per_joint  # (-w_e, +w_e), electrical rad/s
+        # (-w_e, +w_e), electrical rad/s; not in place, so integer input works too.
+        velocity = np.asarray(joint_velocity)
+        # Plain indexing of a 1-D array is several times cheaper than with an ellipsis.
+        if velocity.ndim == 1:
+            speed = velocity[self._doubled_index] * self._signed_electrical_per_joint
+        else:
+            speed = velocity[..., self._doubled_index] * self._signed_electrical_per_joint
         speed_sq = speed * speed
         quad = self._inductance_sq * speed_sq  # a = R^2 + w_e^2 L^2
         quad += self._resistance_sq

@@ -21,6 +21,28 @@ import numpy as np
 from scipy.linalg import lapack
 
 
+def _well_conditioned_solve(gram, rhs, eps):
+    """S⁻¹ rhs by Cholesky when every eigenvalue of S exceeds eps (certified by a Cholesky
+    factorisation of S − eps I); None otherwise."""
+    shifted = gram - eps * np.eye(gram.shape[0])
+    if lapack.dpotrf(shifted, lower=1)[1] != 0:
+        return None
+    chol, info = lapack.dpotrf(gram, lower=1)
+    if info != 0:
+        return None
+    return lapack.dpotrs(chol, rhs, lower=1)[0]
+
+
+def filtered_solve(gram, rhs, eps):
+    """filtered_inverse(gram, eps) @ rhs, by Cholesky in the common well-conditioned case."""
+    if gram.shape[0] == 0:
+        return np.zeros(rhs.shape)
+    out = _well_conditioned_solve(gram, rhs, eps)
+    if out is None:
+        out = filtered_inverse(gram, eps) @ rhs
+    return out
+
+
 def filtered_inverse(gram, eps):
     """Eigenvalue-filtered inverse of a symmetric positive semi-definite matrix (see module)."""
     n = gram.shape[0]
@@ -37,7 +59,7 @@ def filtered_inverse(gram, eps):
 
 def pseudo_inverse(jac, eps):
     """Filtered right pseudo-inverse J⁺ = Jᵀ (J Jᵀ)⁻¹ (nv x m)."""
-    return jac.T @ filtered_inverse(jac @ jac.T, eps)
+    return filtered_solve(jac @ jac.T, jac, eps).T
 
 
 def dynamically_consistent_inverse(jac, minv, eps):
@@ -46,4 +68,4 @@ def dynamically_consistent_inverse(jac, minv, eps):
     minv: the inverse mass matrix A⁻¹ (symmetric).
     """
     jac_minv = jac @ minv
-    return jac_minv.T @ filtered_inverse(jac_minv @ jac.T, eps)
+    return filtered_solve(jac_minv @ jac.T, jac_minv, eps).T

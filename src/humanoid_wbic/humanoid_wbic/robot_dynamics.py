@@ -67,6 +67,11 @@ class RobotDynamics:
         self.q = pin.neutral(model)
         self.v = np.zeros(model.nv)
         self._valid = False
+        # Pinocchio 3+ fills the whole of M and Minv; older versions only the upper triangle.
+        pin.computeAllTerms(model, self.data, self.q, self.v)
+        pin.computeMinverse(model, self.data, self.q)
+        self._symmetrize = not (np.allclose(self.data.M, self.data.M.T)
+                                and np.allclose(self.data.Minv, self.data.Minv.T))
 
     def frame_id(self, name):
         """Pinocchio frame id of a named frame; ValueError if the model has none."""
@@ -89,8 +94,12 @@ class RobotDynamics:
         pin.updateFramePlacements(model, data)
         pin.dccrba(model, data, q, v)
         pin.computeMinverse(model, data, q)
-        self.mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T
-        self.mass_matrix_inv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
+        if self._symmetrize:
+            self.mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T
+            self.mass_matrix_inv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
+        else:
+            self.mass_matrix = data.M.copy()
+            self.mass_matrix_inv = data.Minv.copy()
         self.nle = data.nle.copy()
         self.com = data.com[0].copy()
         self.com_velocity = data.vcom[0].copy()

@@ -1,0 +1,166 @@
+# Motion library of the AAKD planner's motion selector (humanoid_planner.motions).
+#
+# Every motion starts at rest in the nominal 'stand' pose (humanoid_description.poses) and its
+# horizon runs from that start through the stance (crouch, then push) and the flight, to the
+# touchdown knot, where the terminal set X_term is imposed. One dt per motion; the knots are
+# round(duration / dt) per phase. The reference X_ref interpolates from the initial state to the
+# terminal state (see humanoid_planner.reference).
+#
+# Per motion:
+#   scene:              flat | platform | table (humanoid_description.model.SCENES)
+#   sequence:           orientation parameterisation, main axis first: yxz (flips) or zyx
+#   stance_duration:    s, take-off stance (all four contacts fixed on the start surface)
+#   flight_duration:    s, lift-off to touchdown (default; may be a parameter)
+#   rotation:           rad, terminal main angle (first angle of the sequence): a back flip is
+#                       -2 pi about +y (torso rotates backward), a front flip +2 pi, spin +pi yaw
+#   displacement:       [dx, dy] m, terminal CoM offset from the start (horizontal)
+#   displacement_tolerance: [tx, ty] m, half-width of the terminal CoM box
+#   liftoff_rotation_fraction: share of the rotation the reference makes in stance
+#   crouch_flexion, liftoff_flexion, tuck_flexion, landing_flexion: leg flexion a (rad) of the
+#                       reference (hip pitch -a, knee 2a, ankle -a) at mid-stance, lift-off,
+#                       mid-flight and touchdown; the stance pose of every motion is a = 0.55
+#   parameters:         request parameters: {name: {default, min, max, unit, sets, doc}}; 'sets'
+#                       names the field above the value replaces (rotation, flight_duration,
+#                       distance_x, distance_y, scene_height)
+#
+# Documented parameter ranges (also enforced by the service):
+#   forward_jump distance 0.2-0.6 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
+#   platform_backflip height 0.2-0.5 m, table_jump height 0.1-0.35 m,
+#   spin180 rotation 1.5-3.1416 rad, flips flight_duration 0.45-0.6 s.
+
+dt: 0.025
+terminal:
+  rotation_tolerance: 0.05        # rad, main angle at touchdown: target +- this
+  secondary_angle_tolerance: 0.15  # rad, the two other angles at touchdown
+  feet_under_com: 0.06            # m, |mean contact xy - CoM xy| at touchdown
+  edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
+
+motions:
+  backflip:
+    scene: flat
+    sequence: yxz
+    stance_duration: 0.45
+    flight_duration: 0.5
+    rotation: -6.283185307179586
+    displacement: [-0.15, 0.0]
+    displacement_tolerance: [0.2, 0.05]
+    liftoff_rotation_fraction: 0.06
+    crouch_flexion: 0.95
+    liftoff_flexion: 0.3
+    tuck_flexion: 1.3
+    landing_flexion: 0.45
+    parameters:
+      flight_duration: {default: 0.5, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
+                        doc: lift-off to touchdown}
+  frontflip:
+    scene: flat
+    sequence: yxz
+    stance_duration: 0.45
+    flight_duration: 0.5
+    rotation: 6.283185307179586
+    displacement: [0.15, 0.0]
+    displacement_tolerance: [0.2, 0.05]
+    liftoff_rotation_fraction: 0.06
+    crouch_flexion: 0.95
+    liftoff_flexion: 0.3
+    tuck_flexion: 1.3
+    landing_flexion: 0.45
+    parameters:
+      flight_duration: {default: 0.5, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
+                        doc: lift-off to touchdown}
+  spin180:
+    scene: flat
+    sequence: zyx
+    stance_duration: 0.45
+    flight_duration: 0.4
+    rotation: 3.141592653589793
+    displacement: [0.0, 0.0]
+    displacement_tolerance: [0.06, 0.06]
+    liftoff_rotation_fraction: 0.1
+    crouch_flexion: 0.95
+    liftoff_flexion: 0.3
+    tuck_flexion: 0.7
+    landing_flexion: 0.45
+    parameters:
+      rotation: {default: 3.141592653589793, min: 1.5, max: 3.141592653589793, unit: rad,
+                 sets: rotation, doc: yaw at touchdown (+ is counter-clockwise seen from above)}
+  forward_jump:
+    scene: flat
+    sequence: zyx
+    stance_duration: 0.45
+    flight_duration: 0.35
+    rotation: 0.0
+    displacement: [0.4, 0.0]
+    displacement_tolerance: [0.02, 0.03]
+    liftoff_rotation_fraction: 0.0
+    crouch_flexion: 0.9
+    liftoff_flexion: 0.3
+    tuck_flexion: 0.7
+    landing_flexion: 0.45
+    parameters:
+      distance: {default: 0.4, min: 0.2, max: 0.6, unit: m, sets: distance_x,
+                 doc: forward CoM displacement at touchdown}
+  lateral_jump:
+    scene: flat
+    sequence: zyx
+    stance_duration: 0.45
+    flight_duration: 0.35
+    rotation: 0.0
+    displacement: [0.0, 0.3]
+    displacement_tolerance: [0.03, 0.02]
+    liftoff_rotation_fraction: 0.0
+    crouch_flexion: 0.9
+    liftoff_flexion: 0.3
+    tuck_flexion: 0.7
+    landing_flexion: 0.45
+    parameters:
+      distance: {default: 0.3, min: 0.1, max: 0.4, unit: m, sets: distance_y,
+                 doc: leftward (+y) CoM displacement at touchdown}
+  platform_backflip:
+    scene: platform
+    sequence: yxz
+    stance_duration: 0.45
+    flight_duration: 0.5
+    rotation: -6.283185307179586
+    displacement: [-0.4, 0.0]
+    displacement_tolerance: [0.15, 0.05]
+    liftoff_rotation_fraction: 0.06
+    crouch_flexion: 0.95
+    liftoff_flexion: 0.3
+    tuck_flexion: 1.3
+    landing_flexion: 0.45
+    parameters:
+      height: {default: 0.4, min: 0.2, max: 0.5, unit: m, sets: scene_height,
+               doc: platform height; lands on the ground behind it}
+  table_jump:
+    scene: table
+    sequence: zyx
+    stance_duration: 0.45
+    flight_duration: 0.4
+    rotation: 0.0
+    displacement: [0.45, 0.0]
+    displacement_tolerance: [0.06, 0.03]
+    liftoff_rotation_fraction: 0.0
+    crouch_flexion: 0.9
+    liftoff_flexion: 0.3
+    tuck_flexion: 0.9
+    landing_flexion: 0.45
+    parameters:
+      height: {default: 0.25, min: 0.1, max: 0.35, unit: m, sets: scene_height,
+               doc: table height; lands on top of it, front edge 0.25 m ahead}
+  vertical_jump:
+    scene: flat
+    sequence: zyx
+    stance_duration: 0.4
+    flight_duration: 0.3
+    rotation: 0.0
+    displacement: [0.0, 0.0]
+    displacement_tolerance: [0.02, 0.02]
+    liftoff_rotation_fraction: 0.0
+    crouch_flexion: 0.9
+    liftoff_flexion: 0.3
+    tuck_flexion: 0.6
+    landing_flexion: 0.45
+    parameters:
+      flight_duration: {default: 0.3, min: 0.2, max: 0.45, unit: s, sets: flight_duration,
+                        doc: lift-off to touchdown}
