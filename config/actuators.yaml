@@ -37,7 +37,7 @@
 # Stator resistance R_s sets where the flat part ends. The Mini Cheetah (R 0.173 ohm, 40 A, 24 V:
 #   R I / V_max = 6.9 / 13.9 = 0.50) has its knee near half the no-load speed; the same ratio here:
 #   U10: R = 0.40 ohm (R I = 16.0 V = 0.46 V_max) -> knee at 0.52 of the no-load speed;
-#   U12: R = 0.26 ohm (R I = 15.3 V = 0.44 V_max at 58.9 A) -> knee at 0.53.
+#   U12: R = 0.26 ohm (R I = 15.3 V = 0.44 V_max at 58.9 A) -> knee at 0.52.
 #   Scaling check: the windings have ~2-3x the Mini Cheetah's k_t, so ~5x its resistance for the
 #   same copper, divided by the larger frames' copper area: a few tenths of an ohm.
 # Inductance L_q = L_d (surface magnets): U10 45 uH, U12 55 uH; Mini Cheetah 57 uH, same order.
@@ -46,8 +46,9 @@
 #   the curve falls nearly linearly from the knee, as in Fig. 4.
 # Motor efficiency eta (eq. (4), "found from stator resistance"): copper loss 3/2 R i^2 against
 #   mechanical power at mid-envelope, half the peak current and half the no-load speed:
-#   U10: 3.0 N m x 165 rad/s = 496 W, loss 1.5 x 0.40 x 20^2 = 240 W -> 0.67;
-#   U12: 5.67 N m x 135 rad/s = 765 W, loss 1.5 x 0.26 x 29.4^2 = 338 W -> 0.69;  eta = 0.70.
+#   U10: 3.15 N m x 165 rad/s = 519 W, loss 1.5 x 0.40 x 20^2 = 240 W -> 0.68;
+#   U12: 5.67 N m x 135 rad/s = 765 W, loss 1.5 x 0.26 x 29.4^2 = 338 W -> 0.69;
+#   eta = 0.70 (rounded; driver and iron losses are not in it, nor is stall copper loss).
 # Battery R_b: a 60 V, 3 Ah pack is one string of ~15 cells of 3 Ah, ~8-10 mOhm each, plus
 #   wiring and connectors: 0.15 ohm. Then eq. (5) can deliver at most 60^2 / (4 x 0.15) = 6 kW,
 #   which is exactly the point where the bus reaches the 30 V floor.

@@ -60,5 +60,5 @@ mpc_node:
     osqp_eps_abs: 1.0e-5
     osqp_eps_rel: 1.0e-5
     osqp_max_iter: 4000
-    osqp_polishing: true
+    osqp_polishing: false
     osqp_time_limit_s: 0.05

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Microseconds per ActuatorModel.clip / torque_limits call for the 16 joints (a figure, not a test).
+"""Microseconds per ActuatorModel.clip / torque_limits call for 16 joints (a figure, not a test).
 
 Run: PYTHONPATH=src/humanoid_actuators:src/humanoid_description .venv/bin/python \
          scripts/bench_actuators.py

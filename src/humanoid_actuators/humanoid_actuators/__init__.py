@@ -9,8 +9,7 @@
 """
 
 from .battery import Battery, BusState
-from .config import (ActuatorConfig, default_config_path, parse_config,
-                     read_config_file)
+from .config import ActuatorConfig, default_config_path, parse_config, read_config_file
 from .motor import ActuatorModel, LinearTorqueSpeedLimits
 
 __all__ = [

@@ -26,6 +26,7 @@ shorter than the droop's time scale), which avoids solving torque limits and dro
 """
 
 import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -48,7 +49,7 @@ class Battery:
         for name, value in (('full_voltage', full_voltage), ('floor_fraction', floor_fraction),
                             ('internal_resistance', internal_resistance),
                             ('motor_efficiency', motor_efficiency)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a positive number, got {value!r}')
         if floor_fraction > 1.0 or motor_efficiency > 1.0:
             raise ValueError('floor_fraction and motor_efficiency must be at most 1')
@@ -111,7 +112,14 @@ class Battery:
         return efficiency * net + (1.0 / efficiency - efficiency) * motoring
 
     def bus_state(self, power, v_init=None):
-        """BusState(voltage, floor_active) of eq. (5) for total power ``power`` (W)."""
+        """BusState(voltage, floor_active) of eq. (5) for total power ``power`` (W).
+
+        ``v_init`` is the no-load voltage (default: full). Regeneration (power <= 0) gives
+        v_init; a v_init already below the floor gives the floor, active. A non-finite power
+        raises ValueError (a NaN must not silently become a bus voltage).
+        """
+        if not math.isfinite(power):
+            raise ValueError(f'power must be finite, got {power!r}')
         voltage_init = self._full_voltage if v_init is None else float(v_init)
         if voltage_init < self._floor_voltage:
             return BusState(self._floor_voltage, True)

@@ -81,7 +81,7 @@ class JointSpec:
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """The whole validated configuration; ``modules`` is read-only, ``joints`` in JOINT_NAMES order."""
+    """The whole validated configuration: ``modules`` read-only, ``joints`` in JOINT_NAMES order."""
 
     motor_efficiency: float
     coulomb_velocity_scale: float
@@ -102,7 +102,8 @@ def _check_keys(mapping, expected, path):
         raise ValueError(f'{path}.{missing[0]}: missing key (required: {", ".join(expected)})')
     unknown = [k for k in mapping if k not in expected]
     if unknown:
-        raise ValueError(f'{path}.{unknown[0]}: unknown key (expected one of {", ".join(expected)})')
+        raise ValueError(
+            f'{path}.{unknown[0]}: unknown key (expected one of {", ".join(expected)})')
 
 
 def _number(mapping, key, path, *, low=0.0, high=math.inf, low_inclusive=False):

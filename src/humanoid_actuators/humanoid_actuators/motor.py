@@ -30,11 +30,11 @@ Motor model (per module, motor side; every array of this module is per joint, JO
       (R^2 + w_e^2 L^2) i^2 + 2 R w_e lambda i + (w_e^2 lambda^2 - V^2) <= 0,
 
   solved in closed form: i = (-R w_e lambda +- sqrt(V^2 (R^2 + w_e^2 L^2) - w_e^4 L^2 lambda^2))
-  / (R^2 + w_e^2 L^2). If the discriminant is negative (far above the no-load speed, where even
-  the best current cannot meet the limit), both bounds collapse to the vertex -R w_e lambda / a,
-  the current with the least voltage. The interval is then intersected with the current limit;
-  clipping both ends keeps lo <= hi, and if the voltage interval lies entirely outside the current
-  limit (extreme overspeed) the interval collapses to the nearest current limit.
+  / a with a = R^2 + w_e^2 L^2. If the discriminant is negative (far above the no-load speed,
+  where even the best current cannot meet the limit), both bounds collapse to the vertex
+  -R w_e lambda / a, the current with the least voltage. The interval is then intersected with
+  the current limit; clipping both ends keeps lo <= hi, and if the voltage interval lies entirely
+  outside the current limit (extreme overspeed) the interval collapses to the nearest limit.
 * Relation to the paper's eq. (2): V_s^2 = (R i_s)^2 + (w_e)^2 ((L_q i_q)^2 + (lambda + L_d i_d)^2)
   adds the magnitudes of the resistive and the speed voltages. With i_d = 0 the exact |v|^2 above
   is V_s^2 + 2 R w_e lambda i_q: eq. (2) drops the cross term, which makes it symmetric in i_q. The
@@ -43,6 +43,8 @@ Motor model (per module, motor side; every array of this module is per joint, JO
   fits. Both forms give the same stall current V/R and the same no-load speed (w_e lambda = V), but
   with the exact form the torque interval is asymmetric, and braking torque stays available at
   and beyond the no-load speed.
+  Above the no-load speed the interval excludes zero: without field weakening the back-EMF drives
+  a braking current the driver cannot cancel, so the joint is braked whatever the command.
 * Belt stage (knee 2:1, ankle/elbow 1.555:1): joint torque x belt, joint speed / belt, reflected
   inertia and viscous damping x belt^2, Coulomb friction x belt.
 
@@ -57,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import parse_config, read_config_file
+from .config import ActuatorConfig, parse_config, read_config_file
 
 SQRT3 = math.sqrt(3.0)
 # Grid used once per call of linear_torque_speed_limits to find the conservative slope.
@@ -65,6 +67,9 @@ _LINEAR_FIT_SAMPLES = 4001
 # The slope is reduced by this fraction below the grid minimum so that the line stays inside the
 # exact curve between grid points too.
 _LINEAR_FIT_MARGIN = 2e-3
+# Grid and fan of candidate slopes of the braking line (only used if braking torque falls off).
+_BRAKING_FIT_SAMPLES = 1001
+_BRAKING_FIT_SLOPES = 65
 
 
 def _frozen(values):
@@ -79,17 +84,20 @@ class LinearTorqueSpeedLimits:
     """Linear approximation of each joint's torque-speed curve, for the planner.
 
     For joint j, with torque tau and joint velocity qd (joint side, N m and rad/s), the linear model
-    allows
+    allows the intersection of three bands (six linear inequalities):
 
-        |tau| <= peak_torque[j]                               (current / gearbox limit)
-        |tau + slope[j] * qd| <= intercept[j]                 (back-EMF limit, both directions)
+        |tau| <= peak_torque[j]                                    (current / gearbox limit)
+        |tau + slope[j] qd| <= intercept[j]                        (motoring, back-EMF)
+        |tau - braking_slope[j] qd| <= braking_intercept[j]        (braking)
 
-    i.e. tau <= intercept - slope * qd (motoring towards positive qd) and tau >= -intercept -
-    slope * qd (motoring towards negative qd). The line passes through zero torque at the no-load
-    speed, ``intercept = slope * no_load_speed``, and meets the peak torque at ``knee_speed``. The
-    slope is the steepest for which the line stays inside the exact curve, so the linear interval
-    is contained in the exact interval of ``ActuatorModel.torque_limits`` for |qd| <= no-load speed
-    at ``bus_voltage``. Above the no-load speed it is not meant to be used.
+    The motoring band is tau <= intercept - slope qd when moving towards positive qd and tau >=
+    -intercept - slope qd towards negative qd: a line from zero torque at the no-load speed
+    (``intercept = slope * no_load_speed``) up to the peak torque at ``knee_speed``, with the
+    steepest slope that keeps it inside the exact curve. The braking band is the same idea for
+    torque against the motion; with the default constants braking torque is at its peak up to the
+    no-load speed, so ``braking_slope`` is 0 and ``braking_intercept`` equals the peak (a repeat of
+    the first band). For |qd| <= no-load speed at ``bus_voltage`` the linear interval is contained
+    in the exact interval of ``ActuatorModel.torque_limits``; above it, it is not meant to be used.
     """
 
     joint_names: tuple
@@ -97,32 +105,37 @@ class LinearTorqueSpeedLimits:
     peak_torque: np.ndarray
     slope: np.ndarray
     intercept: np.ndarray
+    braking_slope: np.ndarray
+    braking_intercept: np.ndarray
     no_load_speed: np.ndarray
     knee_speed: np.ndarray
 
     def interval(self, joint_velocity):
         """(tau_min, tau_max) the linear model allows at ``joint_velocity`` (..., 16)."""
-        back_emf_term = self.slope * np.asarray(joint_velocity, dtype=float)
-        tau_max = np.minimum(self.peak_torque, self.intercept - back_emf_term)
-        tau_min = np.maximum(-self.peak_torque, -self.intercept - back_emf_term)
+        velocity = np.asarray(joint_velocity, dtype=float)
+        motoring = self.slope * velocity
+        braking = self.braking_slope * velocity
+        tau_max = np.minimum(np.minimum(self.peak_torque, self.intercept - motoring),
+                             self.braking_intercept + braking)
+        tau_min = np.maximum(np.maximum(-self.peak_torque, -self.intercept - motoring),
+                             -self.braking_intercept + braking)
         return tau_min, tau_max
 
     def as_inequalities(self):
-        """The four inequalities per joint as ``coefficients[j] @ (tau_j, qd_j) <= bounds[j]``.
+        """The six inequalities per joint as ``coefficients[j] @ (tau_j, qd_j) <= bounds[j]``.
 
-        Returns ``coefficients`` of shape (16, 4, 2) and ``bounds`` of shape (16, 4); the rows are
-        tau <= peak, -tau <= peak, tau + slope qd <= intercept, -tau - slope qd <= intercept.
+        Returns ``coefficients`` of shape (16, 6, 2) and ``bounds`` of shape (16, 6); the rows
+        are tau <= peak, -tau <= peak, tau + slope qd <= intercept, -tau - slope qd <= intercept,
+        tau - braking_slope qd <= braking_intercept, -tau + braking_slope qd <= braking_intercept.
         """
-        count = len(self.joint_names)
-        coefficients = np.zeros((count, 4, 2))
-        coefficients[:, 0, 0] = 1.0
-        coefficients[:, 1, 0] = -1.0
-        coefficients[:, 2, 0] = 1.0
-        coefficients[:, 2, 1] = self.slope
-        coefficients[:, 3, 0] = -1.0
-        coefficients[:, 3, 1] = -self.slope
-        bounds = np.stack([self.peak_torque, self.peak_torque, self.intercept, self.intercept],
-                          axis=1)
+        ones = np.ones(len(self.joint_names))
+        tau_coefficient = np.stack([ones, -ones, ones, -ones, ones, -ones], axis=1)
+        velocity_coefficient = np.stack(
+            [0.0 * ones, 0.0 * ones, self.slope, -self.slope, -self.braking_slope,
+             self.braking_slope], axis=1)
+        coefficients = np.stack([tau_coefficient, velocity_coefficient], axis=2)
+        bounds = np.stack([self.peak_torque, self.peak_torque, self.intercept, self.intercept,
+                           self.braking_intercept, self.braking_intercept], axis=1)
         return coefficients, bounds
 
 
@@ -137,6 +150,9 @@ class ActuatorModel:
 
     def __init__(self, config):
         """Build from a validated ``ActuatorConfig`` (see ``from_config`` for a raw mapping)."""
+        if not isinstance(config, ActuatorConfig):
+            raise TypeError('ActuatorModel() takes an ActuatorConfig; use '
+                            'ActuatorModel.from_config() for a mapping or from_yaml() for a file')
         self._config = config
         joints = config.joints
         modules = [config.modules[joint.module] for joint in joints]
@@ -429,33 +445,74 @@ class ActuatorModel:
     def linear_torque_speed_limits(self, bus_voltage=None):
         """LinearTorqueSpeedLimits at ``bus_voltage`` (default: nominal), for the planner.
 
-        The line runs from zero torque at the no-load speed with the steepest slope that keeps it
-        below the exact curve between the knee and the no-load speed (found on a dense grid, then
-        reduced by a small margin), so the linear interval lies inside the exact one.
+        Motoring: the line runs from zero torque at the no-load speed with the steepest slope that
+        keeps it below the exact curve between the knee and the no-load speed. Braking: if the
+        exact braking torque falls below the peak before the no-load speed (not with the default
+        constants), a line fitted as in ``_fit_braking_line``. Both are found on dense grids and
+        then moved inwards by a small margin, so the linear interval lies inside the exact one
+        for |qd| <= no-load speed.
         """
         voltage = float(self._nominal_bus_voltage if bus_voltage is None else bus_voltage)
         no_load = self.no_load_speed(voltage)
         knee = self.knee_speed(voltage)
-        # Samples from the knee up to (not including) the no-load speed, shape (samples, 16).
+        # The exact torque at standstill: the peak unless the bus is too low for the peak current.
+        peak = self.torque_limits(self._zeros[:self._count], voltage)[1]
+
+        # Motoring: samples from the knee up to (not including) the no-load speed, (samples, 16).
         fraction = np.linspace(0.0, 1.0, _LINEAR_FIT_SAMPLES)[:-1, None]
         speeds = knee + (no_load - knee) * fraction
         _, tau_max = self.torque_limits(speeds, voltage)
         ratio = np.min(tau_max / (no_load - speeds), axis=0)
         slope = np.maximum(ratio * (1.0 - _LINEAR_FIT_MARGIN), 0.0)
-        peak = self._peak_torque
         intercept = slope * no_load
-        knee_linear = np.where(slope > 0.0, no_load - peak / np.where(slope > 0, slope, 1.0),
-                               0.0)
+        safe_slope = np.where(slope > 0.0, slope, 1.0)
+        knee_linear = np.where(slope > 0.0, np.maximum(no_load - peak / safe_slope, 0.0), 0.0)
+
+        braking_slope, braking_intercept = self._fit_braking_line(voltage, no_load, peak)
         return LinearTorqueSpeedLimits(
             joint_names=self._joint_names,
             bus_voltage=voltage,
             peak_torque=_frozen(peak),
             slope=_frozen(slope),
             intercept=_frozen(intercept),
+            braking_slope=_frozen(braking_slope),
+            braking_intercept=_frozen(braking_intercept),
             no_load_speed=_frozen(no_load),
-            knee_speed=_frozen(np.maximum(knee_linear, 0.0)),
+            knee_speed=_frozen(knee_linear),
         )
 
+    def _fit_braking_line(self, voltage, no_load, peak):
+        """(braking_slope, braking_intercept) of LinearTorqueSpeedLimits (see there).
+
+        Braking at positive speed is the lower bound. Where it stays at -peak up to the no-load
+        speed, the band is |tau| <= peak (slope 0). Elsewhere, for each of a fan of slopes the
+        line is raised just enough to lie above the exact lower bound on a grid, and the slope
+        whose line gives away the least torque is kept; that works for a convex as well as a
+        concave curve.
+        """
+        speeds = no_load * np.linspace(0.0, 1.0, _BRAKING_FIT_SAMPLES)[:, None]
+        tau_min, _ = self.torque_limits(speeds, voltage)
+        departed = tau_min > -peak * (1.0 - 1e-9)
+        falls_off = departed.any(axis=0)
+        if not falls_off.any():
+            return np.zeros(self._count), peak.copy()
+        # Steepest useful slope: from the last sample still at -peak through the worst sample.
+        anchor_index = np.maximum(np.argmax(departed, axis=0) - 1, 0)
+        anchor = speeds[anchor_index, np.arange(self._count)]
+        beyond = speeds > anchor
+        steepest = np.max(np.where(beyond, (tau_min + peak)
+                                   / np.where(beyond, speeds - anchor, 1.0), 0.0), axis=0)
+        slopes = np.linspace(0.0, 1.0, _BRAKING_FIT_SLOPES)[:, None] * steepest  # (K, 16)
+        # Line offset + slope qd above tau_min at every sample that has left -peak.
+        excess = np.where(departed, tau_min - slopes[:, None, :] * speeds, -np.inf)
+        offset = excess.max(axis=1) + _LINEAR_FIT_MARGIN * peak
+        line = np.maximum(offset[:, None, :] + slopes[:, None, :] * speeds, -peak)
+        best = np.argmin((line - tau_min).sum(axis=1), axis=0)
+        columns = np.arange(self._count)
+        braking_slope = np.where(falls_off, slopes[best, columns], 0.0)
+        braking_intercept = np.where(falls_off, -offset[best, columns], peak)
+        return braking_slope, braking_intercept
+
     def linear_limit_interval(self, joint_velocity):
-        """(tau_min, tau_max) of the linear model at the nominal bus (see LinearTorqueSpeedLimits)."""
+        """(tau_min, tau_max) of the linear model at the nominal bus (LinearTorqueSpeedLimits)."""
         return self._nominal_linear_limits.interval(joint_velocity)

@@ -52,3 +52,29 @@ def clock_qos():
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def spin_node(node, executor_kind='single'):
+    """Spin a node until shutdown with the chosen executor.
+
+    'single' and 'multi' are the classic executors (the planner and the phase manager use
+    'multi' for their callback groups). 'events' is rclpy's experimental EventsExecutor: much
+    cheaper per message, but with the Jazzy 7.1.6 wheel its timers never fired here and the
+    process ignored SIGTERM, so no node uses it (kept selectable for later wheels).
+    """
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    if executor_kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    elif executor_kind == 'multi':
+        executor = MultiThreadedExecutor()
+    elif executor_kind == 'single':
+        executor = SingleThreadedExecutor()
+    else:
+        raise ValueError(f'unknown executor {executor_kind!r}')
+    executor.add_node(node)
+    try:
+        executor.spin()
+    finally:
+        executor.remove_node(node)

@@ -57,11 +57,6 @@ class MpcConfig:
             _require_finite(self, name, lower_inclusive=0.0)
         _require_finite(self, 'pitch_limit', lower_exclusive=0.0)
         _require(self.pitch_limit < math.pi / 2, 'pitch_limit', self.pitch_limit, '< pi/2')
-        # The fallback shifts the last solution by whole steps per call, and the warm start
-        # likewise: the MPC must run once per step or once every few steps.
-        steps_per_call = 1.0 / (self.rate_hz * self.dt)
-        _require(round(steps_per_call) >= 1 and abs(steps_per_call - round(steps_per_call))
-                 < 1e-6, 'rate_hz', self.rate_hz, f'1 / (k dt) for an integer k >= 1 (dt {self.dt})')
         _require(self.f_z_min <= self.f_z_max, 'f_z_min', self.f_z_min,
                  f'<= f_z_max = {self.f_z_max}')
         q_diag = tuple(float(value) for value in self.q_diag)

@@ -65,7 +65,7 @@ def main(args=None):
     rclpy.init(args=args)
     node = PdStandNode()
     try:
-        rclpy.spin(node)
+        graph.spin_node(node, 'single')
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

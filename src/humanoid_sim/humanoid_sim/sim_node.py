@@ -307,7 +307,7 @@ def main(args=None):
     node = None
     try:
         node = SimNode()
-        rclpy.spin(node)
+        graph.spin_node(node, 'single')
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 
 
-class QpFailure(RuntimeError):
+class QpError(RuntimeError):
     """The reaction-force QP has no acceptable solution."""
 
 
@@ -66,13 +66,13 @@ class ReactionForceQp:
 
         mass_fb: A_fb (6 x 6); jc_fb_t: S_fb J_cᵀ (6 x 3nc); residual: r (6);
         f_ref (3nc); q1 (3nc) and q2 (6): diagonals of Q₁, Q₂ (> 0).
-        Raises QpFailure when the cone cannot be met (OSQP not solved or the solution outside
+        Raises QpError when the cone cannot be met (OSQP not solved or the solution outside
         the cone by more than 1e-3 N).
         """
         nf = jc_fb_t.shape[1]
         chol, info = lapack.dpotrf(mass_fb, lower=1)
         if info != 0:
-            raise QpFailure(f'floating-base mass matrix not positive definite (info {info})')
+            raise QpError(f'floating-base mass matrix not positive definite (info {info})')
         g_mat = lapack.dpotrs(chol, jc_fb_t, lower=1)[0]
         d_vec = lapack.dpotrs(chol, residual, lower=1)[0]
         if nf == 0:
@@ -87,7 +87,7 @@ class ReactionForceQp:
         self.last_iterations = 0
         chol_h, info = lapack.dpotrf(hess, lower=1)
         if info != 0:
-            raise QpFailure('QP Hessian not positive definite (check Q1 > 0)')
+            raise QpError('QP Hessian not positive definite (check Q1 > 0)')
         delta_f = -lapack.dpotrs(chol_h, grad, lower=1)[0]
         if np.max(cone @ delta_f - upper) > self.tolerance:
             delta_f = self._solve_osqp(num_contacts, hess, grad, cone, upper)
@@ -124,8 +124,8 @@ class ReactionForceQp:
         self.last_iterations = int(result.info.iter)
         accepted = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         if status not in accepted or result.x is None or not np.all(np.isfinite(result.x)):
-            raise QpFailure(f'OSQP status {result.info.status}')
+            raise QpError(f'OSQP status {result.info.status}')
         violation = float(np.max(cone @ result.x - upper))
         if violation > 1e-3:
-            raise QpFailure(f'QP solution outside the friction cone by {violation:.2e} N')
+            raise QpError(f'QP solution outside the friction cone by {violation:.2e} N')
         return np.array(result.x)

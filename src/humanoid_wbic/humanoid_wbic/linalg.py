@@ -53,8 +53,20 @@ def filtered_inverse(gram, eps):
     w, u, info = lapack.dsyevd(gram, compute_v=1, lower=0)
     if info != 0 or not np.all(np.isfinite(w)):
         raise np.linalg.LinAlgError(f'eigen-decomposition failed (info {info})')
-    inv = np.where(w >= eps, 1.0 / np.maximum(w, eps), np.maximum(w, 0.0) / (eps * eps))
+    w = np.maximum(w, 0.0)
+    inv = w / np.maximum(w * w, eps * eps)    # 1/w above eps, w/eps² below
     return (u * inv) @ u.T
+
+
+def damped_solve(gram, rhs, damping):
+    """(S + damping I)⁻¹ rhs by Cholesky: plain damped least squares (used for the last task,
+    whose own projector is never used; see wbic.py)."""
+    if gram.shape[0] == 0:
+        return np.zeros(rhs.shape)
+    chol, info = lapack.dpotrf(gram + damping * np.eye(gram.shape[0]), lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'damped Gram matrix not positive definite (info {info})')
+    return lapack.dpotrs(chol, rhs, lower=1)[0]
 
 
 def pseudo_inverse(jac, eps):

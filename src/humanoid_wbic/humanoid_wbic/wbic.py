@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from humanoid_wbic.force_qp import ReactionForceQp
-from humanoid_wbic.linalg import dynamically_consistent_inverse, pseudo_inverse
+from humanoid_wbic.linalg import damped_solve, dynamically_consistent_inverse, pseudo_inverse
 
 NUM_BASE_DOF = 6
 
@@ -35,8 +35,8 @@ class WbicSettings:
     mu, fz_min, fz_max: the friction pyramid and normal-force bounds per contact point (N).
     """
 
-    pinv_eps_kinematic: float = 1e-6
-    pinv_eps_dynamic: float = 1e-6
+    pinv_eps_kinematic: float = 1e-4
+    pinv_eps_dynamic: float = 1e-4
     mu: float = 0.6
     fz_min: float = 0.0
     fz_max: float = 400.0
@@ -67,6 +67,9 @@ class WbicResult:
     delta_fb: np.ndarray
     used_osqp: bool = False
     task_names: tuple = field(default_factory=tuple)
+    # (Δq_i, q̇_i, q̈_i) after the contact constraint (i = 0) and after each task i = 1..n:
+    # what the priority tests look at.
+    history: list = field(default_factory=list)
 
 
 class WbicSolver:
@@ -76,6 +79,23 @@ class WbicSolver:
         self.settings = settings or WbicSettings()
         self.qp = ReactionForceQp(self.settings.mu, self.settings.fz_min, self.settings.fz_max)
 
+    def _last_task(self, task, null_kin, null_dyn, minv, delta_q, qdot, qdd):
+        """The lowest-priority task: the same recursion, but its own projector is never needed,
+        so only vectors are formed, with plain damped least squares (λ² = eps) instead of the
+        eigenvalue filter. Its contribution J_preᵀ(·) lies in the range of N_{n−1} either way,
+        so the tasks above it stay undisturbed exactly as with the filtered inverse."""
+        jac = task.jacobian
+        jac_pre = jac @ null_kin
+        rhs = np.column_stack([task.position_error - jac @ delta_q,
+                               task.velocity_desired - jac @ qdot])
+        sol = jac_pre.T @ damped_solve(jac_pre @ jac_pre.T, rhs,
+                                       self.settings.pinv_eps_kinematic)
+        jac_pre_dyn = jac @ null_dyn
+        jm = jac_pre_dyn @ minv
+        acc = task.acceleration_command - task.drift - jac @ qdd
+        qdd = qdd + jm.T @ damped_solve(jm @ jac_pre_dyn.T, acc, self.settings.pinv_eps_dynamic)
+        return delta_q + sol[:, 0], qdot + sol[:, 1], qdd
+
     def solve(self, dyn, contact_indices, tasks, f_ref=None, q1=1.0, q2=1.0):
         """Run the WBIC at the state held by dyn.
 
@@ -83,7 +103,7 @@ class WbicSolver:
         tasks: Task objects in priority order; each is updated here (set references first).
         f_ref: (n_c, 3) reference reaction forces (world, N); None = zero.
         q1: diagonal weight(s) on δ_f (scalar or 3 n_c); q2: on δ_fb (scalar or 6).
-        Raises force_qp.QpFailure when the QP fails; ValueError on bad inputs.
+        Raises force_qp.QpError when the QP fails; ValueError on bad inputs.
         """
         eps_k, eps_d = self.settings.pinv_eps_kinematic, self.settings.pinv_eps_dynamic
         contact_indices = tuple(int(i) for i in contact_indices)
@@ -113,10 +133,16 @@ class WbicSolver:
         # 2. Prioritised tasks.
         delta_q = np.zeros(nv)
         qdot = np.zeros(nv)
+        history = [(delta_q, qdot, qdd)]
         last = len(tasks) - 1
         for index, task in enumerate(tasks):
             task.update(dyn)
             jac = task.jacobian
+            if index == last:
+                delta_q, qdot, qdd = self._last_task(task, null_kin, null_dyn, minv,
+                                                     delta_q, qdot, qdd)
+                history.append((delta_q, qdot, qdd))
+                break
             jac_pre = jac @ null_kin
             jpinv = pseudo_inverse(jac_pre, eps_k)
             delta_q = delta_q + jpinv @ (task.position_error - jac @ delta_q)
@@ -124,9 +150,9 @@ class WbicSolver:
             jac_pre_dyn = jac @ null_dyn
             jbar = dynamically_consistent_inverse(jac_pre_dyn, minv, eps_d)
             qdd = qdd + jbar @ (task.acceleration_command - task.drift - jac @ qdd)
-            if index != last:
-                null_kin = null_kin @ (eye - jpinv @ jac_pre)
-                null_dyn = null_dyn @ (eye - jbar @ jac_pre_dyn)
+            null_kin = null_kin @ (eye - jpinv @ jac_pre)
+            null_dyn = null_dyn @ (eye - jbar @ jac_pre_dyn)
+            history.append((delta_q, qdot, qdd))
 
         # 3. Reaction-force QP (δ_fb eliminated through the 6 floating-base equations).
         mass = dyn.mass_matrix
@@ -146,4 +172,4 @@ class WbicSolver:
             qd_des=qdot[NUM_BASE_DOF:].copy(), delta_q=delta_q, qdot_cmd=qdot, qddot_cmd=qdd,
             qddot=qdd_final, contact_indices=contact_indices, reaction_force=f_r.reshape(nc, 3),
             delta_f=delta_f, delta_fb=delta_fb, used_osqp=self.qp.last_used_osqp,
-            task_names=tuple(task.name for task in tasks))
+            task_names=tuple(task.name for task in tasks), history=history)

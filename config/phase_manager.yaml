@@ -1,0 +1,36 @@
+# Contact-phase state machine (humanoid_wbic.phase_manager_node, phase_machine.py).
+# Units: s, m, rad, N, m/s, rad/s.
+phase_manager_node:
+  ros__parameters:
+    # A RobotState older than 20 ms of sim time (10 control ticks) is stale -> DAMPING.
+    stale_state_s: 0.02
+    # Lift-off: FLIGHT when all four sensors open, or once the plan's lift-off time has passed
+    # and every touch sensor reads below liftoff_force_n (a sensor stuck closed). Still loaded
+    # liftoff_late_s after the planned lift-off: the jump failed -> STAND, ABORTED.
+    liftoff_force_n: 5.0
+    liftoff_late_s: 0.15
+    # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
+    flight_timeout_s: 0.5
+    # Touchdown: the paper waits for full contact; we also start LANDING after >= 2 contacts
+    # have been closed for 20 ms (10 ticks), so a late heel does not leave the robot landing
+    # on joint PD alone.
+    landing_min_contacts: 2
+    landing_partial_s: 0.02
+    # Landing needs the MPC: no solution for 2.5 MPC periods -> DAMPING.
+    mpc_timeout_s: 0.25
+    # Settled: all four contacts, base slower than 0.1 m/s and 0.3 rad/s for 0.5 s -> STAND.
+    settle_time_s: 0.5
+    settle_linear_speed: 0.1
+    settle_angular_speed: 0.3
+    landing_time_limit_s: 4.0
+    # FALLEN: a non-foot body touches, the torso tilts more than 1 rad (57 deg; the MPC limits
+    # landing pitch to 0.8 rad) outside take-off and flight, or the base is below 0.3 m (the
+    # stand is 0.61 m, a deep landing crouch ~0.45 m).
+    fallen_tilt_rad: 1.0
+    fallen_height_m: 0.3
+    # Height of the surface the robot starts on (platform scene: 0.4).
+    surface_height: 0.0
+    plan_time_limit_s: 0.0       # 0 = the planner's default
+    plan_publish_wait_s: 0.05    # sim time for the WBIC to receive a freshly published plan
+    feedback_period_s: 0.05
+    watchdog_period_s: 0.01

@@ -1,0 +1,135 @@
+# Whole-body impulse control (humanoid_wbic.wbic_node), Section III-C of the paper and Kim et al.
+# 2019. Read by the node as a ROS parameter file and by humanoid_wbic.config.load_config_file.
+# Units: N, m, rad, s, kg. Joint arrays in the project order (humanoid_description.joints):
+#   l_hip_yaw l_hip_abad l_hip_pitch l_knee l_ankle l_sh_pitch l_sh_abad l_elbow, then right.
+wbic_node:
+  ros__parameters:
+    # Filtered inverses (humanoid_wbic/linalg.py): eigenvalues of J Jᵀ / J A⁻¹ Jᵀ above eps are
+    # inverted exactly, below it the gain ramps to zero (variable-damping least squares).
+    # 1e-4 = singular value 0.01: a task direction that needs > 100 rad per unit of task error
+    # is filtered. 1e-6 let the CoM task under the centroidal task (σ ~ 1e-3 in x, y) command
+    # 50 rad of Δq in the unit tests.
+    pinv_eps_kinematic: 1.0e-4
+    pinv_eps_dynamic: 1.0e-4
+    # Friction pyramid per contact point. 0.6 as the MPC (config/mpc.yaml): the pyramid's
+    # corners stay inside the sim's cone of 0.8.
+    mu: 0.6
+    fz_min: 0.0
+    # 400 N per point: above the MPC's 300 N so the WBIC can add feedback on top of an MPC
+    # force at its bound; the knee limit (136 N m) is the real bound and the sim clips to it.
+    fz_max: 400.0
+    # Safety: a state older than 20 ms of sim time (10 ticks) is stale -> damping.
+    stale_state_s: 0.02
+    # Landing: an MPC solution older than 2.5 MPC periods is dead -> damping; for the first
+    # 50 ms of landing (the MPC's first solve after touchdown) weight-split forces are used.
+    mpc_max_age_s: 0.25
+    mpc_grace_s: 0.05
+    # |q_des - q| per joint is clipped to this (rad): a bad task cannot slam a joint.
+    max_delta_q: 0.5
+    # Damping mode (FALLEN, DAMPING, every failure): tau = -kd qd. About 5 % of the joint's
+    # torque limit per rad/s: stops a 2 rad/s swing without locking the joint.
+    damping_kd: [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0]
+
+    # Flight: joint PD to the planner's flight posture only (the paper). Leg gains give a
+    # ~15 Hz joint loop with the reflected inertia (knee 0.08 kg m² + shank); kd ~ critical.
+    flight:
+      joint_kp: [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0,
+                 40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0]
+      joint_kd: [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8, 1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8]
+
+    # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
+    # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on
+    # top of tau_ff; low, because tau_ff does the work), and the QP weights Q1 (on δ_f, per N²)
+    # and Q2 (on δ_fb, per (m/s²)² or (rad/s²)²).
+    stand:
+      # No centroidal task in stand: with both feet down and the body orientation held, a
+      # sideways CoM motion makes centroidal angular momentum only the light arms could cancel
+      # (σ ~ 1e-3), so a CM task above the CoM would block balance.
+      tasks: [body_orientation, com_position, joint_posture]
+      # Body: 100 / 20 -> 1.6 Hz, damping ratio 1. Yaw softer (no gravity torque to fight).
+      body_orientation:
+        kp: [100.0, 100.0, 50.0]
+        kd: [20.0, 20.0, 14.0]
+      centroidal_momentum:
+        kd: [10.0, 10.0, 10.0]
+      # CoM: 60 / 15 sideways (1.2 Hz, ζ ~ 1); z stiffer (100 / 20) to hold the height.
+      com_position:
+        kp: [60.0, 60.0, 100.0]
+        kd: [15.0, 15.0, 20.0]
+      foot_position:
+        kp: [100.0, 100.0, 100.0]
+        kd: [20.0, 20.0, 20.0]
+      joint_posture:
+        kp: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0,
+             50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+        kd: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+             10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      joint_kp: [20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0,
+                 20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0]
+      joint_kd: [1.0, 1.0, 1.5, 1.5, 1.0, 0.5, 0.5, 0.5, 1.0, 1.0, 1.5, 1.5, 1.0, 0.5, 0.5, 0.5]
+      # f_ref in stand is only the weight split evenly: trust it little (Q1 0.01) and keep the
+      # commanded floating-base acceleration (Q2 1000): 21 N of sideways force costs 4.4, a
+      # 0.1 m/s² CoM-acceleration error 10. With Q1 1, Q2 100 the QP dropped the CoM command
+      # and a 5 N s push toppled the robot (closed-loop check with the MuJoCo simulator).
+      force_weight: 0.01
+      floating_base_weight: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+      # Slow crouch-and-rise: CoM height offset (m, from the nominal stand) that the reference
+      # moves to at com_height_rate (m/s); com_offset_x shifts the CoM target forward (m).
+      com_height: 0.0
+      com_height_rate: 0.05
+      com_offset_x: 0.0
+
+    takeoff:
+      # The paper's order: body orientation, centroidal momentum (ω_G tracking only), CoM,
+      # posture. Arm motion against the body rotation comes from the posture being projected
+      # into the CM task's null space.
+      tasks: [body_orientation, centroidal_momentum, com_position, joint_posture]
+      body_orientation:
+        kp: [150.0, 150.0, 100.0]
+        kd: [25.0, 25.0, 20.0]
+      centroidal_momentum:
+        kd: [10.0, 10.0, 10.0]
+      com_position:
+        kp: [100.0, 100.0, 100.0]
+        kd: [20.0, 20.0, 20.0]
+      foot_position:
+        kp: [100.0, 100.0, 100.0]
+        kd: [20.0, 20.0, 20.0]
+      joint_posture:
+        kp: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0,
+             50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+        kd: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+             10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      joint_kp: [20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0,
+                 20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0]
+      joint_kd: [1.0, 1.0, 1.5, 1.5, 1.0, 0.5, 0.5, 0.5, 1.0, 1.0, 1.5, 1.5, 1.0, 0.5, 0.5, 0.5]
+      # The plan's forces are dynamically consistent with its motion: track them (Q1 0.1) but
+      # let the WBIC's feedback move them (Q2 100: 10 N <-> 0.3 m/s²).
+      force_weight: 0.1
+      floating_base_weight: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+
+    landing:
+      tasks: [body_orientation, centroidal_momentum, com_position, joint_posture]
+      body_orientation:
+        kp: [100.0, 100.0, 50.0]
+        kd: [20.0, 20.0, 14.0]
+      centroidal_momentum:
+        kd: [10.0, 10.0, 10.0]
+      com_position:
+        kp: [60.0, 60.0, 60.0]
+        kd: [15.0, 15.0, 15.0]
+      foot_position:
+        kp: [100.0, 100.0, 100.0]
+        kd: [20.0, 20.0, 20.0]
+      joint_posture:
+        kp: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0,
+             50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+        kd: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+             10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      joint_kp: [20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0,
+                 20.0, 20.0, 30.0, 30.0, 20.0, 10.0, 10.0, 10.0]
+      joint_kd: [1.5, 1.5, 2.0, 2.0, 1.5, 0.5, 0.5, 0.5, 1.5, 1.5, 2.0, 2.0, 1.5, 0.5, 0.5, 0.5]
+      # Landing tracks the MPC's forces (the paper): Q1 1 so the 1.5 s-horizon plan of the MPC
+      # dominates; Q2 10 lets the floating-base acceleration give way to those forces.
+      force_weight: 1.0
+      floating_base_weight: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]

@@ -1,0 +1,283 @@
+"""The motion selector's library: motions, their parameters, schedules and terminal sets (no ROS).
+
+``MotionLibrary.from_yaml(config/motions.yaml)`` validates the file once; ``library.task(name,
+parameter_names, parameter_values)`` checks a request (unknown motion, unknown or repeated
+parameter, lengths that differ, NaN, a value out of its documented range: ValueError with a
+message that says what is wrong) and returns a ``MotionTask``: everything the reference builder
+and the optimiser need, with the contact schedule fixed in advance.
+"""
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from humanoid_description.model import SCENES, scene_surface_height, table_front_edge
+
+from humanoid_planner.kinematics import SEQUENCES
+
+MOTIONS_FILE = 'motions.yaml'
+PLATFORM_BACK_EDGE = -0.12  # m: x of the platform's back edge (humanoid_description scene)
+SETTABLE = ('rotation', 'flight_duration', 'distance_x', 'distance_y', 'scene_height')
+_MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rotation',
+                'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
+                'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
+                'parameters')
+_TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'feet_under_com',
+                  'edge_margin')
+
+
+def default_motions_path():
+    """config/motions.yaml: $HUMANOID_CONFIG_DIR, else the first config/ above this file."""
+    env_dir = os.environ.get('HUMANOID_CONFIG_DIR')
+    if env_dir and (Path(env_dir) / MOTIONS_FILE).is_file():
+        return Path(env_dir) / MOTIONS_FILE
+    for directory in Path(__file__).resolve().parents:
+        candidate = directory / 'config' / MOTIONS_FILE
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f'no config/{MOTIONS_FILE} found above {__file__}')
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One request parameter of a motion and its documented range."""
+
+    name: str
+    default: float
+    minimum: float
+    maximum: float
+    unit: str
+    sets: str
+    doc: str = ''
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    """One motion of motions.yaml (validated)."""
+
+    name: str
+    scene: str
+    sequence: str
+    stance_duration: float
+    flight_duration: float
+    rotation: float
+    displacement: tuple
+    displacement_tolerance: tuple
+    liftoff_rotation_fraction: float
+    crouch_flexion: float
+    liftoff_flexion: float
+    tuck_flexion: float
+    landing_flexion: float
+    parameters: dict
+
+
+@dataclass(frozen=True)
+class MotionTask:
+    """A resolved request: schedule, terminal set and the values the reference needs.
+
+    Knots k = 0..n_knots-1 at t_k = k dt. Knot 0 is the standing start at rest; knots
+    0..n_stance are in stance (all four contacts fixed), knots n_stance+1..n_knots-1 in flight;
+    the last knot is the touchdown, where the terminal set holds. Lift-off is at
+    t = n_stance dt, touchdown at (n_knots - 1) dt.
+    """
+
+    motion: str
+    scene: str
+    scene_height: float
+    start_surface: float
+    landing_surface: float
+    sequence: str
+    dt: float
+    n_stance: int
+    n_flight: int
+    rotation: float
+    displacement: tuple
+    displacement_tolerance: tuple
+    rotation_tolerance: float
+    secondary_angle_tolerance: float
+    feet_under_com: float
+    liftoff_rotation_fraction: float
+    flexion: dict
+    box_edge: float = 0.0          # x of the box edge the flight must clear (0 if none)
+    box_height: float = 0.0        # height of that box (0: flat ground everywhere)
+    landing_x_min: float = -math.inf
+    landing_x_max: float = math.inf
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def n_knots(self):
+        return self.n_stance + self.n_flight + 1
+
+    @property
+    def liftoff_time(self):
+        return self.n_stance * self.dt
+
+    @property
+    def touchdown_time(self):
+        return (self.n_knots - 1) * self.dt
+
+    @property
+    def main_axis(self):
+        return self.sequence[0]
+
+    def key(self):
+        """Hashable identity of the request (cache key with the mode)."""
+        return (self.motion, tuple(sorted(self.parameters.items())))
+
+
+def _number(raw, key, where, low=-math.inf, high=math.inf):
+    value = raw.get(key) if isinstance(raw, dict) else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f'{where}.{key} must be a number, got {value!r}')
+    value = float(value)
+    if not (math.isfinite(value) and low <= value <= high):
+        raise ValueError(f'{where}.{key} = {value} outside [{low}, {high}]')
+    return value
+
+
+def _pair(raw, key, where):
+    value = raw.get(key)
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)):
+        raise ValueError(f'{where}.{key} must be a list of two finite numbers, got {value!r}')
+    return (float(value[0]), float(value[1]))
+
+
+def _parse_parameter(name, raw, where):
+    if not isinstance(raw, dict):
+        raise ValueError(f'{where} must be a mapping')
+    sets = raw.get('sets')
+    if sets not in SETTABLE:
+        raise ValueError(f'{where}.sets must be one of {SETTABLE}, got {sets!r}')
+    low = _number(raw, 'min', where)
+    high = _number(raw, 'max', where)
+    default = _number(raw, 'default', where, low, high)
+    return ParameterSpec(name=name, default=default, minimum=low, maximum=high,
+                         unit=str(raw.get('unit', '')), sets=sets, doc=str(raw.get('doc', '')))
+
+
+def _parse_motion(name, raw):
+    where = f'motions.{name}'
+    if not isinstance(raw, dict):
+        raise ValueError(f'{where} must be a mapping')
+    missing = [k for k in _MOTION_KEYS if k not in raw]
+    unknown = [k for k in raw if k not in _MOTION_KEYS]
+    if missing or unknown:
+        raise ValueError(f'{where}: missing keys {missing}, unknown keys {unknown}')
+    if raw['scene'] not in SCENES:
+        raise ValueError(f'{where}.scene must be one of {SCENES}')
+    if raw['sequence'] not in SEQUENCES:
+        raise ValueError(f'{where}.sequence must be one of {SEQUENCES}')
+    params = raw['parameters'] or {}
+    if not isinstance(params, dict):
+        raise ValueError(f'{where}.parameters must be a mapping')
+    return MotionSpec(
+        name=name, scene=raw['scene'], sequence=raw['sequence'],
+        stance_duration=_number(raw, 'stance_duration', where, 0.1, 1.5),
+        flight_duration=_number(raw, 'flight_duration', where, 0.1, 1.5),
+        rotation=_number(raw, 'rotation', where, -7.0, 7.0),
+        displacement=_pair(raw, 'displacement', where),
+        displacement_tolerance=_pair(raw, 'displacement_tolerance', where),
+        liftoff_rotation_fraction=_number(raw, 'liftoff_rotation_fraction', where, 0.0, 0.5),
+        crouch_flexion=_number(raw, 'crouch_flexion', where, 0.1, 1.5),
+        liftoff_flexion=_number(raw, 'liftoff_flexion', where, 0.05, 1.5),
+        tuck_flexion=_number(raw, 'tuck_flexion', where, 0.1, 1.5),
+        landing_flexion=_number(raw, 'landing_flexion', where, 0.1, 1.5),
+        parameters={p: _parse_parameter(p, spec, f'{where}.parameters.{p}')
+                    for p, spec in params.items()},
+    )
+
+
+class MotionLibrary:
+    """The validated motion library of motions.yaml."""
+
+    def __init__(self, raw):
+        if not isinstance(raw, dict) or 'motions' not in raw:
+            raise ValueError('motions file must be a mapping with a motions: section')
+        self.dt = _number(raw, 'dt', 'config', 0.005, 0.1)
+        terminal = raw.get('terminal', {})
+        self.terminal = {k: _number(terminal, k, 'terminal', 0.0, 1.0) for k in _TERMINAL_KEYS}
+        self.motions = {str(n): _parse_motion(str(n), m) for n, m in raw['motions'].items()}
+
+    @classmethod
+    def from_yaml(cls, path=None):
+        """Library from a motions.yaml (default: default_motions_path())."""
+        with open(path or default_motions_path(), encoding='utf-8') as stream:
+            return cls(yaml.safe_load(stream))
+
+    def names(self):
+        return tuple(self.motions)
+
+    def spec(self, name):
+        if name not in self.motions:
+            raise ValueError(f'unknown motion {name!r}; motions are {", ".join(self.motions)}')
+        return self.motions[name]
+
+    def check_parameters(self, name, parameter_names=(), parameter_values=()):
+        """Validated {parameter: value} with defaults filled in; ValueError says what is wrong."""
+        spec = self.spec(name)
+        names = list(parameter_names)
+        values = list(parameter_values)
+        if len(names) != len(values):
+            raise ValueError(f'parameter_names has {len(names)} entries but parameter_values has '
+                             f'{len(values)}; they must have the same length')
+        resolved = {p.name: p.default for p in spec.parameters.values()}
+        seen = set()
+        for pname, value in zip(names, values):
+            if pname not in spec.parameters:
+                known = ', '.join(spec.parameters) or 'none'
+                raise ValueError(f'motion {name!r} has no parameter {pname!r} (parameters: '
+                                 f'{known})')
+            if pname in seen:
+                raise ValueError(f'parameter {pname!r} given twice')
+            seen.add(pname)
+            pspec = spec.parameters[pname]
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f'parameter {pname!r} is {value}, not a finite number')
+            if not pspec.minimum <= value <= pspec.maximum:
+                raise ValueError(f'parameter {pname!r} = {value:g} {pspec.unit} outside its '
+                                 f'range [{pspec.minimum:g}, {pspec.maximum:g}] {pspec.unit}')
+            resolved[pname] = value
+        return resolved
+
+    def task(self, name, parameter_names=(), parameter_values=()):
+        """MotionTask of a request (ValueError for a request that cannot be served)."""
+        spec = self.spec(name)
+        params = self.check_parameters(name, parameter_names, parameter_values)
+        values = {'rotation': spec.rotation, 'flight_duration': spec.flight_duration,
+                  'distance_x': spec.displacement[0], 'distance_y': spec.displacement[1],
+                  'scene_height': None}
+        for pname, value in params.items():
+            values[spec.parameters[pname].sets] = value
+        height = scene_surface_height(spec.scene, values['scene_height'])
+        dt = self.dt
+        n_stance = max(2, int(round(spec.stance_duration / dt)))
+        n_flight = max(2, int(round(values['flight_duration'] / dt)))
+        margin = self.terminal['edge_margin']
+        extra = {}
+        start_surface, landing_surface = 0.0, 0.0
+        if spec.scene == 'platform':
+            start_surface = height
+            extra = dict(box_edge=PLATFORM_BACK_EDGE, box_height=height,
+                         landing_x_max=PLATFORM_BACK_EDGE - margin)
+        elif spec.scene == 'table':
+            landing_surface = height
+            extra = dict(box_edge=table_front_edge(), box_height=height,
+                         landing_x_min=table_front_edge() + margin)
+        return MotionTask(
+            motion=name, scene=spec.scene, scene_height=height if spec.scene != 'flat' else 0.0,
+            start_surface=start_surface, landing_surface=landing_surface,
+            sequence=spec.sequence, dt=dt, n_stance=n_stance, n_flight=n_flight,
+            rotation=values['rotation'],
+            displacement=(values['distance_x'], values['distance_y']),
+            displacement_tolerance=spec.displacement_tolerance,
+            rotation_tolerance=self.terminal['rotation_tolerance'],
+            secondary_angle_tolerance=self.terminal['secondary_angle_tolerance'],
+            feet_under_com=self.terminal['feet_under_com'],
+            liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
+            flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
+                     'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},
+            parameters=params, **extra)

@@ -1,0 +1,274 @@
+"""The kino-dynamic trajectory optimisation of eq. (6)-(12), with the AAKD constraint of eq. (14).
+
+One ``KinoDynamicProblem`` is compiled per (orientation sequence, stance knots, flight knots,
+mode); everything that changes between requests (dt, the reference, the weights, the terminal
+set, the surfaces, mu, the torque-speed lines) is an NLP parameter or a bound, so a second
+request of the same shape only re-solves. Per knot, small SX casadi.Functions (expanded) are
+``map``-ped over the knots; IPOPT (MUMPS) gets the exact, sparse Hessian.
+
+Decision variables: the knots k = 1..N of X_k (layout.py); knot 0 is the standing start, a
+parameter (at rest, so its forces affect nothing under backward Euler).
+
+Constraints (every knot unless stated):
+  dynamics   (eq. 9)  rdd - sum f / m - g = 0;  hd - sum (c_i - r) x f_i = 0;  h - A_CAM(q) qd = 0
+  kinematics (eq. 10) r - CoM(q) = 0;  c_i - FK_i(q) = 0
+  continuity          backward Euler: q_k = q_{k-1} + dt qd_k, r, rd (with rdd), h (with hd)
+  friction   (eq. 11) |f_x|, |f_y| <= mu f_z (four-sided pyramid), f_z >= 0 (bounds)
+  stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
+  flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step)
+  joints              URDF position limits, |qd_j| <= no-load speed (bounds)
+  terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
+                      landing surface (past the box edge), mean contact xy under the CoM
+  AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
+                      intercept, tau the partially linearised -S J_c^T f (kinematics.py)
+Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
+documented extra term 'acceleration_smoothing' (||(qd_k - qd_{k-1}) / dt||^2, small weight)
+that keeps the inertial torques eq. (14) neglects small.
+"""
+
+import time
+from dataclasses import dataclass
+
+import casadi as cs
+import numpy as np
+
+from humanoid_planner import layout as L
+from humanoid_planner.kinematics import NC, NJ, leg_joint_order
+
+FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
+CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
+CLEARANCE_OFFSET = 0.02      # m, the box is treated as this much wider (conservative)
+SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
+
+
+@dataclass
+class SolveOutcome:
+    """Raw result of one IPOPT solve."""
+
+    knots: np.ndarray          # (n_knots, NX), forces in N, knot 0 the start
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    objective: float
+    cost_terms: dict
+    max_dynamics_residual: float
+    residuals: dict
+
+
+def _sigmoid(x):
+    return 1.0 / (1.0 + cs.exp(-x))
+
+
+class KinoDynamicProblem:
+    """The NLP of one motion shape (see module doc); build once, solve many times."""
+
+    def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
+                 jit=False):
+        self.kin = kinematics
+        self.n_stance = int(n_stance)
+        self.n_flight = int(n_flight)
+        self.aakd = bool(aakd)
+        self.n_knots = self.n_stance + self.n_flight + 1
+        self.mass = kinematics.mass
+        self.force_scale = FORCE_SCALE_FRACTION * self.mass * L.GRAVITY
+        self._ipopt_options = dict(ipopt_options or {})
+        self._expand = bool(expand)
+        self._jit = bool(jit)
+        start = time.perf_counter()
+        self._build()
+        self.build_time_s = time.perf_counter() - start
+
+    # ---- per-knot casadi.Function factories ---------------------------------------------
+
+    def _unscale(self, x):
+        """NLP knot (forces scaled) -> physical quantities used by the factories."""
+        return x[L.F] * self.force_scale
+
+    def _dynamics_function(self):
+        x = cs.SX.sym('x', L.NX)
+        f = self._unscale(x)
+        q, qd = x[L.Q], x[L.QD]
+        r, h = x[L.R], x[L.H]
+        force_sum = cs.SX.zeros(3)
+        moment = cs.SX.zeros(3)
+        for i in range(NC):
+            fi = f[3 * i:3 * i + 3]
+            force_sum += fi
+            moment += cs.cross(x[L.C][3 * i:3 * i + 3] - r, fi)
+        linear = x[L.RDD] - force_sum / self.mass - cs.DM([0, 0, -L.GRAVITY])
+        angular = x[L.HD] - moment
+        cam = h - self.kin.cam_function()(q, qd)
+        return cs.Function('centroidal_dynamics', [x], [cs.vertcat(linear, angular, cam)],
+                           ['x'], ['residual'])
+
+    def _kinematics_function(self):
+        x = cs.SX.sym('x', L.NX)
+        q = x[L.Q]
+        com = x[L.R] - self.kin.com_function()(q)
+        contacts = x[L.C] - self.kin.contact_function()(q)
+        return cs.Function('kinematic_agreement', [x], [cs.vertcat(com, contacts)], ['x'],
+                           ['residual'])
+
+    @staticmethod
+    def _continuity_function():
+        x = cs.SX.sym('x', L.NX)
+        prev = cs.SX.sym('x_prev', L.NX)
+        dt = cs.SX.sym('dt')
+        res = cs.vertcat(x[L.Q] - prev[L.Q] - dt * x[L.QD],
+                         x[L.R] - prev[L.R] - dt * x[L.RD],
+                         x[L.RD] - prev[L.RD] - dt * x[L.RDD],
+                         x[L.H] - prev[L.H] - dt * x[L.HD])
+        return cs.Function('backward_euler', [x, prev, dt], [res], ['x', 'x_prev', 'dt'],
+                           ['residual'])
+
+    @staticmethod
+    def _friction_function():
+        x = cs.SX.sym('x', L.NX)
+        mu = cs.SX.sym('mu')
+        rows = []
+        for i in range(NC):
+            fx, fy, fz = x[L.F][3 * i], x[L.F][3 * i + 1], x[L.F][3 * i + 2]
+            rows += [fx - mu * fz, -fx - mu * fz, fy - mu * fz, -fy - mu * fz]
+        return cs.Function('friction_pyramid', [x, mu], [cs.vertcat(*rows)], ['x', 'mu'],
+                           ['g_le_0'])
+
+    @staticmethod
+    def _clearance_function():
+        x = cs.SX.sym('x', L.NX)
+        edge = cs.SX.sym('edge')
+        height = cs.SX.sym('height')
+        rows = []
+        for i in range(NC):
+            cx, cz = x[L.C][3 * i], x[L.C][3 * i + 2]
+            ground = height * _sigmoid((cx - edge + CLEARANCE_OFFSET) / CLEARANCE_WIDTH)
+            rows.append(cz - ground)
+        return cs.Function('ground_clearance', [x, edge, height], [cs.vertcat(*rows)],
+                           ['x', 'edge', 'height'], ['g_ge_0'])
+
+    def _torque_function(self):
+        x = cs.SX.sym('x', L.NX)
+        x_ref = cs.SX.sym('x_ref', L.NX)
+        slope = cs.SX.sym('slope', 10)
+        tau = self.kin.approximate_torque_function()(x[L.Q], x_ref[L.Q], self._unscale(x))
+        legs = list(leg_joint_order())
+        qd_legs = cs.vertcat(*[x[L.QD][6 + j] for j in legs])
+        return cs.Function('aakd_torque', [x, x_ref, slope],
+                           [cs.vertcat(tau, tau + slope * qd_legs)],
+                           ['x', 'x_ref', 'slope'], ['tau_and_back_emf'])
+
+    @staticmethod
+    def _cost_function():
+        x = cs.SX.sym('x', L.NX)
+        x_ref = cs.SX.sym('x_ref', L.NX)
+        weight = cs.SX.sym('w', L.NX)
+        err = x - x_ref
+        return cs.Function('tracking_cost', [x, x_ref, weight], [cs.sum1(weight * err * err)],
+                           ['x', 'x_ref', 'w'], ['cost'])
+
+    @staticmethod
+    def _smoothing_function():
+        x = cs.SX.sym('x', L.NX)
+        prev = cs.SX.sym('x_prev', L.NX)
+        dt = cs.SX.sym('dt')
+        weight = cs.SX.sym('w')
+        acc = (x[L.QD] - prev[L.QD]) / dt
+        return cs.Function('acceleration_smoothing', [x, prev, dt, weight],
+                           [weight * cs.sumsqr(acc)], ['x', 'x_prev', 'dt', 'w'], ['cost'])
+
+    # ---- NLP ---------------------------------------------------------------------------
+
+    def _build(self):
+        n = self.n_knots
+        m = n - 1  # decision knots 1..N
+        self.functions = {
+            'dynamics': self._dynamics_function().expand(),
+            'kinematics': self._kinematics_function().expand(),
+            'continuity': self._continuity_function(),
+            'friction': self._friction_function(),
+            'clearance': self._clearance_function(),
+            'cost': self._cost_function(),
+            'smoothing': self._smoothing_function(),
+        }
+        if self.aakd:
+            self.functions['torque'] = self._torque_function().expand()
+        fn = self.functions
+        v = cs.MX.sym('V', L.NX * m)
+        p_x0 = cs.MX.sym('x0', L.NX)
+        p_ref = cs.MX.sym('x_ref', L.NX, n)
+        p_w = cs.MX.sym('w', L.NX, n)
+        p_scalars = cs.MX.sym('scalars', 5)  # dt, mu, box edge, box height, w_smooth
+        p_slope = cs.MX.sym('slope', 10)
+        dt, mu, edge, height, w_smooth = (p_scalars[i] for i in range(5))
+        x = cs.reshape(v, L.NX, m)
+        prev = cs.horzcat(p_x0, x[:, :-1])
+        ns, nf = self.n_stance, self.n_flight
+        groups = [
+            ('dynamics', fn['dynamics'].map(m)(x)),
+            ('kinematics', fn['kinematics'].map(m)(x)),
+            ('continuity', fn['continuity'].map(m)(x, prev, dt)),
+            ('friction', fn['friction'].map(ns)(x[:, :ns], mu)),
+        ]
+        if nf > 1:
+            groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
+                                                                     height)))
+        if self.aakd:
+            groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
+                                                          p_slope)))
+        last = x[:, -1]
+        feet = cs.vertcat(*[sum(last[L.C][3 * i + a] for i in range(NC)) / NC - last[L.R][a]
+                            for a in (0, 1)])
+        groups.append(('feet_under_com', feet))
+        self.groups = []
+        offset = 0
+        for name, expr in groups:
+            size = expr.numel()
+            self.groups.append((name, offset, size))
+            offset += size
+        g = cs.vertcat(*[cs.vec(expr) for _, expr in groups])
+        tracking = cs.sum2(fn['cost'].map(m)(x, p_ref[:, 1:], p_w[:, 1:]))
+        smoothing = cs.sum2(fn['smoothing'].map(m)(x, prev, dt, w_smooth))
+        params = cs.vertcat(p_x0, cs.vec(p_ref), cs.vec(p_w), p_scalars, p_slope)
+        self._n_params = params.numel()
+        nlp = {'x': v, 'p': params, 'f': tracking + smoothing, 'g': g}
+        options = {
+            'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
+            'ipopt.linear_solver': 'mumps', 'ipopt.mu_strategy': 'adaptive',
+            'ipopt.tol': 1e-6, 'ipopt.constr_viol_tol': 1e-6, 'ipopt.max_iter': 1000,
+            'ipopt.nlp_scaling_method': 'gradient-based',
+            'ipopt.bound_relax_factor': 0.0,
+        }
+        options.update({f'ipopt.{k}': val for k, val in self._ipopt_options.items()})
+        options['expand'] = self._expand
+        if self._jit:
+            options.update({'jit': True, 'compiler': 'shell',
+                            'jit_options': {'flags': ['-O1'], 'verbose': False}})
+        self.solver = cs.nlpsol('kinodynamic', 'ipopt', nlp, options)
+        self._cost_terms_fn = cs.Function('cost_parts', [v, params], [tracking, smoothing])
+        self._residual_fn = cs.Function('residuals', [v, params], [g])
+
+    # ---- per-request data ----------------------------------------------------------------
+
+    def _scale_knots(self, knots):
+        out = np.array(knots, dtype=float)
+        out[:, L.F] /= self.force_scale
+        return out
+
+    def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth):
+        """The NLP parameter vector of a request (x0, ref with forces in N)."""
+        refs = self._scale_knots(ref)
+        w = np.array(weights, dtype=float)
+        w[:, L.F] *= self.force_scale ** 2
+        scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth]
+        return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
+                               w.T.ravel(order='F'), scalars, slope])
+
+    def solve(self, params, lbx, ubx, lbg, ubg, guess, time_limit_s):
+        """Run IPOPT; returns (knots 1..N unscaled, stats dict)."""
+        opts_limit = float(time_limit_s)
+        del opts_limit  # the time limit is a solver option, set at construction or via cache
+        start = time.perf_counter()
+        sol = self.solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        elapsed = time.perf_counter() - start
+        stats = self.solver.stats()
+        return sol, stats, elapsed

@@ -1,0 +1,414 @@
+"""The AAKD / KD planner facade: request -> validated task -> reference -> NLP -> checked plan.
+
+ROS-free. ``Planner(settings).plan(motion, mode, names, values)`` returns a MotionPlan (its
+``stats.success`` says whether IPOPT converged); ``Planner.validate`` answers a request it cannot
+serve with ValueError without touching the solver. Problems (compiled NLPs) and plans are cached.
+"""
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS
+
+from humanoid_planner import layout as L
+from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
+from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
+                                         rotation_to_quaternion_xyzw)
+from humanoid_planner.motions import MotionLibrary
+from humanoid_planner.optimizer import SECONDARY_ANGLE_BOUND, KinoDynamicProblem
+from humanoid_planner.plan import MotionPlan, PlanStats
+from humanoid_planner.reference import build_reference, initial_configuration
+
+MODES = ('aakd', 'kd')
+SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
+
+DEFAULT_WEIGHTS = {
+    # eq. (8) weights Q_X, one per block of X_k, in the order of the formulation (layout.py).
+    'base_position': 2.0,
+    'base_orientation': 5.0,
+    'joint_position': 0.5,
+    'base_velocity': 0.01,
+    'base_angular_rate': 0.01,
+    'joint_velocity': 0.002,
+    'com_position': 2.0,
+    'com_velocity': 0.05,
+    'com_acceleration': 1e-4,
+    'cam': 0.01,
+    'cam_rate': 1e-4,
+    'contact_position': 0.0,
+    'contact_force': 2e-6,       # per N^2
+}
+
+
+@dataclass
+class PlannerSettings:
+    """Tunables of the planner (the node declares each as a ROS parameter; planner.yaml)."""
+
+    friction_coefficient: float = 0.7      # mu of the pyramid |f_x|, |f_y| <= mu f_z
+    nominal_bus_voltage: float = 60.0      # V, full battery
+    bus_droop_margin: float = 8.0          # V planned below nominal for the AAKD lines
+    torque_margin: float = 0.9             # AAKD uses this share of the linear limits
+    max_contact_force: float = 600.0       # N, f_z bound per point contact
+    terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
+    acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
+    time_limit_s: float = 30.0             # default IPOPT max_wall_time per solve
+    max_iterations: int = 1000
+    tolerance: float = 1e-6                # IPOPT tol and constr_viol_tol
+    residual_tolerance: float = 1e-5       # a plan's dynamics gap must stay below this
+    cache_size: int = 32
+    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+
+    RANGES = {
+        'friction_coefficient': (0.1, 1.5), 'nominal_bus_voltage': (30.0, 60.0),
+        'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
+        'max_contact_force': (50.0, 5000.0), 'terminal_posture_weight': (0.0, 1e4),
+        'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
+        'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
+        'residual_tolerance': (1e-10, 1e-2), 'cache_size': (0, 1000),
+    }
+
+    def __post_init__(self):
+        self.check()
+
+    def check(self):
+        """ValueError naming the first tunable out of its range."""
+        for name, (low, high) in self.RANGES.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)
+                    and low <= value <= high):
+                raise ValueError(f'{name} = {value!r} outside [{low}, {high}]')
+        unknown = set(self.weights) - set(DEFAULT_WEIGHTS)
+        if unknown:
+            raise ValueError(f'unknown cost weights {sorted(unknown)}')
+        for name, value in self.weights.items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'weight {name} = {value!r} must be finite and >= 0')
+        if self.bus_droop_margin >= self.nominal_bus_voltage:
+            raise ValueError('bus_droop_margin must be below nominal_bus_voltage')
+
+    @property
+    def planned_bus_voltage(self):
+        return self.nominal_bus_voltage - self.bus_droop_margin
+
+    def solver_key(self):
+        """The settings a compiled IPOPT instance depends on (its options)."""
+        return (self.max_iterations, self.tolerance)
+
+    @classmethod
+    def scalar_names(cls):
+        return tuple(f.name for f in fields(cls) if f.name != 'weights')
+
+
+class Planner:
+    """Motion selector + kino-dynamic optimisation + exact check, with caches.
+
+    Thread safety: ``plan`` takes a lock (one solve at a time: the machine is small);
+    ``validate`` never waits for it.
+    """
+
+    def __init__(self, settings=None, motions_path=None, actuator_model=None, battery=None):
+        import humanoid_actuators
+        from humanoid_description.model import load_pinocchio_model
+        self.settings = settings or PlannerSettings()
+        self.library = MotionLibrary.from_yaml(motions_path)
+        self.actuators = actuator_model or humanoid_actuators.load_default_model()
+        self.battery = battery or humanoid_actuators.load_default_battery()
+        self.pin_model = load_pinocchio_model(armature=self.actuators.reflected_inertia)
+        self._pin_data = self.pin_model.createData()
+        self._kinematics = {}
+        self._problems = {}
+        self._plans = {}
+        self._lock = threading.Lock()
+
+    # ---- requests -------------------------------------------------------------------------
+
+    def validate(self, motion, mode='aakd', parameter_names=(), parameter_values=(),
+                 time_limit_s=0.0):
+        """The MotionTask of a request; ValueError (what is wrong) if it cannot be served."""
+        mode = (mode or 'aakd').lower()
+        if mode not in MODES:
+            raise ValueError(f'unknown mode {mode!r}; modes are {MODES}')
+        if not isinstance(motion, str) or not motion:
+            raise ValueError('motion is empty')
+        limit = float(time_limit_s or 0.0)
+        if not math.isfinite(limit) or limit < 0.0 or limit > 600.0:
+            raise ValueError(f'time_limit_s = {limit} must be 0 (default) or in (0, 600] s')
+        return self.library.task(motion, list(parameter_names), list(parameter_values)), mode
+
+    def plan(self, motion, mode='aakd', parameter_names=(), parameter_values=(),
+             time_limit_s=0.0, use_cache=True):
+        """Plan a motion; ValueError for a request that cannot be served (see validate)."""
+        task, mode = self.validate(motion, mode, parameter_names, parameter_values,
+                                   time_limit_s)
+        limit = float(time_limit_s or 0.0) or self.settings.time_limit_s
+        key = (task.key(), mode, self._settings_key())
+        with self._lock:
+            if use_cache and key in self._plans:
+                cached = self._plans[key]
+                return replace(cached, stats=replace(cached.stats, from_cache=True))
+            plan = self._solve(task, mode, limit)
+            if plan.stats.success and self.settings.cache_size > 0:
+                if len(self._plans) >= self.settings.cache_size:
+                    self._plans.pop(next(iter(self._plans)))
+                self._plans[key] = plan
+            return plan
+
+    def _settings_key(self):
+        s = self.settings
+        return tuple(getattr(s, n) for n in PlannerSettings.scalar_names()) + tuple(
+            sorted(s.weights.items()))
+
+    # ---- building blocks ----------------------------------------------------------------
+
+    def kinematics(self, sequence):
+        if sequence not in self._kinematics:
+            kin = RobotKinematics(sequence)
+            kin.numeric = {'com': kin.com_function(), 'contacts': kin.contact_function(),
+                           'cam': kin.cam_function()}
+            self._kinematics[sequence] = kin
+        return self._kinematics[sequence]
+
+    def problem(self, task, mode, time_limit_s):
+        """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
+        key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
+               self.settings.solver_key())
+        if key in self._problems:
+            return self._problems[key], 0.0
+        options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
+                   'max_iter': int(self.settings.max_iterations),
+                   'tol': self.settings.tolerance,
+                   'constr_viol_tol': self.settings.tolerance}
+        problem = KinoDynamicProblem(self.kinematics(task.sequence), task.n_stance,
+                                     task.n_flight, mode == 'aakd', options)
+        self._problems[key] = problem
+        return problem, problem.build_time_s
+
+    def reference(self, task):
+        kin = self.kinematics(task.sequence)
+        return build_reference(task, kin.numeric, kin.mass)
+
+    def linear_limits(self):
+        return self.actuators.linear_torque_speed_limits(self.settings.planned_bus_voltage)
+
+    def weights(self, task):
+        """(n, NX) per-knot weights of eq. (8)."""
+        row = np.zeros(L.NX)
+        for name, value in self.settings.weights.items():
+            row[L.SLICES[name]] = value
+        w = np.tile(row, (task.n_knots, 1))
+        w[-1, L.SLICES['joint_position']] *= self.settings.terminal_posture_weight
+        return w
+
+    def bounds(self, task, x0, problem):
+        """(lbx, ubx, lbg, ubg) of a task: schedule, terminal set, limits (forces in N)."""
+        m = task.n_knots - 1
+        big = 1e3
+        lbx = np.full((m, L.NX), -big)
+        ubx = np.full((m, L.NX), big)
+        model = self.pin_model
+        lin = self.linear_limits()
+        vmax = np.asarray(lin.no_load_speed)
+        joint_pos = L.SLICES['joint_position']
+        joint_vel = L.SLICES['joint_velocity']
+        lbx[:, joint_pos] = model.lowerPositionLimit[7:]
+        ubx[:, joint_pos] = model.upperPositionLimit[7:]
+        lbx[:, joint_vel] = -vmax
+        ubx[:, joint_vel] = vmax
+        orient = L.SLICES['base_orientation']
+        lbx[:, orient.start + 1:orient.stop] = -SECONDARY_ANGLE_BOUND
+        ubx[:, orient.start + 1:orient.stop] = SECONDARY_ANGLE_BOUND
+        c0 = x0[L.C]
+        fz_max = self.settings.max_contact_force
+        for k in range(1, task.n_knots):
+            row = k - 1
+            if k <= task.n_stance:
+                lbx[row, L.C] = c0
+                ubx[row, L.C] = c0
+                for i in range(NC):
+                    lbx[row, L.F.start + 3 * i + 2] = 0.0
+                    ubx[row, L.F.start + 3 * i + 2] = fz_max
+            else:
+                lbx[row, L.F] = 0.0
+                ubx[row, L.F] = 0.0
+                for i in range(NC):
+                    lbx[row, L.C.start + 3 * i + 2] = min(0.0, task.landing_surface)
+        # Terminal set X_term at the touchdown knot.
+        last = m - 1
+        lbx[last, orient.start] = task.rotation - task.rotation_tolerance
+        ubx[last, orient.start] = task.rotation + task.rotation_tolerance
+        tol2 = task.secondary_angle_tolerance
+        lbx[last, orient.start + 1:orient.stop] = -tol2
+        ubx[last, orient.start + 1:orient.stop] = tol2
+        r0 = x0[L.R]
+        for axis in (0, 1):
+            centre = r0[axis] + task.displacement[axis]
+            lbx[last, L.R.start + axis] = centre - task.displacement_tolerance[axis]
+            ubx[last, L.R.start + axis] = centre + task.displacement_tolerance[axis]
+        for i in range(NC):
+            lbx[last, L.C.start + 3 * i + 2] = task.landing_surface
+            ubx[last, L.C.start + 3 * i + 2] = task.landing_surface
+            lbx[last, L.C.start + 3 * i] = max(-big, task.landing_x_min)
+            ubx[last, L.C.start + 3 * i] = min(big, task.landing_x_max)
+        scale = problem.force_scale
+        lbx[:, L.F] /= scale
+        ubx[:, L.F] /= scale
+        lbg, ubg = [], []
+        for name, _, size in problem.groups:
+            if name in ('dynamics', 'kinematics', 'continuity'):
+                lo, hi = np.zeros(size), np.zeros(size)
+            elif name == 'friction':
+                lo, hi = np.full(size, -np.inf), np.zeros(size)
+            elif name == 'clearance':
+                lo, hi = np.zeros(size), np.full(size, np.inf)
+            elif name == 'torque':
+                legs = list(leg_joint_order())
+                margin = self.settings.torque_margin
+                peak = margin * np.asarray(lin.peak_torque)[legs]
+                intercept = margin * np.asarray(lin.intercept)[legs]
+                per_knot_hi = np.concatenate([peak, intercept])
+                hi = np.tile(per_knot_hi, size // 20)
+                lo = -hi
+            elif name == 'feet_under_com':
+                lo = np.full(size, -task.feet_under_com)
+                hi = np.full(size, task.feet_under_com)
+            else:
+                raise AssertionError(name)
+            lbg.append(lo)
+            ubg.append(hi)
+        return (lbx.ravel(), ubx.ravel(), np.concatenate(lbg), np.concatenate(ubg))
+
+    # ---- the solve ----------------------------------------------------------------------
+
+    def _solve(self, task, mode, time_limit_s):
+        problem, build_time = self.problem(task, mode, time_limit_s)
+        kin = self.kinematics(task.sequence)
+        ref = self.reference(task)
+        x0 = ref[0].copy()
+        x0[L.Q] = initial_configuration(kin.numeric, task.start_surface)
+        weights = self.weights(task)
+        lin = self.linear_limits()
+        slope = np.asarray(lin.slope)[list(leg_joint_order())]
+        params = problem.pack_parameters(task, x0, ref, weights,
+                                         self.settings.friction_coefficient, slope,
+                                         self.settings.acceleration_smoothing)
+        lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
+        guess = problem._scale_knots(ref[1:]).ravel()
+        guess = np.clip(guess, lbx, ubx)
+        start = time.perf_counter()
+        sol = problem.solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        elapsed = time.perf_counter() - start
+        stats = problem.solver.stats()
+        status = str(stats.get('return_status', 'unknown'))
+        success = bool(stats.get('success', False)) and status in SUCCESS_STATUSES
+        v = np.array(sol['x']).ravel()
+        knots = np.vstack([x0, v.reshape(-1, L.NX)])
+        knots[1:, L.F] *= problem.force_scale
+        g = np.array(problem._residual_fn(v, params)).ravel()
+        residuals = {}
+        for name, offset, size in problem.groups:
+            part = g[offset:offset + size]
+            lo, hi = lbg[offset:offset + size], ubg[offset:offset + size]
+            viol = np.maximum(np.maximum(lo - part, part - hi), 0.0)
+            residuals[name] = float(viol.max()) if size else 0.0
+        tracking, smoothing = (float(c) for c in problem._cost_terms_fn(v, params))
+        cost_terms = self._cost_terms(knots, ref, weights)
+        cost_terms['acceleration_smoothing'] = smoothing
+        cost_terms['total'] = tracking + smoothing
+        stats_obj = PlanStats(
+            success=success, solver_status=status, solve_time_s=elapsed,
+            iterations=int(stats.get('iter_count', 0)), build_time_s=build_time,
+            max_dynamics_residual=max(residuals['dynamics'], residuals['continuity'],
+                                      residuals['kinematics']),
+            residuals=residuals, cost_terms=cost_terms,
+            planned_bus_voltage=self.settings.planned_bus_voltage)
+        plan = self._make_plan(task, mode, knots, stats_obj)
+        self._exact_check(plan)
+        plan.stats.terminal_error = self.terminal_error(task, plan)
+        if plan.stats.max_dynamics_residual > self.settings.residual_tolerance and success:
+            plan.stats.success = False
+            plan.stats.solver_status = (f'{status} (dynamics gap '
+                                        f'{plan.stats.max_dynamics_residual:.2e} too large)')
+        return plan
+
+    @staticmethod
+    def _cost_terms(knots, ref, weights):
+        terms = {}
+        err = (knots - ref) ** 2 * weights
+        for name, _ in L.BLOCKS:
+            terms[name] = float(err[1:, L.SLICES[name]].sum())
+        return terms
+
+    def _make_plan(self, task, mode, knots, stats):
+        kin = self.kinematics(task.sequence)
+        n = len(knots)
+        angles = knots[:, L.SLICES['base_orientation']]
+        rotations = np.array([rotation_matrix(task.sequence, a) for a in angles])
+        quats = np.array([rotation_to_quaternion_xyzw(r) for r in rotations])
+        omega_fn = kin.angular_velocity()
+        omegas = np.array([np.array(omega_fn(angles[k], knots[k, L.SLICES['base_angular_rate']]))
+                           .ravel() for k in range(n)])
+        in_contact = np.zeros((n, NC), dtype=bool)
+        in_contact[:task.n_stance + 1] = True
+        axis = np.zeros(3)
+        axis['xyz'.index(task.main_axis)] = 1.0
+        mid = task.n_stance + max(1, task.n_flight // 2)
+        plan = MotionPlan(
+            motion=task.motion, mode=mode, parameters=dict(task.parameters), scene=task.scene,
+            scene_height=task.scene_height, dt=task.dt, orientation_sequence=task.sequence,
+            time=np.arange(n) * task.dt,
+            base_position=knots[:, L.SLICES['base_position']].copy(),
+            base_orientation=quats, base_angles=angles.copy(),
+            base_linear_velocity=knots[:, L.SLICES['base_velocity']].copy(),
+            base_angular_velocity=omegas,
+            joint_position=knots[:, L.SLICES['joint_position']].copy(),
+            joint_velocity=knots[:, L.SLICES['joint_velocity']].copy(),
+            com_position=knots[:, L.R].copy(), com_velocity=knots[:, L.RD].copy(),
+            com_acceleration=knots[:, L.RDD].copy(), cam=knots[:, L.H].copy(),
+            cam_rate=knots[:, L.HD].copy(),
+            contact_position=knots[:, L.C].reshape(n, NC, 3).copy(),
+            contact_force=knots[:, L.F].reshape(n, NC, 3).copy(),
+            in_contact=in_contact, liftoff_time=task.liftoff_time,
+            touchdown_time=task.touchdown_time,
+            flight_joint_position=knots[mid, L.SLICES['joint_position']].copy(),
+            landing_joint_position=knots[-1, L.SLICES['joint_position']].copy(),
+            landing_base_orientation=quats[-1].copy(),
+            landing_com_position=knots[-1, L.R].copy(),
+            target_rotation=task.rotation, target_axis=axis,
+            exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats)
+        plan._rotations = rotations
+        return plan
+
+    def _exact_check(self, plan):
+        arrays = {'base_position': plan.base_position, 'base_orientation': plan.base_orientation,
+                  'rotation': plan._rotations, 'joint_position': plan.joint_position,
+                  'base_linear_velocity': plan.base_linear_velocity,
+                  'base_angular_velocity': plan.base_angular_velocity,
+                  'joint_velocity': plan.joint_velocity, 'contact_force': plan.contact_force}
+        generalized = exact_generalized_forces(self.pin_model, self._pin_data, arrays, plan.dt)
+        plan.exact_joint_torque = generalized[:, 6:]
+        ratios, buses = torque_ratios(self.actuators, self.battery, plan.joint_velocity,
+                                      plan.exact_joint_torque)
+        plan.stats.max_torque_ratio_per_joint = ratios.max(axis=0)
+        plan.stats.max_torque_ratio = float(ratios.max())
+        plan.stats.min_check_bus_voltage = float(buses.min())
+        plan.stats.max_base_wrench_residual = float(np.abs(generalized[:, :6]).max())
+
+    @staticmethod
+    def terminal_error(task, plan):
+        """Terminal-set errors of a plan at touchdown (0 inside the set)."""
+        angles = plan.base_angles[-1]
+        com = plan.com_position[-1] - plan.com_position[0]
+        contacts = plan.contact_position[-1]
+        return {
+            'rotation': float(angles[0] - task.rotation),
+            'secondary_angles': float(np.abs(angles[1:]).max()),
+            'displacement_x': float(com[0] - task.displacement[0]),
+            'displacement_y': float(com[1] - task.displacement[1]),
+            'contact_height': float(np.abs(contacts[:, 2] - task.landing_surface).max()),
+        }
+
+
+__all__ = ['CONTACT_NAMES', 'MODES', 'Planner', 'PlannerSettings']

@@ -1,0 +1,268 @@
+"""Player node: replays a rosbag2 MCAP bag with its recorded timing.
+
+The recorded CDR bytes are published as they are (``publisher.publish(bytes)``), in log-time
+order, each at ``start + (log_time - first) / rate`` of wall time; ``start_offset`` skips the
+first seconds of the bag, ``topics`` selects topics, ``loop`` plays it again and again. Each
+topic is offered with the QoS it was recorded with (reliability, durability, deadline and
+liveliness of the recorded publishers; keep-last ``queue_depth``), so latched topics such as
+``/motion_plan`` are latched again. Types come from the bag; the Python class is needed only
+to create the publisher.
+
+``publish_clock`` publishes rosgraph_msgs/Clock on ``/clock`` at ``clock_hz`` from the bag's
+log times (what ``ros2 bag play --clock`` does); the bag's own ``/clock`` topic is then not
+replayed. Without it a recorded ``/clock`` is replayed like any topic (for a bag recorded on
+system time that reproduces the sim's clock).
+
+Exit status: 0 when done, 1 when the bag cannot be read, 2 on bad parameters.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+import rclpy.exceptions
+import rclpy.logging
+import rclpy.signals
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from humanoid_recording import ros_types
+from humanoid_recording.bag_reader import Bag, BagError
+from humanoid_recording.playback import PlaybackClock
+from humanoid_recording.recorder_node import _str_list
+
+NODE_NAME = 'player_node'
+CLOCK_TOPIC = '/clock'
+
+
+def clock_qos() -> QoSProfile:
+    """QoS of the generated /clock: reliable keep-last 10, as the sim publishes it."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class PlayerNode(Node):
+    """Publishes the messages of a bag with the recorded timing."""
+
+    # name: (default, description, read-only after start)
+    PARAMETERS = {
+        'bag': ('', 'bag folder (or .mcap file) to play', True),
+        'rate': (1.0, 'playback speed factor (> 0); may be changed while playing', False),
+        'start_offset': (0.0, 's of the bag skipped at the start', True),
+        'topics': ([], 'topics to play; empty = all', True),
+        'loop': (False, 'play again from the start offset when done', True),
+        'publish_clock': (False, 'publish /clock from the log times (the bag /clock topic '
+                                 'is then not played)', True),
+        'clock_hz': (100.0, 'rate of the generated /clock (wall time)', True),
+        'start_delay_s': (0.5, 's of wall time before the first message (discovery)', True),
+        'wait_for_subscribers_s': (0.0, 'at most this long after the delay, wait until every '
+                                        'publisher has a subscriber', True),
+        'queue_depth': (1000, 'history depth of each publisher', True),
+        'exit_when_done': (True, 'exit after the last message (when not looping)', True),
+    }
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        for name, (default, text, read_only) in self.PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=text, read_only=read_only,
+                dynamic_typing=isinstance(default, list)))
+        self.finished = threading.Event()
+        self.exit_code = 0
+        self.played = 0
+        self._stop = threading.Event()
+        self._clock: PlaybackClock | None = None
+        self._bag = self._open_bag()
+        self._publishers_by_topic = self._create_publishers()
+        self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
+                           if self.param('publish_clock') else None)
+        self._thread = threading.Thread(target=self._playback_loop, name='playback',
+                                        daemon=True)
+        self._thread.start()
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def param(self, name: str):
+        """The value of a parameter (string lists normalised)."""
+        value = self.get_parameter(name).value
+        return _str_list(value) if name == 'topics' else value
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Check values; a new ``rate`` takes effect at once."""
+        for p in parameters:
+            v = p.value
+            number = isinstance(v, (int, float)) and not isinstance(v, bool)
+            if p.name == 'bag' and not (isinstance(v, str) and v):
+                return SetParametersResult(successful=False, reason='bag must be a path')
+            if p.name in ('rate', 'clock_hz') and not (number and 0 < v <= 1000):
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name} must be in (0, 1000]')
+            if p.name in ('start_offset', 'start_delay_s', 'wait_for_subscribers_s') and not (
+                    number and v >= 0):
+                return SetParametersResult(successful=False, reason=f'{p.name} must be >= 0')
+            if p.name == 'queue_depth' and not (isinstance(v, int) and not isinstance(v, bool)
+                                                and v > 0):
+                return SetParametersResult(successful=False,
+                                           reason='queue_depth must be an integer > 0')
+            if p.name == 'topics' and _str_list(v) is None:
+                return SetParametersResult(successful=False,
+                                           reason='topics must be a list of topic names')
+            if p.name in ('loop', 'publish_clock', 'exit_when_done') and not isinstance(v, bool):
+                return SetParametersResult(successful=False, reason=f'{p.name} must be a bool')
+        for p in parameters:
+            if p.name == 'rate' and self._clock is not None:
+                self._clock.set_rate(float(p.value))
+                self.get_logger().info(f'rate {p.value}')
+        return SetParametersResult(successful=True)
+
+    # -- set-up -----------------------------------------------------------------------------
+
+    def _open_bag(self) -> Bag:
+        bag = Bag(self.param('bag'))
+        if bag.recovered:
+            self.get_logger().warning(f'{bag.path} was not closed (recorder killed?): '
+                                      'playing what its chunks hold')
+        return bag
+
+    def _selected_topics(self) -> list[str]:
+        wanted = self.param('topics') or list(self._bag.topics)
+        missing = [t for t in wanted if t not in self._bag.topics]
+        if missing:
+            raise BagError(f'{self._bag.path} has no topic {missing} '
+                           f'(it has {sorted(self._bag.topics)})')
+        if self.param('publish_clock') and CLOCK_TOPIC in wanted:
+            wanted.remove(CLOCK_TOPIC)
+            self.get_logger().info('publish_clock: the bag /clock topic is not played')
+        return wanted
+
+    def _create_publishers(self) -> dict[str, object]:
+        publishers = {}
+        depth = self.param('queue_depth')
+        for topic in self._selected_topics():
+            info = self._bag.topics[topic]
+            try:
+                msg_class = ros_types.import_message_class(info.type)
+            except (ImportError, ValueError) as exc:
+                self.get_logger().warning(f'not playing {topic}: {exc}')
+                continue
+            qos = ros_types.offer_qos_for_recorded(info.offered_qos_profiles, depth)
+            publishers[topic] = self.create_publisher(msg_class, topic, qos)
+        return publishers
+
+    # -- playback (its own thread; rclpy publishers are thread-safe) ----------------------
+
+    def _playback_loop(self) -> None:
+        """Wait for discovery, then play once or in a loop; set ``finished`` when done."""
+        try:
+            if self._stop.wait(self.param('start_delay_s')):
+                return
+            self._wait_for_subscribers(self.param('wait_for_subscribers_s'))
+            while not self._stop.is_set():
+                start = time.monotonic()
+                count = self._play_once()
+                self.played += count
+                self.get_logger().info(f'played {count} messages of {self._bag.path} in '
+                                       f'{time.monotonic() - start:.2f} s')
+                if not self.param('loop') or count == 0:
+                    break
+        except Exception as exc:  # noqa: BLE001 - report and end instead of a dead thread
+            self.exit_code = 1
+            self.get_logger().error(f'playback failed: {exc}')
+        finally:
+            if self.param('exit_when_done') or self.exit_code:
+                self.finished.set()
+
+    def _wait_for_subscribers(self, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not self._stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self._publishers_by_topic.values()):
+                return
+            time.sleep(0.05)
+
+    def _play_once(self) -> int:
+        """Publish the selected messages once, on time; returns how many were published."""
+        first, _ = self._bag.time_range_ns()
+        start_ns = first + int(round(self.param('start_offset') * 1e9))
+        clock = self._clock = PlaybackClock(start_ns, self.param('rate'))
+        period = 1.0 / self.param('clock_hz')
+        next_tick = time.monotonic()
+        count = 0
+        for msg in self._bag.messages(topics=list(self._publishers_by_topic),
+                                      start_ns=start_ns):
+            due = clock.wall_for(msg.log_time_ns)
+            while True:
+                now = time.monotonic()
+                if self._clock_pub is not None and next_tick <= now:
+                    self._publish_clock(clock.bag_at(now))
+                    next_tick += period
+                    if next_tick < now:  # fell behind: no burst of stale ticks
+                        next_tick = now + period
+                    continue
+                if due <= now:
+                    break
+                wake = min(due, next_tick) if self._clock_pub is not None else due
+                # Rate changes re-anchor the clock: never sleep long on a stale due time.
+                if self._stop.wait(min(wake - now, 0.05)):
+                    return count
+                due = clock.wall_for(msg.log_time_ns)
+            self._publishers_by_topic[msg.topic].publish(msg.data)
+            count += 1
+        return count
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        stamp = Clock()
+        stamp.clock.sec, stamp.clock.nanosec = divmod(max(0, bag_ns), 1_000_000_000)
+        self._clock_pub.publish(stamp)
+
+    # -- shutdown ---------------------------------------------------------------------------
+
+    def stop(self) -> int:
+        """Stop playback; returns the exit status."""
+        self._stop.set()
+        self._thread.join(5.0)
+        return self.exit_code
+
+
+def main(args=None) -> int:
+    """Console entry: play the bag, exit when done (or on SIGINT/SIGTERM)."""
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    try:
+        node = PlayerNode()
+    except BagError as exc:
+        logger.error(f'not playing: {exc}')
+        rclpy.try_shutdown()
+        return 1
+    except (rclpy.exceptions.ParameterException, ValueError) as exc:
+        logger.error(f'not playing: bad parameter: {exc}')
+        rclpy.try_shutdown()
+        return 2
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: node.finished.set())
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not node.finished.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = node.stop()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

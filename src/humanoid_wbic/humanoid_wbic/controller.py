@@ -1,0 +1,301 @@
+"""The per-phase WBIC controller, ROS-free: one RobotState in, one joint command out.
+
+* STAND: body upright (yaw held from the phase entry), CoM over the centre of the contacts in
+  stance at the nominal stand height (+ stand.com_height, rate-limited), joint posture 'stand';
+  f_ref = the weight split evenly over the stance contacts.
+* TAKEOFF: the plan at the phase time: body orientation and angular velocity, centroidal
+  angular momentum, CoM position / velocity / acceleration, joints, f_ref = planned forces.
+  Stance contacts = sensor closed and planned in contact.
+* FLIGHT: joint PD to the plan's flight posture (no contact, no QP, tau_ff = 0).
+* LANDING: f_ref = first step's forces of the latest MPC solution; body orientation, ω and CoM
+  from the MPC's predicted state at the solution's age; centroidal momentum I_G ω_MPC; posture
+  = the plan's landing posture. For the first mpc_grace_s of landing with no solution yet:
+  weight-split forces and the touchdown orientation (upright, yaw kept).
+* FALLEN / DAMPING, and every failure: MODE_DAMPING with the reason (never an exception):
+  non-finite state, stale state (> stale_state_s), no plan in TAKEOFF, no MPC solution in
+  LANDING after the grace, a QP or linear-algebra failure.
+Commanded positions are clipped to the URDF joint ranges.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS
+from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+from humanoid_wbic import phase_machine as pm
+from humanoid_wbic.force_qp import QpError
+from humanoid_wbic.references import euler_zyx_to_matrix
+from humanoid_wbic.robot_dynamics import RobotDynamics, state_from_world_twist
+from humanoid_wbic.task_body_orientation import BodyOrientationTask
+from humanoid_wbic.task_centroidal import CentroidalMomentumTask
+from humanoid_wbic.task_com import ComPositionTask
+from humanoid_wbic.task_foot import FramePositionTask
+from humanoid_wbic.task_posture import JointPostureTask
+from humanoid_wbic.wbic import WbicSolver
+
+MODE_TRACK, MODE_DAMPING = 0, 1      # JointCommand constants
+GRAVITY = 9.81
+
+
+@dataclass
+class StateData:
+    """One RobotState as arrays (world frame)."""
+
+    stamp: float
+    base_position: np.ndarray
+    base_quat: np.ndarray          # xyzw
+    base_linear_velocity: np.ndarray
+    base_angular_velocity: np.ndarray
+    joint_position: np.ndarray
+    joint_velocity: np.ndarray
+    foot_contact: tuple
+
+
+@dataclass
+class Command:
+    mode: int
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    tau_ff: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    source: str
+    reason: str = ''
+
+
+def _yaw_only(rotation):
+    yaw = np.arctan2(rotation[1, 0], rotation[0, 0])
+    return pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
+
+
+class WbicController:
+    """Holds the model, the solver, the tasks and the latest references.
+
+    model: Pinocchio model (with armature). config: config.ControllerConfig.
+    """
+
+    def __init__(self, model, config):
+        self.model = model
+        self.dyn = RobotDynamics(model)
+        self.lower = model.lowerPositionLimit[7:].copy()
+        self.upper = model.upperPositionLimit[7:].copy()
+        self.stand_joints = pose_joint_positions('stand')
+        self._nominal_com_height = self._stand_com_height(model)
+        self.plan = None
+        self.mpc = None
+        self.phase_motion = ''
+        self.last_result = None
+        self.phase = pm.STAND
+        self.phase_start = 0.0
+        self._phase_entry = None       # (yaw rotation, support centre) at the phase entry
+        self._com_height_ref = None
+        self._last_time = None
+        self.configure(config)
+
+    def configure(self, config):
+        """New parameters (already checked by config.controller_config)."""
+        self.config = config
+        self.solver = WbicSolver(config.settings)
+        dyn = self.dyn
+        self.tasks = {
+            'body_orientation': BodyOrientationTask(dyn),
+            'centroidal_momentum': CentroidalMomentumTask(),
+            'com_position': ComPositionTask(),
+            'joint_posture': JointPostureTask(dyn.nv),
+        }
+        self.foot_tasks = [FramePositionTask(dyn, name) for name in dyn.contact_frames]
+
+    @staticmethod
+    def _stand_com_height(model):
+        data = model.createData()
+        q = pin.neutral(model)
+        q[7:] = pose_joint_positions('stand')
+        q[2] = base_height_on_surface(model, q[7:])
+        return float(pin.centerOfMass(model, data, q)[2])
+
+    # ----- inputs -----
+    def set_phase(self, phase, start_time, motion=''):
+        """The phase manager's phase, its start (s of sim time) and the motion executed."""
+        self.phase_motion = motion
+        if phase != self.phase or start_time != self.phase_start:
+            self.phase, self.phase_start = int(phase), float(start_time)
+            self._phase_entry = None
+
+    def set_plan(self, plan):
+        self.plan = plan
+
+    def set_mpc(self, mpc):
+        self.mpc = mpc if mpc.success else self.mpc
+
+    # ----- output -----
+    def damping(self, reason, state=None):
+        q = (np.clip(state.joint_position, self.lower, self.upper) if state is not None
+             and np.all(np.isfinite(state.joint_position)) else self.stand_joints.copy())
+        zeros = np.zeros(NUM_JOINTS)
+        return Command(MODE_DAMPING, q, zeros, zeros.copy(), zeros.copy(),
+                       self.config.damping_kd.copy(), f'wbic/DAMPING: {reason}', reason)
+
+    def compute(self, state, now):
+        """The command for one state at sim time now. Never raises."""
+        try:
+            return self._compute(state, now)
+        except (ValueError, QpError, np.linalg.LinAlgError, RuntimeError) as error:
+            kind = 'QP failure' if isinstance(error, QpError) else 'WBIC failure'
+            return self.damping(f'{kind}: {error}', state)
+
+    def _compute(self, state, now):
+        cfg = self.config
+        try:
+            q, v = state_from_world_twist(state.base_position, state.base_quat,
+                                          state.base_linear_velocity,
+                                          state.base_angular_velocity, state.joint_position,
+                                          state.joint_velocity)
+        except ValueError as error:
+            return self.damping(f'bad robot state: {error}', state)
+        age = now - state.stamp
+        if age > cfg.stale_state_s:
+            return self.damping(f'stale robot state: {1e3 * age:.1f} ms old', state)
+        phase = self.phase
+        if phase in (pm.FALLEN, pm.DAMPING):
+            return self.damping(f'phase {pm.PHASE_NAMES[phase]}', state)
+        if phase == pm.FLIGHT:
+            return self._flight(state)
+        self.dyn.update(q, v)
+        contacts = tuple(i for i in range(NUM_CONTACTS) if state.foot_contact[i])
+        if phase == pm.STAND:
+            return self._stand(state, contacts, now)
+        if phase == pm.TAKEOFF:
+            return self._takeoff(state, contacts, now)
+        return self._landing(state, contacts, now)
+
+    def _flight(self, state):
+        cfg = self.config
+        target = (self.plan.flight_joint_position if self.plan is not None
+                  else self.stand_joints)
+        zeros = np.zeros(NUM_JOINTS)
+        return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), zeros,
+                       zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
+                       'wbic/FLIGHT')
+
+    def _entry(self, contacts):
+        if self._phase_entry is None:
+            points = self.dyn.contact_positions()
+            used = list(contacts) or list(range(NUM_CONTACTS))
+            centre = points[used].mean(axis=0)
+            self._phase_entry = (_yaw_only(self.dyn.base_rotation), centre,
+                                 float(points[:, 2].min()))
+        return self._phase_entry
+
+    def _weight_split(self, contacts):
+        force = np.zeros((len(contacts), 3))
+        if contacts:
+            force[:, 2] = self.dyn.mass * GRAVITY / len(contacts)
+        return force
+
+    def _stand(self, state, contacts, now):
+        cfg, dyn = self.config, self.dyn
+        yaw_rotation, _, ground = self._entry(contacts)
+        points = dyn.contact_positions()
+        centre = points[list(contacts)].mean(axis=0) if contacts else dyn.com
+        target_height = ground + self._nominal_com_height + cfg.stand_com_height
+        dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time)
+        self._last_time = now
+        if self._com_height_ref is None:
+            self._com_height_ref = float(dyn.com[2])
+        step = cfg.stand_com_height_rate * dt
+        delta = np.clip(target_height - self._com_height_ref, -step, step)
+        self._com_height_ref += float(delta)
+        velocity = np.array([0.0, 0.0, delta / dt if dt > 0.0 else 0.0])
+        com = np.array([centre[0] + cfg.stand_com_offset_x, centre[1], self._com_height_ref])
+        refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
+                    com_vel=velocity, com_acc=np.zeros(3), joints=self.stand_joints,
+                    joint_vel=np.zeros(NUM_JOINTS))
+        return self._wbic('stand', state, contacts, refs, self._weight_split(contacts))
+
+    def _takeoff(self, state, contacts, now):
+        self._com_height_ref = None
+        if self.plan is None:
+            return self.damping('no plan in TAKEOFF', state)
+        if self.phase_motion and self.plan.motion != self.phase_motion:
+            return self.damping(f'TAKEOFF of {self.phase_motion!r} but the plan is for '
+                                f'{self.plan.motion!r}', state)
+        sample = self.plan.sample(now - self.phase_start)
+        active = tuple(i for i in contacts if sample.in_contact[i])
+        refs = dict(rotation=sample.rotation, omega=sample.angular_velocity,
+                    h=sample.angular_momentum, com=sample.com_position,
+                    com_vel=sample.com_velocity, com_acc=sample.com_acceleration,
+                    joints=sample.joint_position, joint_vel=sample.joint_velocity,
+                    swing={i: sample.contact_position[i] for i in range(NUM_CONTACTS)
+                           if i not in active})
+        f_ref = sample.contact_force[list(active)] if active else np.zeros((0, 3))
+        return self._wbic('takeoff', state, active, refs, f_ref)
+
+    def _landing(self, state, contacts, now):
+        cfg, dyn = self.config, self.dyn
+        self._com_height_ref = None
+        yaw_rotation, centre, ground = self._entry(contacts)
+        posture = (self.plan.landing_joint_position if self.plan is not None
+                   else self.stand_joints)
+        mpc = self.mpc
+        age = None if mpc is None else now - mpc.stamp
+        fresh = mpc is not None and -cfg.stale_state_s <= age <= cfg.mpc_max_age_s
+        if fresh and mpc.stamp >= self.phase_start - cfg.stale_state_s:
+            x = mpc.predicted(max(age, 0.0))
+            refs = dict(rotation=euler_zyx_to_matrix(x[0:3]), omega=x[6:9],
+                        h=dyn.centroidal_inertia @ x[6:9], com=x[3:6], com_vel=x[9:12],
+                        com_acc=np.zeros(3), joints=posture, joint_vel=np.zeros(NUM_JOINTS))
+            step = min(int(max(age, 0.0) / mpc.dt), mpc.contact_force.shape[0] - 1)
+            active = tuple(i for i in contacts if mpc.contact_mask[i])
+            # The step of the latest solution we are in now: its first step while the
+            # solution is younger than one MPC dt (always, at 10 Hz with dt = 0.1 s).
+            f_ref = mpc.contact_force[step][list(active)]
+            return self._wbic('landing', state, active, refs, f_ref)
+        if now - self.phase_start <= cfg.mpc_grace_s:
+            com = np.array([centre[0], centre[1], dyn.com[2]])
+            refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
+                        com_vel=np.zeros(3), com_acc=np.zeros(3), joints=posture,
+                        joint_vel=np.zeros(NUM_JOINTS))
+            return self._wbic('landing', state, contacts, refs, self._weight_split(contacts),
+                              note=' (no MPC solution yet: weight split)')
+        return self.damping('LANDING with no MPC solution' if mpc is None else
+                            f'LANDING: MPC solution {age:.3f} s old', state)
+
+    def _wbic(self, phase, state, contacts, refs, f_ref, note=''):
+        cfg, dyn = self.config, self.dyn
+        gains = cfg.phases[phase]
+        tasks = []
+        for name in gains.tasks:
+            if name == 'foot_position':
+                for index, target in refs.get('swing', {}).items():
+                    task = self.foot_tasks[index]
+                    task.set_gains(gains.task_kp[name], gains.task_kd[name])
+                    task.set_reference(target)
+                    tasks.append(task)
+                continue
+            task = self.tasks[name]
+            task.set_gains(gains.task_kp.get(name), gains.task_kd[name])
+            if name == 'body_orientation':
+                task.set_reference(refs['rotation'], refs['omega'])
+            elif name == 'centroidal_momentum':
+                task.set_reference(refs['h'])
+            elif name == 'com_position':
+                task.set_reference(refs['com'], refs['com_vel'], refs['com_acc'])
+            else:
+                task.set_reference(refs['joints'], refs['joint_vel'])
+            tasks.append(task)
+        if not contacts:
+            # No stance contact in a stance phase (e.g. bounced): joint PD on the posture.
+            zeros = np.zeros(NUM_JOINTS)
+            return Command(MODE_TRACK, np.clip(refs['joints'], self.lower, self.upper),
+                           zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
+                           f'wbic/{phase.upper()}: no contact, joint PD')
+        result = self.solver.solve(dyn, contacts, tasks, f_ref, gains.force_weight,
+                                   gains.floating_base_weight)
+        if not (np.all(np.isfinite(result.tau_ff)) and np.all(np.isfinite(result.q_des))):
+            return self.damping('WBIC produced a non-finite command', state)
+        delta = np.clip(result.q_des - dyn.joint_positions, -cfg.max_delta_q, cfg.max_delta_q)
+        q_des = np.clip(dyn.joint_positions + delta, self.lower, self.upper)
+        self.last_result = result
+        return Command(MODE_TRACK, q_des, result.qd_des, result.tau_ff, gains.joint_kp.copy(),
+                       gains.joint_kd.copy(), f'wbic/{phase.upper()}{note}')

@@ -1,0 +1,306 @@
+"""Phase manager node: the contact-phase state machine (phase_machine.py) and /execute_motion.
+
+* /robot_state (and a 10 ms sim-time watchdog for staleness) -> PhaseMachine.step; every switch
+  is published on /control_phase (latched) with its cause.
+* /execute_motion (ExecuteMotion.action): uses the latest /motion_plan if it matches the goal
+  (motion, mode, parameters), else asks /plan_motion; publishes that plan on /motion_plan (so
+  the WBIC holds the very plan being executed), then STAND -> TAKEOFF and waits - without
+  blocking anything: the execute coroutine awaits futures completed by the state callback -
+  until the motion ends; feedback = phase and times; cancel -> safe stand (phase_machine).
+* No plan obtainable: the goal ends PLAN_FAILED and the robot stays in STAND (damping a
+  standing robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
+* A sim reset (control_tick going back) or /phase_manager/reset leaves FALLEN / DAMPING.
+MultiThreadedExecutor: the state/watchdog callbacks are in one mutually exclusive group, the
+action and service clients in a reentrant one.
+"""
+import threading
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+from humanoid_description import graph
+from humanoid_msgs.action import ExecuteMotion
+from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
+from humanoid_msgs.srv import PlanMotion
+from humanoid_wbic import phase_machine as pm
+from humanoid_wbic.messages import stamp_seconds
+
+MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
+NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
+                 'feedback_period_s': 0.05, 'watchdog_period_s': 0.01}
+
+
+def plan_matches(plan, goal):
+    """Does a MotionPlan message answer an ExecuteMotion goal (motion, mode, parameters)?"""
+    if plan is None or plan.motion != goal.motion:
+        return False
+    if (plan.mode or 'aakd') != (goal.mode or 'aakd'):
+        return False
+    wanted = dict(zip(goal.parameter_names, goal.parameter_values))
+    held = dict(zip(plan.parameter_names, plan.parameter_values))
+    return set(wanted) <= set(held) and all(abs(held[k] - v) < 1e-9 for k, v in wanted.items())
+
+
+class PhaseManagerNode(Node):
+    def __init__(self):
+        super().__init__('phase_manager_node')
+        for name, value in {**MACHINE_PARAMETERS, **NODE_DEFAULTS}.items():
+            self.declare_parameter(name, value)
+        self.machine = pm.PhaseMachine(self._machine_config())
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._lock = threading.Lock()
+        self._state = None
+        self._state_time = None
+        self._last_tick = None
+        self._mpc_time = None
+        self._plan = None
+        self._goal = None
+        self._done = None
+        self._last_feedback = -np.inf
+        state_group = MutuallyExclusiveCallbackGroup()
+        action_group = ReentrantCallbackGroup()
+        stream, latched = graph.stream_qos(), graph.latched_qos()
+        self.phase_pub = self.create_publisher(ControlPhase, graph.CONTROL_PHASE, latched)
+        self.plan_pub = self.create_publisher(MotionPlan, graph.MOTION_PLAN, latched)
+        self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state, stream,
+                                 callback_group=state_group)
+        self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream,
+                                 callback_group=state_group)
+        self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched,
+                                 callback_group=state_group)
+        self.create_timer(self.get_parameter('watchdog_period_s').value, self._on_watchdog,
+                          callback_group=state_group)
+        self.plan_client = self.create_client(PlanMotion, graph.PLAN_MOTION_SERVICE,
+                                              callback_group=action_group)
+        self.create_service(Trigger, '~/reset', self._on_reset, callback_group=state_group)
+        self.action = ActionServer(self, ExecuteMotion, graph.EXECUTE_MOTION_ACTION,
+                                   execute_callback=self._execute,
+                                   goal_callback=self._on_goal, cancel_callback=self._on_cancel,
+                                   callback_group=action_group)
+        self._publish(pm.Transition(pm.STAND, pm.STAND, 'start', 0.0))
+
+    # ----- parameters -----
+    def _machine_config(self, overrides=None):
+        values = {name: self.get_parameter(name).value for name in MACHINE_PARAMETERS}
+        values.update(overrides or {})
+        return pm.PhaseMachineConfig(**values)
+
+    def _on_set_parameters(self, changes):
+        overrides = {c.name: c.value for c in changes if c.name in MACHINE_PARAMETERS}
+        try:
+            config = self._machine_config(overrides)
+            for change in changes:
+                if change.name in NODE_DEFAULTS and not float(change.value) >= 0.0:
+                    raise ValueError(f'{change.name} must be >= 0')
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.machine.config = config
+        return SetParametersResult(successful=True)
+
+    # ----- inputs -----
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _inputs(self, now):
+        msg = self._state
+        if msg is None:
+            return pm.PhaseInputs(time=now, state_time=None)
+        o = msg.base_pose.orientation
+        return pm.PhaseInputs(
+            time=now, state_time=self._state_time, contacts=tuple(msg.foot_contact),
+            torso_up_z=1.0 - 2.0 * (o.x * o.x + o.y * o.y),
+            base_height=msg.base_pose.position.z - self.get_parameter('surface_height').value,
+            linear_speed=float(np.linalg.norm([msg.base_twist.linear.x, msg.base_twist.linear.y,
+                                               msg.base_twist.linear.z])),
+            angular_speed=float(np.linalg.norm([msg.base_twist.angular.x,
+                                                msg.base_twist.angular.y,
+                                                msg.base_twist.angular.z])),
+            non_foot_contact=bool(msg.non_foot_contact),
+            non_foot_bodies=tuple(msg.non_foot_contact_bodies), mpc_time=self._mpc_time,
+            normal_forces=tuple(float(f) for f in msg.foot_normal_force))
+
+    def _on_state(self, msg):
+        with self._lock:
+            if self._last_tick is not None and msg.control_tick < self._last_tick:
+                self._mpc_time = None
+                if self.machine.phase != pm.STAND or self.machine.motion is not None:
+                    self._publish(self.machine.reset(stamp_seconds(msg.header.stamp),
+                                                     'sim reset'))
+            self._last_tick = msg.control_tick
+            self._state = msg
+            self._state_time = stamp_seconds(msg.header.stamp)
+            now = max(self._now(), self._state_time)
+            self._step(now)
+
+    def _on_watchdog(self):
+        with self._lock:
+            if self._state is not None:
+                self._step(self._now())
+
+    def _step(self, now):
+        goal = self._goal
+        if goal is not None and goal.is_cancel_requested:
+            self._publish(self.machine.cancel(now))
+        self._publish(self.machine.step(self._inputs(now)))
+        self._feedback(now)
+        motion = self.machine.motion
+        if self._done is not None and motion is not None and motion.outcome is not None \
+                and not self._done.done():
+            self._done.set_result(motion)
+
+    def _on_mpc(self, msg):
+        if msg.success:
+            self._mpc_time = stamp_seconds(msg.header.stamp)
+
+    def _on_plan(self, msg):
+        self._plan = msg
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self._publish(self.machine.reset(self._now(), 'reset service'))
+        response.success, response.message = True, 'phase manager back in STAND'
+        return response
+
+    def _publish(self, transition):
+        if transition is None:
+            return
+        msg = ControlPhase()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.phase, msg.previous_phase = transition.phase, transition.previous
+        msg.phase_name, msg.cause = transition.name, transition.cause
+        msg.phase_start_time = float(transition.time)
+        motion = self.machine.motion
+        msg.motion = motion.name if motion is not None and transition.phase != pm.STAND else ''
+        self.phase_pub.publish(msg)
+        log = self.get_logger().error if transition.phase in pm.TERMINAL else \
+            self.get_logger().info
+        log(f'{pm.PHASE_NAMES[transition.previous]} -> {transition.name}: {transition.cause}')
+
+    def _feedback(self, now):
+        goal = self._goal
+        motion = self.machine.motion
+        if goal is None or motion is None or not goal.is_active:
+            return
+        if now - self._last_feedback < self.get_parameter('feedback_period_s').value:
+            return
+        self._last_feedback = now
+        feedback = ExecuteMotion.Feedback()
+        feedback.phase = self.machine.phase
+        feedback.phase_name = self.machine.phase_name
+        feedback.phase_time = float(now - self.machine.phase_start)
+        feedback.motion_time = float(now - motion.start_time)
+        goal.publish_feedback(feedback)
+
+    # ----- the action -----
+    def _on_goal(self, goal):
+        if self._goal is not None or self.machine.phase != pm.STAND:
+            self.get_logger().warn(f'rejecting {goal.motion!r}: busy or not in STAND '
+                                   f'({self.machine.phase_name})')
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle):
+        return CancelResponse.ACCEPT
+
+    async def _wait(self, seconds):
+        future = Future()
+        timer = None
+
+        def done():
+            timer.cancel()
+            if not future.done():
+                future.set_result(True)
+        timer = self.create_timer(max(seconds, 1e-3), done)
+        await future
+        self.destroy_timer(timer)
+
+    def _result(self, outcome, message, motion=None):
+        result = ExecuteMotion.Result()
+        result.success = outcome == pm.STOOD
+        result.outcome, result.message = outcome, message
+        if motion is not None:
+            result.liftoff_time = float(motion.liftoff_at or 0.0)
+            result.touchdown_time = float(motion.touchdown_at or 0.0)
+            result.settle_time = float(motion.settle_at or 0.0)
+        return result
+
+    async def _get_plan(self, request):
+        if plan_matches(self._plan, request):
+            return self._plan, ''
+        if not self.plan_client.service_is_ready():
+            return None, f'the planner ({graph.PLAN_MOTION_SERVICE}) is not available'
+        call = PlanMotion.Request()
+        call.motion, call.mode = request.motion, request.mode
+        call.parameter_names = list(request.parameter_names)
+        call.parameter_values = list(request.parameter_values)
+        call.time_limit_s = float(self.get_parameter('plan_time_limit_s').value)
+        call.use_cache = True
+        response = await self.plan_client.call_async(call)
+        if response is None or not response.success:
+            return None, f'planning failed: {getattr(response, "message", "no response")}'
+        self.plan_pub.publish(response.plan)
+        self._plan = response.plan
+        await self._wait(self.get_parameter('plan_publish_wait_s').value)
+        return response.plan, ''
+
+    async def _execute(self, goal_handle):
+        request = goal_handle.request
+        self._goal = goal_handle
+        try:
+            plan, reason = await self._get_plan(request)
+            if plan is None:
+                self.get_logger().error(f'{request.motion}: {reason}')
+                goal_handle.abort()
+                return self._result(pm.PLAN_FAILED, reason)
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                return self._result(pm.CANCELED, 'canceled before take-off')
+            with self._lock:
+                transition, reason = self.machine.execute(request.motion, plan.liftoff_time,
+                                                          plan.touchdown_time, self._now())
+                self._done = Future()
+                self._publish(transition)
+            if transition is None:
+                goal_handle.abort()
+                return self._result(pm.ABORTED, reason)
+            motion = await self._done
+            result = self._result(motion.outcome, motion.message, motion)
+            if motion.outcome == pm.CANCELED:
+                goal_handle.canceled()
+            elif result.success:
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+            return result
+        finally:
+            self._goal = None
+            self._done = None
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=2)
+    try:
+        node = PhaseManagerNode()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,154 @@
+"""Plain-array forms of the plan and the MPC solution, and their interpolation in time.
+
+ROS-free: messages.py fills these from humanoid_msgs messages.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS
+
+
+def _finite(array, name):
+    array = np.asarray(array, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} has a non-finite entry')
+    return array
+
+
+def quat_xyzw_to_matrix(quat):
+    quat = np.asarray(quat, dtype=float)
+    norm = np.linalg.norm(quat)
+    if not norm > 0.5:
+        raise ValueError(f'quaternion {quat} is not a rotation')
+    quat = quat / norm
+    return pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+
+
+def euler_zyx_to_matrix(rpy):
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (the MPC's convention, humanoid_mpc.rotation)."""
+    return pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
+
+
+@dataclass
+class PlanSample:
+    rotation: np.ndarray            # 3x3 base orientation (world)
+    angular_velocity: np.ndarray    # world
+    joint_position: np.ndarray
+    joint_velocity: np.ndarray
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    angular_momentum: np.ndarray    # centroidal, world axes
+    contact_position: np.ndarray    # (4, 3)
+    contact_force: np.ndarray       # (4, 3)
+    in_contact: np.ndarray          # (4,) bool
+
+
+@dataclass
+class PlanData:
+    """A MotionPlan as arrays, knot-major. Times in s from the plan's start."""
+
+    motion: str
+    times: np.ndarray               # (K,)
+    base_quat: np.ndarray           # (K, 4) xyzw
+    base_angular_velocity: np.ndarray
+    joint_position: np.ndarray      # (K, 16)
+    joint_velocity: np.ndarray
+    com_position: np.ndarray        # (K, 3)
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    angular_momentum: np.ndarray
+    contact_position: np.ndarray    # (K, 4, 3)
+    contact_force: np.ndarray
+    in_contact: np.ndarray          # (K, 4) bool
+    liftoff_time: float
+    touchdown_time: float
+    flight_joint_position: np.ndarray
+    landing_joint_position: np.ndarray
+    landing_base_quat: np.ndarray
+    parameters: tuple = ()
+    mode: str = ''
+    stamp: float = 0.0
+
+    def __post_init__(self):
+        k = len(self.times)
+        if k < 1:
+            raise ValueError('plan has no knots')
+        if np.any(np.diff(self.times) <= 0.0):
+            raise ValueError('plan knot times are not increasing')
+        shapes = {'base_quat': (k, 4), 'base_angular_velocity': (k, 3),
+                  'joint_position': (k, NUM_JOINTS), 'joint_velocity': (k, NUM_JOINTS),
+                  'com_position': (k, 3), 'com_velocity': (k, 3), 'com_acceleration': (k, 3),
+                  'angular_momentum': (k, 3), 'contact_position': (k, NUM_CONTACTS, 3),
+                  'contact_force': (k, NUM_CONTACTS, 3), 'flight_joint_position': (NUM_JOINTS,),
+                  'landing_joint_position': (NUM_JOINTS,), 'landing_base_quat': (4,)}
+        for name, shape in shapes.items():
+            value = _finite(getattr(self, name), f'plan {name}')
+            if value.shape != shape:
+                raise ValueError(f'plan {name} has shape {value.shape}, expected {shape}')
+            setattr(self, name, value)
+        self.in_contact = np.asarray(self.in_contact, dtype=bool).reshape(k, NUM_CONTACTS)
+        if not (np.isfinite(self.liftoff_time) and self.liftoff_time > 0.0):
+            raise ValueError(f'plan lift-off time {self.liftoff_time} invalid')
+
+    def sample(self, t):
+        """The plan at time t (s from its start), linearly interpolated, clamped at the ends;
+        orientation by normalised quaternion interpolation; contact flags of the knot below."""
+        times = self.times
+        if t <= times[0]:
+            i, a = 0, 0.0
+        elif t >= times[-1]:
+            i, a = len(times) - 2, 1.0
+            if len(times) == 1:
+                i, a = 0, 0.0
+        else:
+            i = int(np.searchsorted(times, t, side='right') - 1)
+            a = (t - times[i]) / (times[i + 1] - times[i])
+        j = min(i + 1, len(times) - 1)
+
+        def lerp(x):
+            return (1.0 - a) * x[i] + a * x[j]
+        q0, q1 = self.base_quat[i], self.base_quat[j]
+        if np.dot(q0, q1) < 0.0:
+            q1 = -q1
+        quat = (1.0 - a) * q0 + a * q1
+        flags = self.in_contact[j if a >= 1.0 else i]
+        return PlanSample(quat_xyzw_to_matrix(quat), lerp(self.base_angular_velocity),
+                          lerp(self.joint_position), lerp(self.joint_velocity),
+                          lerp(self.com_position), lerp(self.com_velocity),
+                          lerp(self.com_acceleration), lerp(self.angular_momentum),
+                          lerp(self.contact_position), lerp(self.contact_force), flags.copy())
+
+
+@dataclass
+class MpcData:
+    """A landing MPC solution: forces (N, 4, 3) per step, predicted states (N+1, 12) with
+    x = [roll pitch yaw, p, ω (world), ṗ]."""
+
+    stamp: float
+    dt: float
+    contact_mask: np.ndarray
+    contact_force: np.ndarray
+    predicted_state: np.ndarray
+    success: bool = True
+
+    def __post_init__(self):
+        self.contact_force = _finite(self.contact_force, 'MPC contact_force').reshape(-1, 4, 3)
+        n = self.contact_force.shape[0]
+        self.predicted_state = _finite(self.predicted_state, 'MPC predicted_state')
+        self.predicted_state = self.predicted_state.reshape(-1, 12)
+        if n < 1 or self.predicted_state.shape[0] != n + 1:
+            raise ValueError(f'MPC solution: {n} force steps, {self.predicted_state.shape[0]} '
+                             'states (need N >= 1 and N + 1)')
+        if not (np.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f'MPC dt {self.dt} invalid')
+        self.contact_mask = np.asarray(self.contact_mask, dtype=bool).reshape(4)
+
+    def predicted(self, age):
+        """Predicted state at 'age' s after the solution's stamp (linear between steps)."""
+        x = np.clip(age / self.dt, 0.0, self.predicted_state.shape[0] - 1.0)
+        i = min(int(x), self.predicted_state.shape[0] - 2)
+        a = x - i
+        return (1.0 - a) * self.predicted_state[i] + a * self.predicted_state[i + 1]

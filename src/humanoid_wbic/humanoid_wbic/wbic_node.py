@@ -1,0 +1,130 @@
+"""WBIC node: answers every /robot_state with exactly one /joint_command of the same tick.
+
+The control loop runs in the RobotState callback (no timer): the sim, in lock-step, advances
+tick k only when the command for k has arrived. The rest (phase, plan, MPC solution) only
+updates the controller's references. All the work is in humanoid_wbic.controller.
+"""
+import os
+
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # small matrices: threads only cost time
+
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+
+from humanoid_description import graph  # noqa: E402
+from humanoid_description.model import load_pinocchio_model  # noqa: E402
+from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
+                               MpcSolution, RobotState)
+from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
+from humanoid_wbic.controller import WbicController  # noqa: E402
+from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
+                                    state_from_msg)
+
+
+def load_armature(path=''):
+    """Reflected rotor inertia per joint from humanoid_actuators (config/actuators.yaml)."""
+    from humanoid_actuators import ActuatorModel, default_config_path
+    return np.asarray(ActuatorModel.from_yaml(path or default_config_path()).reflected_inertia)
+
+
+class WbicNode(Node):
+    def __init__(self):
+        super().__init__('wbic_node')
+        self.declare_parameter('actuator_config', '')
+        for name, value in DEFAULTS.items():
+            self.declare_parameter(name, value)
+        params = {name: self.get_parameter(name).value for name in DEFAULTS}
+        config = controller_config(params)
+        armature = load_armature(self.get_parameter('actuator_config').value)
+        self.controller = WbicController(load_pinocchio_model(armature=armature), config)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._times = []
+        self._last_reason = ''
+        self._last_report = time.monotonic()
+        stream, latched = graph.stream_qos(), graph.latched_qos()
+        self.command_pub = self.create_publisher(JointCommand, graph.JOINT_COMMAND, stream)
+        self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state, stream)
+        self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase, latched)
+        self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched)
+        self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream)
+        self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
+
+    def _on_set_parameters(self, changes):
+        params = {name: self.get_parameter(name).value for name in DEFAULTS}
+        for change in changes:
+            if change.name == 'actuator_config':
+                return SetParametersResult(successful=False,
+                                           reason='actuator_config is read at start only')
+            if change.name in params:
+                params[change.name] = change.value
+        try:
+            config = controller_config(params)
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.controller.configure(config)
+        return SetParametersResult(successful=True)
+
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_state(self, msg):
+        start = time.perf_counter()
+        now = self._now()
+        try:
+            state = state_from_msg(msg)
+        except (ValueError, TypeError, AttributeError) as error:
+            command = self.controller.damping(f'malformed robot state: {error}')
+        else:
+            command = self.controller.compute(state, now)
+        self.command_pub.publish(command_to_msg(command, msg.control_tick, msg.header.stamp))
+        self._times.append(time.perf_counter() - start)
+        if command.reason != self._last_reason:
+            if command.reason:
+                self.get_logger().error(f'damping (tick {msg.control_tick}): {command.reason}')
+            self._last_reason = command.reason
+        if time.monotonic() - self._last_report > 10.0 and self._times:
+            ms = 1e3 * np.array(self._times)
+            self.get_logger().info(f'{ms.size} ticks: compute median {np.median(ms):.2f} ms, '
+                                   f'p99 {np.percentile(ms, 99):.2f} ms, '
+                                   f'max {ms.max():.2f} ms')
+            self._times = []
+            self._last_report = time.monotonic()
+
+    def _on_phase(self, msg):
+        self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
+
+    def _on_plan(self, msg):
+        try:
+            self.controller.set_plan(plan_from_msg(msg))
+        except (ValueError, TypeError) as error:
+            self.get_logger().error(f'ignoring a malformed motion plan: {error}')
+
+    def _on_mpc(self, msg):
+        try:
+            self.controller.set_mpc(mpc_from_msg(msg))
+        except (ValueError, TypeError) as error:
+            self.get_logger().error(f'ignoring a malformed MPC solution: {error}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = WbicNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()
