@@ -28,14 +28,17 @@ mpc_node:
     f_z_min: 0.0
     f_z_max: 300.0
 
-    # Weights of eq. (20). Bryson-style: weight_i = 1 / (acceptable error_i)^2, then the
-    # balance tuned on the closed-loop tests (test/unit/test_mpc.py):
-    #   Theta (roll, pitch, yaw): 0.05 rad -> 400; yaw a little softer (no gravity torque).
-    #   p (x, y, z): 0.02 m -> 2500; z lower so the impact is absorbed, not fought.
-    #   omega: a damping term, ~1 rad/s -> 1.
-    #   p_dot: ~0.5 m/s -> 4.
-    # R: 1 / (f_z_max)^2 ~ 1e-5 per N^2.
-    q_diag: [400.0, 400.0, 200.0, 2500.0, 2500.0, 1000.0, 1.0, 1.0, 1.0, 4.0, 4.0, 4.0]
+    # Weights of eq. (20), Bryson-style: weight = 1 / (acceptable error)^2 per step, the balance
+    # then chosen on the closed-loop tests (test/unit/test_mpc.py) from a handful of sets:
+    #   roll, pitch 2000 -> 0.022 rad; yaw 400 -> 0.05 rad (no gravity torque acts on yaw).
+    #   CoM x, y 1000 -> 0.03 m; z 300 -> 0.06 m, softer so that the impact is absorbed over
+    #     the leg's stroke rather than fought with a force spike.
+    #   omega 1 -> 1 rad/s and p_dot 1 -> 1 m/s: light damping terms.
+    #   R 1e-5 per N^2 -> 316 N, about f_z_max.
+    # Orientation outweighs position on purpose: a body kept upright stays recoverable, a CoM
+    # off by a few cm does not matter. A set that weighted the CoM (2500) over orientation (400)
+    # let the body tip at 4 m/s + 4 rad/s and fell at 10 Hz.
+    q_diag: [2000.0, 2000.0, 400.0, 1000.0, 1000.0, 300.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     r_weight: 1.0e-5
 
     # Reference: CoM 0.05 m above its touchdown height, |pitch| clipped to 0.8 rad.

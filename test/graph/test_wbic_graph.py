@@ -187,7 +187,7 @@ def test_balances_10_s(graph):
     assert all(s.control_tick in answered for s in states[:-5])   # one command per tick
 
 
-def test_recovers_from_5_Ns_sideways_push(graph):
+def test_recovers_from_5_ns_sideways_push(graph):
     request = graph.ApplyPush.Request()
     request.body, request.duration = 'base', 0.01
     request.impulse.y = 5.0

@@ -319,6 +319,30 @@ class ActuatorModel:
         """Largest joint torque magnitude at low speed (current and gearbox limited), N m."""
         return self._peak_torque
 
+    @property
+    def bounds_constants(self):
+        """The per-joint constants of the torque interval, for a compiled re-implementation.
+
+        A dict of read-only (16,) arrays, exactly those ``torque_limits`` computes with (the
+        upper-bound half of its doubled arrays; the lower bound is the odd mirror, lo(qd) =
+        -hi(-qd)): ``electrical_per_joint`` (p x gear), ``inductance_sq`` (L^2),
+        ``resistance_sq`` (R^2), ``inductance_flux_sq`` ((L lambda)^2), ``resistance_flux``
+        (R lambda), ``current_limit``, ``saturation_clip`` (min(i_sat, current limit)),
+        ``linear_gain`` (k_t r) and ``saturating_gain`` (k_t (1 - r)).
+        """
+        upper = slice(self._count, None)
+        return {
+            'electrical_per_joint': self._signed_electrical_per_joint[upper],
+            'inductance_sq': self._inductance_sq[upper],
+            'resistance_sq': self._resistance_sq[upper],
+            'inductance_flux_sq': self._inductance_flux_sq[upper],
+            'resistance_flux': self._resistance_flux[upper],
+            'current_limit': self._current_limit2[upper],
+            'saturation_clip': self._saturation_clip2[upper],
+            'linear_gain': self._signed_linear_gain[upper],
+            'saturating_gain': self._signed_saturating_gain[upper],
+        }
+
     # ---- the model -----------------------------------------------------------------------
 
     def electromagnetic_torque(self, q_current):

@@ -51,9 +51,9 @@ class MpcConfig:
         _require(isinstance(self.osqp_polishing, bool), 'osqp_polishing', self.osqp_polishing,
                  'a boolean')
         for name in ('dt', 'rate_hz', 'mu', 'f_z_max', 'r_weight', 'mass', 'gravity',
-                     'osqp_eps_abs', 'osqp_eps_rel'):
+                     'osqp_eps_abs'):
             _require_finite(self, name, lower_exclusive=0.0)
-        for name in ('f_z_min', 'height_offset', 'osqp_time_limit_s'):
+        for name in ('f_z_min', 'height_offset', 'osqp_eps_rel', 'osqp_time_limit_s'):
             _require_finite(self, name, lower_inclusive=0.0)
         _require_finite(self, 'pitch_limit', lower_exclusive=0.0)
         _require(self.pitch_limit < math.pi / 2, 'pitch_limit', self.pitch_limit, '< pi/2')

@@ -12,3 +12,4 @@ float64[] tau_applied        # N m, after the clip
 bool[] saturated             # the clip engaged on the last physics step
 uint32[] saturated_steps     # physics steps clipped since the last published state
 uint32 physics_steps         # physics steps since the last published state
+uint32 steps_any_saturated   # of those, steps on which the clip engaged on any joint

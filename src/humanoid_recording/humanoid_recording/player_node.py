@@ -28,7 +28,6 @@ import rclpy.exceptions
 import rclpy.logging
 import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -36,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, BagError
 from humanoid_recording.playback import PlaybackClock
-from humanoid_recording.recorder_node import _str_list
+from humanoid_recording.recorder_node import _str_list, run_until_finished
 
 NODE_NAME = 'player_node'
 CLOCK_TOPIC = '/clock'
@@ -249,20 +248,9 @@ def main(args=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: node.finished.set())
     from rclpy.experimental import EventsExecutor
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not node.finished.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        code = node.stop()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    code = run_until_finished(node, EventsExecutor())
+    node.destroy_node()
     return code
-
 
 if __name__ == '__main__':
     sys.exit(main())

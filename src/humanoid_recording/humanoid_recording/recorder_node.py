@@ -354,17 +354,36 @@ def main(args=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: node.finished.set())
     executor = _make_executor(node.param('executor'))
+    code = run_until_finished(node, executor)
+    node.destroy_node()
+    return code
+
+
+def run_until_finished(node, executor) -> int:
+    """Spin ``node`` in a thread until ``node.finished``; then ``node.stop()`` and shut down.
+
+    The main thread only waits, so Python signal handlers run at once (an executor blocked in
+    C++ would delay them); the context stays valid until the node has stopped.
+    """
     executor.add_node(node)
+
+    def spin() -> None:
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            node.finished.set()
+
+    spinner = threading.Thread(target=spin, name='executor', daemon=True)
+    spinner.start()
     try:
-        while rclpy.ok() and not node.finished.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        while not node.finished.wait(0.2):
+            pass
     finally:
         code = node.stop()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        rclpy.try_shutdown()  # wakes the executor, which then returns
+        spinner.join(5.0)
     return code
 
 

@@ -72,8 +72,9 @@ class SimNode(Node):
         self.create_service(ResetSim, graph.RESET_SERVICE, self._on_reset)
         self.create_service(ApplyPush, graph.PUSH_SERVICE, self._on_push)
         period = 1.0 / p['control_rate_hz']
+        self._watchdog_period = min(0.1, p['command_timeout_s'] / 4)
         if p['lock_step']:
-            self.create_timer(min(0.05, p['command_timeout_s'] / 4), self._on_watchdog)
+            self.create_timer(self._watchdog_period, self._on_watchdog)
         else:
             self.create_timer(period / p['real_time_factor'], self._on_free_run_tick)
         self.get_logger().info(
@@ -121,6 +122,10 @@ class SimNode(Node):
 
     # ----------------------------------------------------------------- callbacks
     def _on_joint_command(self, msg):
+        lock_step = self.get_parameter('lock_step').value
+        if lock_step and msg.control_tick != self.sim.tick:
+            # An answer to an earlier tick (e.g. to a republished state): already superseded.
+            return
         try:
             command = self._command_from_msg(msg)
             self.sim.set_command(command)
@@ -133,12 +138,17 @@ class SimNode(Node):
         if self._damping and not command.damping:
             self.get_logger().info('commands are back: leaving damping')
         self._damping = False
-        if self.get_parameter('lock_step').value and msg.control_tick == self.sim.tick:
+        if lock_step:
             self._advance()
 
     def _on_watchdog(self):
+        waited = time.monotonic() - self._last_tick_wall
         timeout = self.get_parameter('command_timeout_s').value
-        if time.monotonic() - self._last_tick_wall < timeout:
+        if waited < timeout:
+            # A controller that started after this state went out never saw it: say it again
+            # (same tick, so no double step), once per watchdog period.
+            if waited > self._watchdog_period:
+                self._publish_state(clear_counters=False)
             return
         self._timeouts += 1
         self.get_logger().warn(f'no command for tick {self.sim.tick} within {timeout:.2f} s of '
@@ -209,7 +219,7 @@ class SimNode(Node):
         return response
 
     # ----------------------------------------------------------------- publishing
-    def _publish_state(self):
+    def _publish_state(self, clear_counters=True):
         sim = self.sim
         stamp = stamp_of(sim.time)
         self.clock_pub.publish(Clock(clock=stamp))
@@ -288,8 +298,10 @@ class SimNode(Node):
         actuator.saturated = [bool(s) for s in sim.saturated]
         actuator.saturated_steps = sim.saturated_steps.astype(int).tolist()
         actuator.physics_steps = int(sim.physics_steps)
+        actuator.steps_any_saturated = int(sim.steps_any_saturated)
         self.actuator_pub.publish(actuator)
-        sim.clear_step_counters()
+        if clear_counters:
+            sim.clear_step_counters()
 
 
 def _fill_pose(pose, position, quat_wxyz):

@@ -169,7 +169,7 @@ class HumanoidSimulator:
         self.saturated = np.zeros(NUM_JOINTS, dtype=bool)
         self.saturated_steps = np.zeros(NUM_JOINTS, dtype=np.int64)
         self.physics_steps = 0
-        self.steps_outside_limits = 0
+        self.steps_any_saturated = 0
         self.tick = 0
         self.command = JointCommandArrays(q_joints.copy(), np.zeros(NUM_JOINTS),
                                           np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS),
@@ -287,6 +287,7 @@ class HumanoidSimulator:
             applied, saturated = self.actuators.clip(tau, qd, self.bus_voltage)
             self.saturated = saturated
             self.saturated_steps += saturated
+            self.steps_any_saturated += bool(saturated.any())
             power = self.battery.power_drawn(qd, applied)
             state = self.battery.bus_state(power)
             self.battery_power = power
@@ -315,6 +316,7 @@ class HumanoidSimulator:
         """Reset the per-publish saturation counters."""
         self.saturated_steps[:] = 0
         self.physics_steps = 0
+        self.steps_any_saturated = 0
 
     def measured_joint_positions(self):
         """Joint angles as the encoders report them (with the perturbation's noise)."""

@@ -119,7 +119,7 @@ class ReactionForceQp:
             self._solvers[num_contacts] = entry
         else:
             entry['solver'].update(Px=hess[entry['rows'], entry['cols']], q=grad, u=upper)
-        result = entry['solver'].solve()
+        result = entry['solver'].solve(raise_error=False)
         status = result.info.status_val
         self.last_iterations = int(result.info.iter)
         accepted = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)

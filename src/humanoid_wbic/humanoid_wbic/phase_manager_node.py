@@ -14,6 +14,7 @@ MultiThreadedExecutor: the state/watchdog callbacks are in one mutually exclusiv
 action and service clients in a reentrant one.
 """
 import threading
+import time
 
 import numpy as np
 import rclpy
@@ -58,6 +59,7 @@ class PhaseManagerNode(Node):
         self._lock = threading.Lock()
         self._state = None
         self._state_time = None
+        self._state_wall = 0.0
         self._last_tick = None
         self._mpc_time = None
         self._plan = None
@@ -136,13 +138,19 @@ class PhaseManagerNode(Node):
             self._last_tick = msg.control_tick
             self._state = msg
             self._state_time = stamp_seconds(msg.header.stamp)
-            now = max(self._now(), self._state_time)
-            self._step(now)
+            self._state_wall = time.monotonic()
+            # The machine runs on the state's own stamp: this node is not in the lock-step,
+            # and a backlog of states behind /clock must not read as a stale state.
+            self._step(self._state_time)
 
     def _on_watchdog(self):
+        # Stale state = the sim clock ran on while no state arrived (for one watchdog period
+        # of wall time, so that a backlog being worked through does not count).
         with self._lock:
-            if self._state is not None:
-                self._step(self._now())
+            if self._state is None or time.monotonic() - self._state_wall < \
+                    self.get_parameter('watchdog_period_s').value:
+                return
+            self._step(self._now())
 
     def _step(self, now):
         goal = self._goal
@@ -179,9 +187,11 @@ class PhaseManagerNode(Node):
         motion = self.machine.motion
         msg.motion = motion.name if motion is not None and transition.phase != pm.STAND else ''
         self.phase_pub.publish(msg)
-        log = self.get_logger().error if transition.phase in pm.TERMINAL else \
-            self.get_logger().info
-        log(f'{pm.PHASE_NAMES[transition.previous]} -> {transition.name}: {transition.cause}')
+        text = f'{pm.PHASE_NAMES[transition.previous]} -> {transition.name}: {transition.cause}'
+        if transition.phase in pm.TERMINAL:
+            self.get_logger().error(text)
+        else:
+            self.get_logger().info(text)
 
     def _feedback(self, now):
         goal = self._goal

@@ -1,0 +1,348 @@
+/*
+ * Compiled fast path of the per-physics-step actuator/battery plugin (see plugin.py).
+ *
+ * One call does, for the n joints: the PD law, the torque clip of ActuatorModel.clip (motor
+ * eq. (1)-(3) with i_d = 0, U10 saturation, current and gearbox limits, as in
+ * ActuatorModel._bounds), the bus power of eq. (4) (Battery.power_drawn) and the bus voltage of
+ * eq. (5) with the 50 % floor (Battery.bus_state with v_init = full voltage).
+ *
+ * Every floating-point operation is the one numpy performs, in the same order (including the
+ * order of numpy's pairwise summation), and the module is built with -ffp-contract=off (no fused
+ * multiply-add), so the results are bitwise those of the numpy model; NaN propagates through the
+ * clip as with np.maximum/np.minimum.
+ *
+ * Python signature (METH_FASTCALL, all arrays 1-D C-contiguous):
+ *
+ *   step(constants, q, qd, q_des, qd_des, tau_ff, kp, kd, damping, bus_voltage,
+ *        tau_requested, tau_applied, saturated, saturated_steps)
+ *     -> (tau_requested, tau_applied, saturated, power, bus_voltage, floor_active)
+ *
+ * constants: float64 (ROW_COUNT * n + BATTERY_COUNT,), rows as in enum row below;
+ * q .. kd: float64 (n,); tau_requested, tau_applied: float64 (n,), written;
+ * saturated: bool (n,), written; saturated_steps: int64 (n,), incremented, or None.
+ * n is the length of tau_requested. An argument of another type, dtype or shape raises
+ * TypeError before anything is written (plugin.py then takes the numpy path); a non-finite power
+ * raises ValueError after the outputs are written, like Battery.bus_state.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* Bumped whenever the signature or the constants layout changes (plugin.py checks it). */
+#define ABI_VERSION 1
+/* Largest joint count (stack arrays for the power sums). */
+#define MAX_JOINTS 256
+
+/* Rows of per-joint constants (the upper-bound half of ActuatorModel's doubled arrays). */
+enum row {
+    ROW_ELECTRICAL,           /* p x gear: electrical rad/s per joint rad/s */
+    ROW_INDUCTANCE_SQ,        /* L^2 */
+    ROW_RESISTANCE_SQ,        /* R^2 */
+    ROW_INDUCTANCE_FLUX_SQ,   /* (L lambda)^2 */
+    ROW_RESISTANCE_FLUX,      /* R lambda */
+    ROW_CURRENT_LIMIT,        /* min(driver limit, gearbox current), A */
+    ROW_SATURATION_CLIP,      /* min(i_sat, current limit), A */
+    ROW_LINEAR_GAIN,          /* k_t r: joint N m per A above saturation */
+    ROW_SATURATING_GAIN,      /* k_t (1 - r) */
+    ROW_COUNT
+};
+
+/* Battery scalars after the rows. */
+enum battery {
+    BATTERY_FULL_VOLTAGE,
+    BATTERY_FLOOR_VOLTAGE,
+    BATTERY_RESISTANCE,
+    BATTERY_EFFICIENCY,
+    BATTERY_COUNT
+};
+
+enum argument {
+    ARG_CONSTANTS, ARG_Q, ARG_QD, ARG_Q_DES, ARG_QD_DES, ARG_TAU_FF, ARG_KP, ARG_KD,
+    ARG_DAMPING, ARG_BUS_VOLTAGE, ARG_TAU_REQUESTED, ARG_TAU_APPLIED, ARG_SATURATED,
+    ARG_SATURATED_STEPS, ARG_COUNT
+};
+
+/* np.maximum / np.minimum: a NaN in either operand is the result. */
+static inline double
+np_maximum(double a, double b)
+{
+    return (a >= b || isnan(a)) ? a : b;
+}
+
+static inline double
+np_minimum(double a, double b)
+{
+    return (a <= b || isnan(a)) ? a : b;
+}
+
+/*
+ * Upper end of the joint torque interval at signed electrical speed w (rad/s): ActuatorModel.
+ * _bounds for one entry. Voltage limit, the exact dq form of eq. (2)-(3) (with the sign
+ * coupling), V = V_bus / sqrt 3:
+ *     (R^2 + w^2 L^2) i^2 + 2 R w lambda i + (w^2 lambda^2 - V^2) <= 0,
+ * upper root i = (-R w lambda + sqrt(V^2 a - w^4 L^2 lambda^2)) / a, a = R^2 + w^2 L^2, the
+ * discriminant floored at 0 (the vertex above the no-load speed); then the current limit
+ * (driver or gearbox) and the torque of eq. (1) with the U10 saturation,
+ *     tau = k_t (r i + (1 - r) clip(i, -i_sat, i_sat)).
+ * The lower end is the odd mirror, lo(w) = -upper(-w) (exact in IEEE arithmetic).
+ */
+static inline double
+upper_torque(const double *k, Py_ssize_t n, Py_ssize_t j, double w, double v_sq_third)
+{
+    double w_sq = w * w;
+    double a = k[ROW_INDUCTANCE_SQ * n + j] * w_sq;
+    a += k[ROW_RESISTANCE_SQ * n + j];
+    double disc = a * v_sq_third;
+    disc -= k[ROW_INDUCTANCE_FLUX_SQ * n + j] * (w_sq * w_sq);
+    double current = sqrt(np_maximum(disc, 0.0));
+    current -= k[ROW_RESISTANCE_FLUX * n + j] * w;
+    current /= a;
+    double limit = k[ROW_CURRENT_LIMIT * n + j];
+    current = np_minimum(np_maximum(current, -limit), limit);
+    double clip = k[ROW_SATURATION_CLIP * n + j];
+    double torque = np_minimum(np_maximum(current, -clip), clip);
+    torque *= k[ROW_SATURATING_GAIN * n + j];
+    torque += k[ROW_LINEAR_GAIN * n + j] * current;
+    return torque;
+}
+
+/* numpy's pairwise summation of a contiguous float64 array (8 accumulators, blocks of 128). */
+static double
+pairwise_sum(const double *a, Py_ssize_t n)
+{
+    if (n < 8) {
+        double res = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        Py_ssize_t i;
+        memcpy(r, a, sizeof r);
+        for (i = 8; i < n - (n % 8); i += 8) {
+            for (int m = 0; m < 8; m++) {
+                r[m] += a[i + m];
+            }
+        }
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    Py_ssize_t half = n / 2;
+    half -= half % 8;
+    return pairwise_sum(a, half) + pairwise_sum(a + half, n - half);
+}
+
+/* Acquire a 1-D C-contiguous buffer of n items of the given kind; TypeError if it is not one. */
+static int
+get_vector(PyObject *obj, Py_buffer *view, Py_ssize_t n, char kind, int writable)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) {
+        PyErr_Clear();
+        PyErr_SetString(PyExc_TypeError, "expected a contiguous numpy array");
+        return -1;
+    }
+    const char *format = view->format ? view->format : "B";
+    if (format[0] == '@' || format[0] == '=') {
+        format++;
+    }
+    int ok = view->ndim == 1 && view->shape[0] == n && format[0] != '\0' && format[1] == '\0';
+    if (ok) {
+        switch (kind) {
+        case 'd':  /* float64 */
+            ok = format[0] == 'd' && view->itemsize == 8;
+            break;
+        case '?':  /* bool */
+            ok = format[0] == '?' && view->itemsize == 1;
+            break;
+        default:   /* 'q': int64 */
+            ok = (format[0] == 'l' || format[0] == 'q') && view->itemsize == 8;
+            break;
+        }
+    }
+    if (!ok) {
+        PyBuffer_Release(view);
+        PyErr_Format(PyExc_TypeError, "expected a 1-D array of %zd items of kind '%c'", n, kind);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *
+plugin_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)module;
+    if (nargs != ARG_COUNT) {
+        PyErr_Format(PyExc_TypeError, "step() takes %d arguments (%zd given)", ARG_COUNT, nargs);
+        return NULL;
+    }
+    int damping = PyObject_IsTrue(args[ARG_DAMPING]);
+    if (damping < 0) {
+        return NULL;
+    }
+    double bus_voltage = PyFloat_AsDouble(args[ARG_BUS_VOLTAGE]);
+    if (bus_voltage == -1.0 && PyErr_Occurred()) {
+        return NULL;
+    }
+    /* n from the first output; all buffers are acquired before anything is written. */
+    Py_ssize_t n = PyObject_Length(args[ARG_TAU_REQUESTED]);
+    if (n < 0 || n > MAX_JOINTS) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "tau_requested must be an array of at most %d items",
+                     MAX_JOINTS);
+        return NULL;
+    }
+    static const struct {
+        int arg;
+        char kind;
+        int writable;
+    } vectors[] = {
+        {ARG_Q, 'd', 0}, {ARG_QD, 'd', 0}, {ARG_Q_DES, 'd', 0}, {ARG_QD_DES, 'd', 0},
+        {ARG_TAU_FF, 'd', 0}, {ARG_KP, 'd', 0}, {ARG_KD, 'd', 0},
+        {ARG_TAU_REQUESTED, 'd', 1}, {ARG_TAU_APPLIED, 'd', 1}, {ARG_SATURATED, '?', 1},
+        {ARG_SATURATED_STEPS, 'q', 1},
+    };
+    enum { VECTOR_COUNT = sizeof vectors / sizeof vectors[0] };
+    Py_buffer views[VECTOR_COUNT + 1];
+    int acquired = 0;
+    int have_steps = args[ARG_SATURATED_STEPS] != Py_None;
+    PyObject *result = NULL;
+
+    if (get_vector(args[ARG_CONSTANTS], &views[0], ROW_COUNT * n + BATTERY_COUNT, 'd', 0) < 0) {
+        return NULL;
+    }
+    acquired = 1;
+    for (int v = 0; v < VECTOR_COUNT; v++) {
+        if (vectors[v].arg == ARG_SATURATED_STEPS && !have_steps) {
+            break;  /* the last entry */
+        }
+        if (get_vector(args[vectors[v].arg], &views[acquired], n, vectors[v].kind,
+                       vectors[v].writable) < 0) {
+            goto done;
+        }
+        acquired++;
+    }
+
+    {
+        const double *k = views[0].buf;
+        const double *battery = k + ROW_COUNT * n;
+        const double *q = views[1].buf, *qd = views[2].buf, *q_des = views[3].buf;
+        const double *qd_des = views[4].buf, *tau_ff = views[5].buf, *kp = views[6].buf;
+        const double *kd = views[7].buf;
+        double *tau_requested = views[8].buf, *tau_applied = views[9].buf;
+        char *saturated = views[10].buf;
+        int64_t *steps = have_steps ? views[11].buf : NULL;
+        double mechanical[MAX_JOINTS], motoring[MAX_JOINTS];
+        /* bus_voltage * bus_voltage / 3.0 of _bounds: V^2 = (V_bus / sqrt 3)^2. */
+        double v_sq_third = bus_voltage * bus_voltage / 3.0;
+
+        for (Py_ssize_t j = 0; j < n; j++) {
+            /* PD law (or pure damping): tau_ff + kp (q_des - q) + kd (qd_des - qd). */
+            double tau = damping ? -kd[j] * qd[j]
+                                 : tau_ff[j] + kp[j] * (q_des[j] - q[j])
+                                       + kd[j] * (qd_des[j] - qd[j]);
+            /* Torque interval, eq. (1)-(3): both ends from one speed, lo = -hi(-w_e). */
+            double w = qd[j] * k[ROW_ELECTRICAL * n + j];
+            double tau_max = upper_torque(k, n, j, w, v_sq_third);
+            double tau_min = -upper_torque(k, n, j, -w, v_sq_third);
+            /* ActuatorModel.clip: minimum(maximum(tau, lo), hi); NaN stays NaN, flagged. */
+            double applied = np_minimum(np_maximum(tau, tau_min), tau_max);
+            int out = applied != tau;
+            tau_requested[j] = tau;
+            tau_applied[j] = applied;
+            saturated[j] = (char)out;
+            if (steps) {
+                steps[j] += out;
+            }
+            /* Mechanical power per joint for eq. (4). */
+            mechanical[j] = qd[j] * applied;
+            motoring[j] = np_maximum(mechanical[j], 0.0);
+        }
+
+        /* Eq. (4): sum p / eta (p > 0) + sum p eta (p < 0) = eta sum p + (1/eta - eta) sum p+. */
+        double efficiency = battery[BATTERY_EFFICIENCY];
+        double power = efficiency * pairwise_sum(mechanical, n)
+                       + (1.0 / efficiency - efficiency) * pairwise_sum(motoring, n);
+        if (!isfinite(power)) {
+            PyObject *value = PyFloat_FromDouble(power);
+            if (value) {
+                PyErr_Format(PyExc_ValueError, "power must be finite, got %R", value);
+                Py_DECREF(value);
+            }
+            goto done;
+        }
+
+        /* Eq. (5): V = (V_init + sqrt(V_init^2 - 4 P R_b)) / 2, 50 % floor (Battery.bus_state). */
+        double v_init = battery[BATTERY_FULL_VOLTAGE];
+        double floor_voltage = battery[BATTERY_FLOOR_VOLTAGE];
+        double voltage;
+        int floor_active;
+        if (v_init < floor_voltage) {
+            voltage = floor_voltage;
+            floor_active = 1;
+        } else if (power <= 0.0) {
+            voltage = v_init;  /* net regeneration is absorbed */
+            floor_active = 0;
+        } else {
+            double disc = v_init * v_init - 4.0 * power * battery[BATTERY_RESISTANCE];
+            if (disc < 0.0) {
+                voltage = floor_voltage;  /* more power than the pack can deliver */
+                floor_active = 1;
+            } else {
+                voltage = 0.5 * (v_init + sqrt(disc));
+                floor_active = voltage < floor_voltage;
+                if (floor_active) {
+                    voltage = floor_voltage;
+                }
+            }
+        }
+        result = Py_BuildValue("OOOddO", args[ARG_TAU_REQUESTED], args[ARG_TAU_APPLIED],
+                               args[ARG_SATURATED], power, voltage,
+                               floor_active ? Py_True : Py_False);
+    }
+
+done:
+    for (int v = 0; v < acquired; v++) {
+        PyBuffer_Release(&views[v]);
+    }
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"step", (PyCFunction)(void (*)(void))plugin_step, METH_FASTCALL,
+     "step(constants, q, qd, q_des, qd_des, tau_ff, kp, kd, damping, bus_voltage, "
+     "tau_requested, tau_applied, saturated, saturated_steps) -> (tau_requested, tau_applied, "
+     "saturated, power, bus_voltage, floor_active)\n\n"
+     "One physics step of the actuator/battery plugin; see humanoid_actuators.plugin."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module_def = {
+    PyModuleDef_HEAD_INIT, "_plugin_fast",
+    "Compiled per-physics-step actuator/battery plugin (PD, clip, eq. (1)-(5)).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC
+PyInit__plugin_fast(void)
+{
+    PyObject *module = PyModule_Create(&module_def);
+    if (module == NULL) {
+        return NULL;
+    }
+    if (PyModule_AddIntConstant(module, "ABI_VERSION", ABI_VERSION) < 0
+        || PyModule_AddIntConstant(module, "ROW_COUNT", ROW_COUNT) < 0
+        || PyModule_AddIntConstant(module, "BATTERY_COUNT", BATTERY_COUNT) < 0) {
+        Py_DECREF(module);
+        return NULL;
+    }
+    return module;
+}

@@ -1,0 +1,176 @@
+"""The per-phase controller (ROS-free): commands per phase and every safety case -> damping."""
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from humanoid_description.model import load_pinocchio_model
+from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+from humanoid_wbic import phase_machine as pm
+from humanoid_wbic.config import DEFAULTS, controller_config, load_config_file
+from humanoid_wbic.controller import MODE_DAMPING, MODE_TRACK, StateData, WbicController
+from humanoid_wbic.force_qp import QpError
+from humanoid_wbic.references import MpcData, PlanData
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+
+
+@pytest.fixture(scope='module')
+def model():
+    return load_pinocchio_model(armature=np.full(16, 0.01))
+
+
+@pytest.fixture
+def controller(model):
+    return WbicController(model, load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml')))
+
+
+def stand_state(model, stamp=1.0):
+    qj = pose_joint_positions('stand')
+    return StateData(stamp, np.array([0.0, 0.0, base_height_on_surface(model, qj)]),
+                     np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), qj.copy(),
+                     np.zeros(16), (True,) * 4)
+
+
+def static_plan(controller, state):
+    controller.dyn.update(np.r_[state.base_position, state.base_quat, state.joint_position],
+                          np.zeros(22))
+    k = 5
+    points = controller.dyn.contact_positions()
+    force = np.zeros((k, 4, 3))
+    force[:, :, 2] = controller.dyn.mass * 9.81 / 4
+    return PlanData('forward_jump', np.linspace(0, 0.4, k), np.tile([0, 0, 0, 1.0], (k, 1)),
+                    np.zeros((k, 3)), np.tile(state.joint_position, (k, 1)), np.zeros((k, 16)),
+                    np.tile(controller.dyn.com, (k, 1)), np.zeros((k, 3)), np.zeros((k, 3)),
+                    np.zeros((k, 3)), np.tile(points, (k, 1, 1)), force, np.ones((k, 4), bool),
+                    0.4, 0.7, pose_joint_positions('crouch'), pose_joint_positions('stand'),
+                    np.array([0, 0, 0, 1.0]))
+
+
+def test_config_file_and_checks():
+    config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
+    assert config.phases['landing'].tasks[:2] == ('body_orientation', 'centroidal_momentum')
+    with pytest.raises(ValueError, match='unknown task'):
+        controller_config({'stand.tasks': ['dance']})
+    with pytest.raises(ValueError, match='stand.joint_kp'):
+        controller_config({'stand.joint_kp': [-1.0] * 16})
+    with pytest.raises(ValueError, match='unknown WBIC parameters'):
+        controller_config({'nonsense': 1.0})
+    assert set(DEFAULTS) >= {'stand.tasks', 'mu', 'damping_kd'}
+
+
+def test_stand_tracks_with_finite_torques_inside_limits(controller, model):
+    state = stand_state(model)
+    command = controller.compute(state, 1.0)
+    assert command.mode == MODE_TRACK, command.reason
+    assert np.all(np.isfinite(command.tau_ff)) and np.abs(command.tau_ff).max() < 60.0
+    assert np.all(command.q_des >= model.lowerPositionLimit[7:])
+    assert np.all(command.q_des <= model.upperPositionLimit[7:])
+    forces = controller.last_result.reaction_force
+    assert abs(forces[:, 2].sum() - controller.dyn.mass * 9.81) < 5.0   # holds the weight
+
+
+def test_takeoff_follows_plan_and_flight_holds_posture(controller, model):
+    state = stand_state(model)
+    controller.set_plan(static_plan(controller, state))
+    controller.set_phase(pm.TAKEOFF, 0.9, 'forward_jump')
+    command = controller.compute(state, 1.0)
+    assert command.mode == MODE_TRACK and command.source == 'wbic/TAKEOFF', command.reason
+    controller.set_phase(pm.FLIGHT, 1.0, 'forward_jump')
+    command = controller.compute(state, 1.0)
+    assert command.mode == MODE_TRACK and np.all(command.tau_ff == 0.0)
+    assert np.allclose(command.q_des, np.clip(pose_joint_positions('crouch'),
+                                              model.lowerPositionLimit[7:],
+                                              model.upperPositionLimit[7:]))
+
+
+def test_landing_tracks_mpc_forces(controller, model):
+    state = stand_state(model)
+    controller.set_phase(pm.LANDING, 0.9, 'forward_jump')
+    controller.compute(state, 0.9)           # grace: weight split
+    x = np.zeros(12)
+    x[3:6] = controller.dyn.com
+    force = np.zeros((15, 4, 3))
+    force[:, :, 2] = 60.0
+    controller.set_mpc(MpcData(0.95, 0.1, [True] * 4, force, np.tile(x, (16, 1))))
+    command = controller.compute(state, 1.0)
+    assert command.mode == MODE_TRACK and command.source == 'wbic/LANDING', command.reason
+    assert np.allclose(controller.last_result.reaction_force[:, 2], 60.0, atol=15.0)
+
+
+@pytest.mark.parametrize('case,reason', [
+    ('nan', 'bad robot state'),
+    ('stale', 'stale robot state'),
+    ('phase_damping', 'phase DAMPING'),
+    ('phase_fallen', 'phase FALLEN'),
+    ('no_plan', 'no plan in TAKEOFF'),
+    ('wrong_plan', "TAKEOFF of 'backflip' but the plan is for 'forward_jump'"),
+    ('no_mpc', 'LANDING with no MPC solution'),
+    ('old_mpc', 'LANDING: MPC solution'),
+    ('qp', 'QP failure'),
+])
+def test_safety_cases_land_in_damping(controller, model, case, reason, monkeypatch):
+    state = stand_state(model)
+    now = 1.0
+    if case == 'nan':
+        state.joint_velocity[3] = np.nan
+    elif case == 'stale':
+        now = 1.021
+    elif case == 'phase_damping':
+        controller.set_phase(pm.DAMPING, 0.5)
+    elif case == 'phase_fallen':
+        controller.set_phase(pm.FALLEN, 0.5)
+    elif case == 'no_plan':
+        controller.set_phase(pm.TAKEOFF, 0.5, 'backflip')
+    elif case == 'wrong_plan':
+        controller.set_plan(static_plan(controller, state))
+        controller.set_phase(pm.TAKEOFF, 0.5, 'backflip')
+    elif case == 'no_mpc':
+        controller.set_phase(pm.LANDING, 0.9)
+    elif case == 'old_mpc':
+        controller.set_phase(pm.LANDING, 0.5)
+        controller.set_mpc(MpcData(0.6, 0.1, [True] * 4, np.zeros((15, 4, 3)),
+                                   np.zeros((16, 12))))
+    elif case == 'qp':
+        def fail(*args, **kwargs):
+            raise QpError('OSQP status primal infeasible')
+        monkeypatch.setattr(controller.solver.qp, 'solve', fail)
+    command = controller.compute(state, now)
+    assert command.mode == MODE_DAMPING
+    assert command.reason.startswith(reason), command.reason
+    assert np.all(command.kp == 0.0) and np.all(command.kd > 0.0)
+    assert np.all(np.isfinite(command.q_des))
+
+
+def test_commanded_positions_clipped_to_joint_ranges(controller, model):
+    state = stand_state(model)
+    knee = 3
+    state.joint_position[knee] = model.upperPositionLimit[7 + knee] - 0.01
+    plan = static_plan(controller, stand_state(model))
+    plan.joint_position[:, knee] = 3.5                   # beyond the knee's 3 rad
+    plan.flight_joint_position[knee] = 3.5
+    controller.set_plan(plan)
+    for phase in (pm.TAKEOFF, pm.FLIGHT):
+        controller.set_phase(phase, 0.9, 'forward_jump')
+        command = controller.compute(state, 1.0)
+        assert command.mode == MODE_TRACK, command.reason
+        assert command.q_des[knee] <= model.upperPositionLimit[7 + knee] + 1e-12
+
+
+def test_stand_crouch_reference_is_rate_limited(model):
+    config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
+    controller = WbicController(model, config)
+    state = stand_state(model)
+    controller.compute(state, 1.0)
+    controller.configure(controller_config({'stand.com_height': -0.05}))
+    heights = []
+    for k in range(1, 6):
+        controller.compute(state, 1.0 + 0.002 * k)
+        heights.append(controller.tasks['com_position'].position_desired[2])
+    assert np.allclose(np.diff(heights), -0.05 * 0.002, atol=1e-9)
+
+
+def test_quaternion_state_rotation_consistent(model):
+    rot = pin.rpy.rpyToMatrix(0.0, 0.1, 0.3)
+    assert np.allclose(pin.Quaternion(rot).toRotationMatrix(), rot)
