@@ -75,7 +75,8 @@ def test_sim_answers_commands_and_stops_on_sigterm(probe, tmp_path):
         assert spin_until(probe, answer, 60.0), 'the sim did not advance under our commands'
         last = rec.states[-1]
         ticks = [s.control_tick for s in rec.states]
-        assert ticks == sorted(ticks) and len(set(ticks)) == len(ticks)
+        # Ticks only go forward, one at a time (a state may be said twice while unanswered).
+        assert all(0 <= b - a <= 1 for a, b in zip(ticks, ticks[1:]))
         assert last.joint_position[knee] == pytest.approx(target[knee], abs=0.1)
         assert len(rec.joints[-1].effort) == NUM_JOINTS
         clock = rec.clock[-1].clock

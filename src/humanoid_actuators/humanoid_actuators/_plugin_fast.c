@@ -140,40 +140,34 @@ pairwise_sum(const double *a, Py_ssize_t n)
     return pairwise_sum(a, half) + pairwise_sum(a + half, n - half);
 }
 
-/* Acquire a 1-D C-contiguous buffer of n items of the given kind; TypeError if it is not one. */
-static int
-get_vector(PyObject *obj, Py_buffer *view, Py_ssize_t n, char kind, int writable)
+/* Data of a 1-D aligned, native, C-contiguous numpy array of n items of the given type
+ * ('d' float64, '?' bool, 'q' int64), or NULL with TypeError if obj is not one. */
+static void *
+vector_data(PyObject *obj, Py_ssize_t n, char kind, int writable)
 {
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0) {
-        PyErr_Clear();
-        PyErr_SetString(PyExc_TypeError, "expected a contiguous numpy array");
-        return -1;
-    }
-    const char *format = view->format ? view->format : "B";
-    if (format[0] == '@' || format[0] == '=') {
-        format++;
-    }
-    int ok = view->ndim == 1 && view->shape[0] == n && format[0] != '\0' && format[1] == '\0';
-    if (ok) {
+    if (PyArray_Check(obj)) {
+        PyArrayObject *array = (PyArrayObject *)obj;
+        int ok = PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == n
+                 && PyArray_CHKFLAGS(array, writable ? NPY_ARRAY_CARRAY : NPY_ARRAY_CARRAY_RO)
+                 && PyArray_ISNOTSWAPPED(array);
         switch (kind) {
-        case 'd':  /* float64 */
-            ok = format[0] == 'd' && view->itemsize == 8;
+        case 'd':
+            ok = ok && PyArray_TYPE(array) == NPY_DOUBLE;
             break;
-        case '?':  /* bool */
-            ok = format[0] == '?' && view->itemsize == 1;
+        case '?':
+            ok = ok && PyArray_TYPE(array) == NPY_BOOL;
             break;
-        default:   /* 'q': int64 */
-            ok = (format[0] == 'l' || format[0] == 'q') && view->itemsize == 8;
+        default:  /* 'q' */
+            ok = ok && PyArray_ISSIGNED(array) && PyArray_ITEMSIZE(array) == 8;
             break;
         }
+        if (ok) {
+            return PyArray_DATA(array);
+        }
     }
-    if (!ok) {
-        PyBuffer_Release(view);
-        PyErr_Format(PyExc_TypeError, "expected a 1-D array of %zd items of kind '%c'", n, kind);
-        return -1;
-    }
-    return 0;
+    PyErr_Format(PyExc_TypeError, "expected a%s 1-D contiguous numpy array of %zd items of kind "
+                 "'%c'", writable ? " writable" : "", n, kind);
+    return NULL;
 }
 
 static PyObject *
