@@ -11,7 +11,7 @@
  * multiply-add), so the results are bitwise those of the numpy model; NaN propagates through the
  * clip as with np.maximum/np.minimum.
  *
- * Python signature (METH_FASTCALL, all arrays 1-D C-contiguous):
+ * Python signature (METH_FASTCALL; arrays: 1-D, aligned, native, C-contiguous numpy arrays):
  *
  *   step(constants, q, qd, q_des, qd_des, tau_ff, kp, kd, damping, bus_voltage,
  *        tau_requested, tau_applied, saturated, saturated_steps)
@@ -26,6 +26,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
 
 #include <math.h>
 #include <stdint.h>
@@ -170,6 +172,80 @@ vector_data(PyObject *obj, Py_ssize_t n, char kind, int writable)
     return NULL;
 }
 
+/*
+ * PD law, clip and eq. (4) for the n joints: writes the requested and applied torques, the
+ * saturation flags (and adds them to steps unless NULL), returns the power drawn, W.
+ * input: q, qd, q_des, qd_des, tau_ff, kp, kd.
+ */
+static double
+clip_and_power(const double *k, Py_ssize_t n, const double *const input[7], int damping,
+               double bus_voltage, double *tau_requested, double *tau_applied,
+               npy_bool *saturated, int64_t *steps)
+{
+    const double *q = input[0], *qd = input[1], *q_des = input[2], *qd_des = input[3];
+    const double *tau_ff = input[4], *kp = input[5], *kd = input[6];
+    double mechanical[MAX_JOINTS], motoring[MAX_JOINTS];
+    /* bus_voltage * bus_voltage / 3.0 as in _bounds: V^2 = (V_bus / sqrt 3)^2. */
+    double v_sq_third = bus_voltage * bus_voltage / 3.0;
+
+    for (Py_ssize_t j = 0; j < n; j++) {
+        /* PD law, or pure damping: tau_ff + kp (q_des - q) + kd (qd_des - qd), or -kd qd. */
+        double tau = damping ? -kd[j] * qd[j]
+                             : tau_ff[j] + kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j]);
+        /* Torque interval, eq. (1)-(3), both ends from one speed: lo(w) = -hi(-w). */
+        double w = qd[j] * k[ROW_ELECTRICAL * n + j];
+        double tau_max = upper_torque(k, n, j, w, v_sq_third);
+        double tau_min = -upper_torque(k, n, j, -w, v_sq_third);
+        /* ActuatorModel.clip: minimum(maximum(tau, lo), hi); a NaN stays NaN and is flagged. */
+        double applied = np_minimum(np_maximum(tau, tau_min), tau_max);
+        int outside = applied != tau;
+        tau_requested[j] = tau;
+        tau_applied[j] = applied;
+        saturated[j] = (npy_bool)outside;
+        if (steps != NULL) {
+            steps[j] += outside;
+        }
+        /* Mechanical power p_j = qd_j tau_j of eq. (4), and its motoring part. */
+        mechanical[j] = qd[j] * applied;
+        motoring[j] = np_maximum(mechanical[j], 0.0);
+    }
+    /* Eq. (4), Battery.power_drawn: sum p / eta (p > 0) + sum p eta (p < 0)
+     * = eta sum p + (1 / eta - eta) sum max(p, 0). */
+    double efficiency = k[ROW_COUNT * n + BATTERY_EFFICIENCY];
+    return efficiency * pairwise_sum(mechanical, n)
+           + (1.0 / efficiency - efficiency) * pairwise_sum(motoring, n);
+}
+
+/*
+ * Eq. (5), Battery.bus_state with v_init = full voltage: the larger root
+ * V = (V_init + sqrt(V_init^2 - 4 P R_b)) / 2, clamped at the floor (then *floor_active = 1)
+ * when it is below it or there is no root; net regeneration (P <= 0) gives V_init.
+ */
+static double
+bus_state(const double *battery, double power, int *floor_active)
+{
+    double v_init = battery[BATTERY_FULL_VOLTAGE];
+    double floor_voltage = battery[BATTERY_FLOOR_VOLTAGE];
+    *floor_active = 1;
+    if (v_init < floor_voltage) {
+        return floor_voltage;
+    }
+    if (power <= 0.0) {
+        *floor_active = 0;
+        return v_init;
+    }
+    double disc = v_init * v_init - 4.0 * power * battery[BATTERY_RESISTANCE];
+    if (disc < 0.0) {
+        return floor_voltage;  /* more power than the pack can deliver */
+    }
+    double voltage = 0.5 * (v_init + sqrt(disc));
+    if (voltage < floor_voltage) {
+        return floor_voltage;
+    }
+    *floor_active = 0;
+    return voltage;
+}
+
 static PyObject *
 plugin_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -186,128 +262,51 @@ plugin_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     if (bus_voltage == -1.0 && PyErr_Occurred()) {
         return NULL;
     }
-    /* n from the first output; all buffers are acquired before anything is written. */
-    Py_ssize_t n = PyObject_Length(args[ARG_TAU_REQUESTED]);
+    /* The joint count is the length of the first output; every argument is checked before
+     * anything is written. */
+    PyObject *first_output = args[ARG_TAU_REQUESTED];
+    Py_ssize_t n = PyArray_Check(first_output) ? PyArray_SIZE((PyArrayObject *)first_output) : -1;
     if (n < 0 || n > MAX_JOINTS) {
-        PyErr_Clear();
         PyErr_Format(PyExc_TypeError, "tau_requested must be an array of at most %d items",
                      MAX_JOINTS);
         return NULL;
     }
-    static const struct {
-        int arg;
-        char kind;
-        int writable;
-    } vectors[] = {
-        {ARG_Q, 'd', 0}, {ARG_QD, 'd', 0}, {ARG_Q_DES, 'd', 0}, {ARG_QD_DES, 'd', 0},
-        {ARG_TAU_FF, 'd', 0}, {ARG_KP, 'd', 0}, {ARG_KD, 'd', 0},
-        {ARG_TAU_REQUESTED, 'd', 1}, {ARG_TAU_APPLIED, 'd', 1}, {ARG_SATURATED, '?', 1},
-        {ARG_SATURATED_STEPS, 'q', 1},
-    };
-    enum { VECTOR_COUNT = sizeof vectors / sizeof vectors[0] };
-    Py_buffer views[VECTOR_COUNT + 1];
-    int acquired = 0;
-    int have_steps = args[ARG_SATURATED_STEPS] != Py_None;
-    PyObject *result = NULL;
-
-    if (get_vector(args[ARG_CONSTANTS], &views[0], ROW_COUNT * n + BATTERY_COUNT, 'd', 0) < 0) {
+    const double *k = vector_data(args[ARG_CONSTANTS], ROW_COUNT * n + BATTERY_COUNT, 'd', 0);
+    if (k == NULL) {
         return NULL;
     }
-    acquired = 1;
-    for (int v = 0; v < VECTOR_COUNT; v++) {
-        if (vectors[v].arg == ARG_SATURATED_STEPS && !have_steps) {
-            break;  /* the last entry */
+    const double *input[7];
+    for (int i = 0; i < 7; i++) {
+        if ((input[i] = vector_data(args[ARG_Q + i], n, 'd', 0)) == NULL) {
+            return NULL;
         }
-        if (get_vector(args[vectors[v].arg], &views[acquired], n, vectors[v].kind,
-                       vectors[v].writable) < 0) {
-            goto done;
-        }
-        acquired++;
+    }
+    double *tau_requested = vector_data(args[ARG_TAU_REQUESTED], n, 'd', 1);
+    double *tau_applied = tau_requested ? vector_data(args[ARG_TAU_APPLIED], n, 'd', 1) : NULL;
+    npy_bool *saturated = tau_applied ? vector_data(args[ARG_SATURATED], n, '?', 1) : NULL;
+    if (saturated == NULL) {
+        return NULL;
+    }
+    int64_t *steps = NULL;
+    if (args[ARG_SATURATED_STEPS] != Py_None
+        && (steps = vector_data(args[ARG_SATURATED_STEPS], n, 'q', 1)) == NULL) {
+        return NULL;
     }
 
-    {
-        const double *k = views[0].buf;
-        const double *battery = k + ROW_COUNT * n;
-        const double *q = views[1].buf, *qd = views[2].buf, *q_des = views[3].buf;
-        const double *qd_des = views[4].buf, *tau_ff = views[5].buf, *kp = views[6].buf;
-        const double *kd = views[7].buf;
-        double *tau_requested = views[8].buf, *tau_applied = views[9].buf;
-        char *saturated = views[10].buf;
-        int64_t *steps = have_steps ? views[11].buf : NULL;
-        double mechanical[MAX_JOINTS], motoring[MAX_JOINTS];
-        /* bus_voltage * bus_voltage / 3.0 of _bounds: V^2 = (V_bus / sqrt 3)^2. */
-        double v_sq_third = bus_voltage * bus_voltage / 3.0;
-
-        for (Py_ssize_t j = 0; j < n; j++) {
-            /* PD law (or pure damping): tau_ff + kp (q_des - q) + kd (qd_des - qd). */
-            double tau = damping ? -kd[j] * qd[j]
-                                 : tau_ff[j] + kp[j] * (q_des[j] - q[j])
-                                       + kd[j] * (qd_des[j] - qd[j]);
-            /* Torque interval, eq. (1)-(3): both ends from one speed, lo = -hi(-w_e). */
-            double w = qd[j] * k[ROW_ELECTRICAL * n + j];
-            double tau_max = upper_torque(k, n, j, w, v_sq_third);
-            double tau_min = -upper_torque(k, n, j, -w, v_sq_third);
-            /* ActuatorModel.clip: minimum(maximum(tau, lo), hi); NaN stays NaN, flagged. */
-            double applied = np_minimum(np_maximum(tau, tau_min), tau_max);
-            int out = applied != tau;
-            tau_requested[j] = tau;
-            tau_applied[j] = applied;
-            saturated[j] = (char)out;
-            if (steps) {
-                steps[j] += out;
-            }
-            /* Mechanical power per joint for eq. (4). */
-            mechanical[j] = qd[j] * applied;
-            motoring[j] = np_maximum(mechanical[j], 0.0);
+    double power = clip_and_power(k, n, input, damping, bus_voltage, tau_requested, tau_applied,
+                                  saturated, steps);
+    if (!isfinite(power)) {  /* as Battery.bus_state: a NaN must not become a bus voltage */
+        PyObject *value = PyFloat_FromDouble(power);
+        if (value != NULL) {
+            PyErr_Format(PyExc_ValueError, "power must be finite, got %R", value);
+            Py_DECREF(value);
         }
-
-        /* Eq. (4): sum p / eta (p > 0) + sum p eta (p < 0) = eta sum p + (1/eta - eta) sum p+. */
-        double efficiency = battery[BATTERY_EFFICIENCY];
-        double power = efficiency * pairwise_sum(mechanical, n)
-                       + (1.0 / efficiency - efficiency) * pairwise_sum(motoring, n);
-        if (!isfinite(power)) {
-            PyObject *value = PyFloat_FromDouble(power);
-            if (value) {
-                PyErr_Format(PyExc_ValueError, "power must be finite, got %R", value);
-                Py_DECREF(value);
-            }
-            goto done;
-        }
-
-        /* Eq. (5): V = (V_init + sqrt(V_init^2 - 4 P R_b)) / 2, 50 % floor (Battery.bus_state). */
-        double v_init = battery[BATTERY_FULL_VOLTAGE];
-        double floor_voltage = battery[BATTERY_FLOOR_VOLTAGE];
-        double voltage;
-        int floor_active;
-        if (v_init < floor_voltage) {
-            voltage = floor_voltage;
-            floor_active = 1;
-        } else if (power <= 0.0) {
-            voltage = v_init;  /* net regeneration is absorbed */
-            floor_active = 0;
-        } else {
-            double disc = v_init * v_init - 4.0 * power * battery[BATTERY_RESISTANCE];
-            if (disc < 0.0) {
-                voltage = floor_voltage;  /* more power than the pack can deliver */
-                floor_active = 1;
-            } else {
-                voltage = 0.5 * (v_init + sqrt(disc));
-                floor_active = voltage < floor_voltage;
-                if (floor_active) {
-                    voltage = floor_voltage;
-                }
-            }
-        }
-        result = Py_BuildValue("OOOddO", args[ARG_TAU_REQUESTED], args[ARG_TAU_APPLIED],
-                               args[ARG_SATURATED], power, voltage,
-                               floor_active ? Py_True : Py_False);
+        return NULL;
     }
-
-done:
-    for (int v = 0; v < acquired; v++) {
-        PyBuffer_Release(&views[v]);
-    }
-    return result;
+    int floor_active;
+    double voltage = bus_state(k + ROW_COUNT * n, power, &floor_active);
+    return Py_BuildValue("OOOddO", args[ARG_TAU_REQUESTED], args[ARG_TAU_APPLIED],
+                         args[ARG_SATURATED], power, voltage, floor_active ? Py_True : Py_False);
 }
 
 static PyMethodDef methods[] = {
@@ -328,6 +327,7 @@ static struct PyModuleDef module_def = {
 PyMODINIT_FUNC
 PyInit__plugin_fast(void)
 {
+    import_array();
     PyObject *module = PyModule_Create(&module_def);
     if (module == NULL) {
         return NULL;

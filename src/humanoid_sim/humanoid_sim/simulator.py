@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from humanoid_actuators.plugin import ActuatorPlugin
 from humanoid_description.joints import CONTACT_NAMES, FOOT_LINKS, JOINT_NAMES, NUM_JOINTS
 from humanoid_description.model import (build_mujoco_spec, load_pinocchio_model,
                                         start_surface_height)
@@ -85,6 +86,8 @@ class HumanoidSimulator:
         self.actuators = actuator_model
         self.battery = battery
         self.actuator_plugin = bool(actuator_plugin)
+        # PD law + clip + battery in one compiled call per physics step (numpy if not built).
+        self._plugin = ActuatorPlugin(actuator_model, battery)
         self.physics_dt = 1.0 / physics_rate_hz
         self.steps_per_tick = int(round(steps))
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -279,23 +282,24 @@ class HumanoidSimulator:
         return c.tau_ff + c.kp * (c.q_des - q) + c.kd * (c.qd_des - qd)
 
     def physics_step(self):
-        """One physics step with the actuator/battery plugin."""
+        """One physics step with the actuator/battery plugin.
+
+        With the plugin, tau_requested, tau_applied and saturated are the plugin's buffers,
+        overwritten by the next step (copy them to keep them).
+        """
         q = self.data.qpos[self._joint_qpos]
         qd = self.data.qvel[self._joint_dof]
-        tau = self._motor_torque(q, qd)
         if self.actuator_plugin:
-            applied, saturated = self.actuators.clip(tau, qd, self.bus_voltage)
+            # PD law, clip at the present bus voltage, eq. (4) power, eq. (5) next bus voltage.
+            c = self.command
+            (self.tau_requested, applied, saturated, self.battery_power, self.bus_voltage,
+             self.bus_floor_active) = self._plugin.step(
+                q, qd, c.q_des, c.qd_des, c.tau_ff, c.kp, c.kd, c.damping, self.bus_voltage,
+                self.saturated_steps)
             self.saturated = saturated
-            self.saturated_steps += saturated
             self.steps_any_saturated += bool(saturated.any())
-            power = self.battery.power_drawn(qd, applied)
-            state = self.battery.bus_state(power)
-            self.battery_power = power
-            self.bus_voltage = state.voltage
-            self.bus_floor_active = state.floor_active
         else:
-            applied = tau
-        self.tau_requested = tau
+            applied = self.tau_requested = self._motor_torque(q, qd)
         self.tau_applied = applied
         self.data.ctrl[:] = applied
         if self._push_steps_left > 0:

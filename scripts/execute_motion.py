@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Send one /execute_motion goal to a running graph, follow it, and keep the run going until
+`--settle` s of sim time after touchdown so the recording holds the whole landing.
+
+usage: scripts/execute_motion.py MOTION [--mode aakd|kd] [--param NAME=VALUE]...
+                                 [--result PATH] [--timeout S]
+"""
+import argparse
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from humanoid_description import graph
+from humanoid_msgs.action import ExecuteMotion
+
+
+def parse_param(text):
+    name, sep, value = text.partition('=')
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f'expected NAME=VALUE, not {text!r}')
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{name}: {value!r} is not a number') from None
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('motion')
+    parser.add_argument('--mode', default='aakd', choices=('aakd', 'kd'))
+    parser.add_argument('--param', action='append', type=parse_param, default=[])
+    parser.add_argument('--result', default='')
+    parser.add_argument('--timeout', type=float, default=900.0, help='wall s for the goal')
+    parser.add_argument('--settle', type=float, default=2.5,
+                        help='sim s after touchdown to keep running')
+    args = parser.parse_args()
+
+    rclpy.init()
+    node = Node('execute_motion_client')
+    sim_time = [0.0]
+    node.create_subscription(Clock, graph.CLOCK, lambda m: sim_time.__setitem__(
+        0, m.clock.sec + m.clock.nanosec * 1e-9), graph.clock_qos())
+    client = ActionClient(node, ExecuteMotion, graph.EXECUTE_MOTION_ACTION)
+    outcome = {'motion': args.motion, 'accepted': False}
+    try:
+        if not client.wait_for_server(timeout_sec=120.0):
+            outcome['message'] = 'no /execute_motion server within 120 s'
+            return finish(outcome, args.result, 2)
+        goal = ExecuteMotion.Goal(motion=args.motion, mode=args.mode,
+                                  parameter_names=[n for n, _ in args.param],
+                                  parameter_values=[v for _, v in args.param])
+        last_phase = ['']
+
+        def on_feedback(message):
+            feedback = message.feedback
+            if feedback.phase_name != last_phase[0]:
+                last_phase[0] = feedback.phase_name
+                print(f'execute_motion: {feedback.phase_name} at t={feedback.motion_time:.3f} s',
+                      flush=True)
+        future = client.send_goal_async(goal, feedback_callback=on_feedback)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=60.0)
+        handle = future.result()
+        if handle is None or not handle.accepted:
+            outcome['message'] = 'goal rejected'
+            return finish(outcome, args.result, 1)
+        outcome['accepted'] = True
+        result_future = handle.get_result_async()
+        rclpy.spin_until_future_complete(node, result_future, timeout_sec=args.timeout)
+        if not result_future.done():
+            outcome['message'] = f'no result within {args.timeout:.0f} s'
+            handle.cancel_goal_async()
+            return finish(outcome, args.result, 1)
+        result = result_future.result().result
+        outcome.update(success=result.success, outcome=result.outcome,
+                       message=result.message, liftoff_time=result.liftoff_time,
+                       touchdown_time=result.touchdown_time, settle_time=result.settle_time)
+        # Keep the graph running so the bag holds `settle` s after touchdown.
+        if result.touchdown_time > 0.0:
+            end = result.touchdown_time + args.settle
+            deadline = time.monotonic() + 300.0
+            while sim_time[0] < end and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.1)
+        return finish(outcome, args.result, 0 if result.success else 1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def finish(outcome, path, code):
+    print('execute_motion: ' + json.dumps(outcome), flush=True)
+    if path:
+        with open(path, 'w') as f:
+            json.dump(outcome, f, indent=2)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,123 @@
+#!/usr/bin/env bash
+# One motion, end to end: set up, start the whole graph on a ROS domain id of its own, plan
+# with AAKD, execute through /execute_motion, record, stop every node, evaluate from the bag.
+#
+# usage: scripts/run_motion.sh MOTION [--out DIR] [--mode aakd|kd] [--seed N] [--perturb]
+#                              [--no-report] [--node-param NODE:NAME:=VALUE]...
+#                              [--NAME VALUE]...        (motion parameters, e.g. --distance 0.5)
+#   MOTION: backflip frontflip spin180 forward_jump lateral_jump platform_backflip table_jump
+#   motion parameters and ranges: config/motions.yaml (forward_jump --distance 0.2..0.6,
+#   lateral_jump --distance 0.1..0.4, platform_backflip --height 0.2..0.5, table_jump
+#   --height 0.1..0.35, spin180 --rotation 1.5..3.1416, flips --flight_duration 0.45..0.6)
+# Writes DIR/bag/ (rosbag2 MCAP), DIR/report.json, DIR/logs/; prints one line; exit 0 only if
+# the motion succeeded by scripts/evaluate.py's criteria.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+
+[ $# -ge 1 ] || { sed -n 2,13p "$0"; exit 2; }
+motion="$1"; shift
+out=""
+mode="aakd"
+seed=0
+perturb=0
+report=1
+declare -a goal_params=()
+declare -a node_params=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --out) out="$2"; shift 2 ;;
+        --mode) mode="$2"; shift 2 ;;
+        --seed) seed="$2"; shift 2 ;;
+        --perturb) perturb=1; shift ;;
+        --no-report) report=0; shift ;;
+        --node-param) node_params+=("$2"); shift 2 ;;
+        --*=*) name="${1%%=*}"; goal_params+=("${name#--}=${1#*=}"); shift ;;
+        --*) [ $# -ge 2 ] || { echo "run_motion.sh: $1 needs a value" >&2; exit 2; }
+             goal_params+=("${1#--}=$2"); shift 2 ;;
+        *) echo "run_motion.sh: unexpected argument '$1'" >&2; exit 2 ;;
+    esac
+done
+
+"$root/scripts/setup.sh" > /dev/null || { echo "run_motion.sh: set-up failed" >&2; exit 1; }
+# shellcheck disable=SC1091
+. "$root/scripts/env.sh"
+
+# Check the request before starting anything (same check as the planner service).
+scene_args="$(python3 - "$motion" "${goal_params[@]+"${goal_params[@]}"}" <<'PY'
+import sys
+from humanoid_planner.motions import MotionLibrary
+from humanoid_description.model import scene_surface_height
+motion, pairs = sys.argv[1], sys.argv[2:]
+names, values = [], []
+for pair in pairs:
+    name, _, value = pair.partition('=')
+    try:
+        values.append(float(value))
+    except ValueError:
+        sys.exit(f'run_motion.sh: --{name}: {value!r} is not a number')
+    names.append(name)
+library = MotionLibrary.from_yaml()
+try:
+    params = library.check_parameters(motion, names, values)
+    spec = library.spec(motion)
+except ValueError as error:
+    sys.exit(f'run_motion.sh: {error}')
+height = 0.0
+for name, value in params.items():
+    if spec.parameters[name].sets == 'scene_height':
+        height = value
+print(spec.scene, scene_surface_height(spec.scene, height or None))
+PY
+)" || exit 2
+scene="${scene_args% *}"
+scene_height="${scene_args#* }"
+
+out="${out:-$root/runs/${motion}_$(date +%Y%m%d_%H%M%S)}"
+if [ -e "$out/bag" ]; then
+    echo "run_motion.sh: $out/bag exists; a run never overwrites a recording (pick --out)" >&2
+    exit 2
+fi
+mkdir -p "$out"
+
+declare -a start_args=(--run-dir "$out" --param "sim:scene:=$scene"
+                       --param "sim:scene_height:=$scene_height" --param "sim:seed:=$seed"
+                       --param "phase_manager:surface_height:=0.0")
+[ "$perturb" = 1 ] && start_args+=(--param "sim:perturb:=true"
+                                   --param "sim:perturb_joint_noise:=0.002"
+                                   --param "sim:perturb_contact_jitter_s:=0.004")
+for p in "${node_params[@]+"${node_params[@]}"}"; do start_args+=(--param "$p"); done
+
+"$root/scripts/start.sh" "${start_args[@]}" > "$out/start.out" 2>&1 &
+graph_pid=$!
+stop_graph() {
+    if kill -0 "$graph_pid" 2>/dev/null; then
+        kill -TERM "$graph_pid" 2>/dev/null || true
+        wait "$graph_pid" 2>/dev/null || true
+    fi
+}
+trap 'stop_graph' EXIT
+trap 'stop_graph; exit 130' INT TERM
+for _ in $(seq 1 100); do [ -f "$out/domain_id" ] && break; sleep 0.1; done
+[ -f "$out/domain_id" ] || { echo "run_motion.sh: the graph did not start; see $out/start.out" >&2; exit 1; }
+export ROS_DOMAIN_ID="$(cat "$out/domain_id")"
+
+wall_start=$(date +%s.%N)
+declare -a exec_args=("$motion" --mode "$mode" --result "$out/execute_result.json")
+for p in "${goal_params[@]+"${goal_params[@]}"}"; do exec_args+=(--param "$p"); done
+set +e
+python3 "$root/scripts/execute_motion.py" "${exec_args[@]}" > "$out/execute.log" 2>&1
+set -e
+wall_end=$(date +%s.%N)
+stop_graph
+trap - EXIT
+python3 -c "import json, sys; json.dump({'wall_time_s': float(sys.argv[2]) - float(sys.argv[1])}, open(sys.argv[3], 'w'))" "$wall_start" "$wall_end" "$out/wall_time.json"
+
+set +e
+python3 "$root/scripts/evaluate.py" "$out"
+status=$?
+set -e
+if [ "$report" = 1 ] && [ -x "$root/scripts/report.sh" ]; then
+    "$root/scripts/report.sh" "$out" > "$out/report.log" 2>&1 || \
+        echo "run_motion.sh: report failed; see $out/report.log" >&2
+fi
+exit "$status"

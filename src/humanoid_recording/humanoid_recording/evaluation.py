@@ -1,0 +1,231 @@
+"""Success of a motion run, measured from its bag alone (never from the controllers' opinion).
+
+Criteria (issue "Acrobatics end to end"), each a figure in the report:
+- after the first touchdown, for `window_s` (2 s) of sim time: torso tilt < 0.6 rad, torso height
+  above 60 % of its standing height over the support surface, no contact of any body but the
+  feet, and at the end a base speed < 0.3 m/s;
+- rotation about the motion's axis within 15 deg of the target, landing position within 0.1 m;
+- applied torque inside the actuator model at every recorded sample (recomputed here from the
+  recorded joint speed and bus voltage with the actuator library), the torque asked for (before
+  the clip) outside it on at most 2 % of the physics steps of take-off (the sim's per-step
+  counters), bus voltage never under 30 V.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from humanoid_recording.bag_reader import BagError, read_bag
+
+TILT_LIMIT = 0.6
+HEIGHT_FRACTION = 0.6
+END_SPEED_LIMIT = 0.3
+ROTATION_TOLERANCE = math.radians(15.0)
+POSITION_TOLERANCE = 0.1
+TAKEOFF_SATURATION_LIMIT = 0.02
+BUS_FLOOR = 30.0
+# Contact must stay open this long to count as lift-off (debounces take-off chatter).
+LIFTOFF_DEBOUNCE_S = 0.02
+# Torque samples: |applied - interval| must be below this (N m): float round-off only.
+TORQUE_TOLERANCE = 1e-6
+
+# Rotation axis and target of each motion (rad, right-hand rule about the axis in the world).
+MOTION_TARGETS = {
+    'backflip': ('pitch', -2 * math.pi), 'frontflip': ('pitch', 2 * math.pi),
+    'platform_backflip': ('pitch', -2 * math.pi), 'spin180': ('yaw', math.pi),
+    'forward_jump': ('pitch', 0.0), 'lateral_jump': ('pitch', 0.0), 'table_jump': ('pitch', 0.0),
+}
+
+REQUIRED_TOPICS = ('/robot_state', '/actuator_state', '/motion_plan', '/control_phase')
+
+
+@dataclass
+class Evaluation:
+    """Figures and verdict of one run."""
+
+    figures: dict
+    checks: dict
+    missing_topics: list
+
+    @property
+    def success(self):
+        return bool(self.checks) and all(self.checks.values()) and not self.missing_topics
+
+    def failed_checks(self):
+        return [name for name, ok in self.checks.items() if not ok]
+
+    def as_dict(self):
+        return {'success': self.success, 'checks': self.checks,
+                'failed_checks': self.failed_checks(), 'missing_topics': self.missing_topics,
+                **self.figures}
+
+
+def quaternion_to_matrix(w, x, y, z):
+    """Rotation matrices (N, 3, 3) of quaternion arrays."""
+    w, x, y, z = (np.asarray(a, dtype=float) for a in (w, x, y, z))
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def accumulated_rotation(rotations, axis):
+    """Unwrapped rotation (rad) about the world 'pitch' (y) or 'yaw' (z) axis over time.
+
+    Pitch: the angle of the body z axis in the world x-z plane, atan2(z_x, z_z), positive
+    about +y. Yaw: the angle of the body x axis in the world x-y plane. Unwrapped sample to
+    sample, so a full flip reads 2 pi.
+    """
+    if axis == 'pitch':
+        angle = np.arctan2(rotations[:, 0, 2], rotations[:, 2, 2])
+    elif axis == 'yaw':
+        angle = np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])
+    else:
+        raise ValueError(f'unknown axis {axis!r}')
+    return np.unwrap(angle) - np.unwrap(angle)[0]
+
+
+def first_liftoff_and_touchdown(time, contacts):
+    """(lift-off, touchdown) sim times from contact flags (N, 4); None where absent."""
+    airborne = ~contacts.any(axis=1)
+    liftoff = None
+    for i in np.flatnonzero(airborne):
+        j = np.searchsorted(time, time[i] + LIFTOFF_DEBOUNCE_S)
+        if j <= len(time) and airborne[i:j].all():
+            liftoff = i
+            break
+    if liftoff is None:
+        return None, None
+    after = np.flatnonzero(contacts[liftoff:].any(axis=1))
+    if after.size == 0:
+        return float(time[liftoff]), None
+    return float(time[liftoff]), float(time[liftoff + after[0]])
+
+
+def evaluate_bag(bag_path, actuator_model, window_s=2.0):
+    """Evaluate a run's bag; raises BagError if the path is not a bag."""
+    available = read_bag(bag_path, decode=False)
+    missing = [t for t in REQUIRED_TOPICS if t not in available]
+    if '/robot_state' in missing or '/actuator_state' in missing:
+        return Evaluation({'error': 'the bag lacks /robot_state or /actuator_state'}, {},
+                          missing)
+    topics = [t for t in REQUIRED_TOPICS if t in available] + (
+        ['/joint_states'] if '/joint_states' in available else [])
+    data = read_bag(bag_path, topics)
+    figures, checks = {}, {}
+    state = data['/robot_state']
+    plan = data['/motion_plan'].messages[-1] if '/motion_plan' in data and len(
+        data['/motion_plan']) else None
+    motion = plan.motion if plan is not None else ''
+    figures['motion'] = motion
+    time = state.publish_time_s
+    position = np.stack([state.field(f'base_pose.position.{a}') for a in 'xyz'], -1)
+    quat = [state.field(f'base_pose.orientation.{a}') for a in 'wxyz']
+    rotations = quaternion_to_matrix(*quat)
+    velocity = np.stack([state.field(f'base_twist.linear.{a}') for a in 'xyz'], -1)
+    contacts = np.asarray(state.field('foot_contact'), dtype=bool)
+    non_foot = np.asarray(state.field('non_foot_contact'), dtype=bool)
+    log_time = state.log_time_s
+    figures['sim_duration_s'] = float(time[-1] - time[0])
+    wall = float(log_time[-1] - log_time[0])
+    figures['real_time_factor'] = figures['sim_duration_s'] / wall if wall > 0 else None
+
+    liftoff, touchdown = first_liftoff_and_touchdown(time, contacts)
+    figures['liftoff_time_s'] = liftoff
+    figures['touchdown_time_s'] = touchdown
+    checks['took_off_and_landed'] = touchdown is not None
+    start_height = float(position[0, 2])
+    start_surface = plan.scene_height if plan is not None and plan.scene == 'platform' else 0.0
+    landing_surface = plan.scene_height if plan is not None and plan.scene == 'table' else 0.0
+    standing_height = start_height - start_surface
+    figures['standing_height_m'] = standing_height
+    if touchdown is not None:
+        window = (time >= touchdown) & (time <= touchdown + window_s)
+        figures['window_covered_s'] = float(time[window][-1] - touchdown)
+        checks['window_recorded'] = figures['window_covered_s'] >= window_s - 0.01
+        tilt = np.arccos(np.clip(rotations[window][:, 2, 2], -1.0, 1.0))
+        height = position[window, 2] - landing_surface
+        figures['max_tilt_after_touchdown_rad'] = float(tilt.max())
+        figures['min_height_fraction_after_touchdown'] = float(height.min() / standing_height)
+        figures['non_foot_contact_after_touchdown'] = bool(non_foot[window].any())
+        figures['end_speed_mps'] = float(np.linalg.norm(velocity[window][-1]))
+        checks['tilt'] = figures['max_tilt_after_touchdown_rad'] < TILT_LIMIT
+        checks['height'] = figures['min_height_fraction_after_touchdown'] > HEIGHT_FRACTION
+        checks['only_feet_touch'] = not figures['non_foot_contact_after_touchdown']
+        checks['end_speed'] = figures['end_speed_mps'] < END_SPEED_LIMIT
+        end = np.flatnonzero(window)[-1]
+        if motion in MOTION_TARGETS:
+            axis, target = MOTION_TARGETS[motion]
+            rotation = accumulated_rotation(rotations[:end + 1], axis)[-1]
+            figures['rotation_axis'] = axis
+            figures['rotation_target_deg'] = math.degrees(target)
+            figures['rotation_achieved_deg'] = math.degrees(rotation)
+            checks['rotation'] = abs(rotation - target) < ROTATION_TOLERANCE
+        if plan is not None and plan.knots:
+            # Target: where the plan puts the base at touchdown (its terminal knot).
+            goal = plan.knots[-1].base_pose.position
+            error = float(np.hypot(position[end, 0] - goal.x, position[end, 1] - goal.y))
+            figures['landing_target_xy'] = [goal.x, goal.y]
+            figures['landing_position_xy'] = position[end, :2].tolist()
+            figures['landing_position_error_m'] = error
+            checks['landing_position'] = error < POSITION_TOLERANCE
+    _torque_figures(data, actuator_model, liftoff, figures, checks)
+    if plan is not None:
+        figures['plan_solve_time_s'] = plan.stats.solve_time_s
+        figures['plan_max_torque_ratio'] = plan.stats.max_torque_ratio
+        figures['plan_mode'] = plan.mode
+    return Evaluation(figures, checks, missing)
+
+
+def _torque_figures(data, actuator_model, liftoff, figures, checks):
+    actuator = data['/actuator_state']
+    time = actuator.publish_time_s
+    bus = actuator.field('bus_voltage')
+    applied = np.asarray(actuator.field('tau_applied'))
+    figures['min_bus_voltage_v'] = float(bus.min())
+    figures['bus_floor_active_samples'] = int(np.sum(actuator.field('bus_floor_active')))
+    checks['bus_voltage'] = figures['min_bus_voltage_v'] >= BUS_FLOOR - 1e-9
+    if '/joint_states' in data and len(data['/joint_states']) == len(actuator):
+        # The limit the applied torque had to respect at that step: the speed and bus voltage
+        # the clip saw (the state before the step), recomputed with the actuator library.
+        speed = np.asarray(data['/joint_states'].field('velocity'))
+        tau_min, tau_max = actuator_model.torque_limits(speed[:-1], bus[:-1, None])
+        excess = np.maximum(applied[1:] - tau_max, tau_min - applied[1:])
+        figures['max_applied_torque_excess_nm'] = float(max(0.0, excess.max()))
+        figures['torque_samples_checked'] = int(excess.shape[0])
+        checks['applied_torque_inside_model'] = (figures['max_applied_torque_excess_nm']
+                                                 <= TORQUE_TOLERANCE)
+    steps = np.asarray(actuator.field('physics_steps'), dtype=float)
+    clipped = np.asarray(actuator.field('steps_any_saturated'), dtype=float)
+    takeoff = _phase_mask(data, time, 'TAKEOFF')
+    if takeoff is None and liftoff is not None:
+        takeoff = time <= liftoff
+    if takeoff is not None and steps[takeoff].sum() > 0:
+        fraction = float(clipped[takeoff].sum() / steps[takeoff].sum())
+        figures['takeoff_clipped_step_fraction'] = fraction
+        checks['takeoff_torque_requests'] = fraction <= TAKEOFF_SATURATION_LIMIT
+    figures['clipped_step_fraction_all'] = float(clipped.sum() / max(steps.sum(), 1.0))
+
+
+def _phase_mask(data, time, phase_name):
+    """Samples of `time` inside the named phase, from /control_phase; None if never entered."""
+    if '/control_phase' not in data or not len(data['/control_phase']):
+        return None
+    phases = data['/control_phase'].messages
+    starts = [(p.phase_start_time, p.phase_name) for p in phases]
+    mask = np.zeros_like(time, dtype=bool)
+    entered = False
+    for i, (start, name) in enumerate(starts):
+        if name != phase_name:
+            continue
+        entered = True
+        end = starts[i + 1][0] if i + 1 < len(starts) else np.inf
+        mask |= (time >= start) & (time < end)
+    return mask if entered else None
+
+
+__all__ = ['BagError', 'Evaluation', 'evaluate_bag', 'accumulated_rotation',
+           'first_liftoff_and_touchdown', 'quaternion_to_matrix']
