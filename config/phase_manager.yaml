@@ -34,3 +34,6 @@ phase_manager_node:
     plan_publish_wait_s: 0.05    # sim time for the WBIC to receive a freshly published plan
     feedback_period_s: 0.05
     watchdog_period_s: 0.01
+    # Wall time without any state before the watchdog judges staleness on sim time: this node
+    # is outside the lock-step and can lag a loaded machine by a few ticks without a fault.
+    state_silence_wall_s: 0.25

@@ -35,7 +35,8 @@ from humanoid_wbic.messages import stamp_seconds
 
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
-                 'feedback_period_s': 0.05, 'watchdog_period_s': 0.01}
+                 'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
+                 'state_silence_wall_s': 0.25}
 
 
 def plan_matches(plan, goal):
@@ -144,11 +145,12 @@ class PhaseManagerNode(Node):
             self._step(self._state_time)
 
     def _on_watchdog(self):
-        # Stale state = the sim clock ran on while no state arrived (for one watchdog period
-        # of wall time, so that a backlog being worked through does not count).
+        # Stale state = the sim clock ran on while no state arrived for state_silence_wall_s of
+        # wall time. This node is outside the lock-step and may lag a loaded machine by several
+        # ticks; only a real silence of the state stream (sim or link dead) counts.
         with self._lock:
             if self._state is None or time.monotonic() - self._state_wall < \
-                    self.get_parameter('watchdog_period_s').value:
+                    self.get_parameter('state_silence_wall_s').value:
                 return
             self._step(self._now())
 
