@@ -34,6 +34,13 @@ colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" 
     --install-base "$root/install" --event-handlers console_direct- summary+ \
     --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
     || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
+# The compiled actuator plugin, in place next to its source (src/ is on PYTHONPATH); skipped when
+# up to date. Optional: without it the simulator takes the numpy path (and logs a warning).
+echo "setup: actuator plugin extension"
+ext_build="$root/build/humanoid_actuators_ext"
+(cd "$root/src/humanoid_actuators" && "$venv/bin/python" setup.py --quiet build_ext --inplace \
+    --build-lib "$ext_build/lib" --build-temp "$ext_build/temp") \
+    || echo "warning: humanoid_actuators._plugin_fast not built; the numpy path will be used" >&2
 . "$root/scripts/env.sh"
 "$venv/bin/python" -c 'import rclpy, humanoid_msgs.msg' \
     || { echo "error: build finished but humanoid_msgs does not import" >&2; exit 1; }

@@ -196,7 +196,7 @@ def test_simulator_runs_the_same_with_either_path(model, battery, monkeypatch):
         runs.append((sim.data.qpos.copy(), sim.tau_applied.copy(), sim.saturated_steps.copy(),
                      np.array(voltages)))
     (qpos, tau, steps, voltages), (qpos_np, tau_np, steps_np, voltages_np) = runs
-    assert steps.sum() > 0
+    assert steps.sum() > 0 and voltages.min() < battery.full_voltage
     np.testing.assert_allclose(qpos, qpos_np, rtol=0.0, atol=1e-9)
     np.testing.assert_allclose(tau, tau_np, rtol=0.0, atol=1e-6)
     np.testing.assert_array_equal(steps, steps_np)

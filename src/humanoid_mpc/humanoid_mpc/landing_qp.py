@@ -1,25 +1,30 @@
-"""The landing MPC's QP, eq. (20)-(21), in condensed form, solved with OSQP.
+"""The landing MPC's QP, eq. (20)-(21), solved with OSQP.
 
-    min_f  sum_{k=0}^{N-1} ||x(k+1) - x_ref(k+1)||^2_Q + ||f(k)||^2_R
+    min    sum_{k=0}^{N-1} ||x(k+1) - x_ref(k+1)||^2_Q + ||f(k)||^2_R
     s.t.   x(k+1) = A x(k) + B f(k) + g_hat,  x(0) = measured state,
            |f_x| <= mu f_z,  |f_y| <= mu f_z,  f_z_min <= f_z <= f_z_max   (in contact),
            f = 0                                                          (not in contact).
 
-Condensed form: the dynamics are substituted, X = X_free + S_u U, so the decision variables are
-the N * NUM_CONTACTS * 3 = 180 forces only and the constraints are the 5 rows per contact and
-step of the friction pyramid and the normal-force bounds. The model is LTI over the horizon (the
-paper's choice: linearised at the current state) and A - I is nilpotent, A^k = I + k (A - I), so
-the block (i, j) of S_u is B + (i - j) C with C = (A - I) B. The Hessian S_u^T Q S_u + R is
-therefore a sum of four 12 x 12 matrices times fixed (N, N) coefficient tables, and the gradient
-a pair of reverse cumulative sums: no 180 x 180 product, which matters because OpenBLAS
-multi-threads those and stalls badly on a loaded machine.
+The model is LTI over the horizon (the paper's choice: linearised at the current state).
 
-OSQP is set up once. The constraint matrix depends only on mu, so it never changes; a contact
-out of contact gets 0 <= f_z <= 0, which with the pyramid rows forces f_x = f_y = 0 without a
-change of pattern. The dense Hessian is stored as its full upper triangle, so every solve is
-``update(Px=..., q=..., l=..., u=...)``, warm-started with the previous solution shifted in time.
+Form solved: sparse (states and forces both decision variables, the dynamics as equality rows),
+not condensed. Measured on this problem (see the design notes in the report of this package):
+the condensed Hessian S_u^T Q S_u + R has eigenvalues from R = 1e-5 (internal forces, late
+forces) to ~4e3, and OSQP's ADMM stops at its tolerance 13-30 % above the optimum on hard
+landings (170 N off in the net vertical force), or needs > 4000 iterations for 1e-7; each solve
+also refactors a dense 180 x 180 block (2.6 ms). The sparse form with the forces expressed in
+units of weight per contact (``force_scale``) is well scaled for ADMM: 75-225 iterations from a
+cold start to within 1e-5 of the optimum, a constant diagonal P and a banded KKT matrix.
 
-Output forces are the forces of the ground on the robot, world frame, in the contact order of
+OSQP is set up once with a fixed sparsity pattern. Per solve only ``Ax`` (the A and B blocks),
+``q`` (the reference), ``l`` and ``u`` (x(0) and the force bounds) change: update(Ax=, q=, l=,
+u=), warm-started with the previous solution shifted in time. A contact out of contact gets
+0 <= f_z <= 0, which with the pyramid rows forces f_x = f_y = 0 without a change of pattern.
+
+The condensed form of the same QP (``LandingMpc.build_condensed_qp``) is kept for analysis and as
+an independent cross-check (tests solve it with Clarabel).
+
+Output forces are the forces of the ground on the robot, world frame, N, in the contact order of
 ``humanoid_description.joints.CONTACT_NAMES``.
 """
 
@@ -34,8 +39,10 @@ from humanoid_description.joints import NUM_CONTACTS
 
 from humanoid_mpc.config import MpcConfig
 from humanoid_mpc.lumped_mass import (
+    ANGULAR_VELOCITY,
     FORCE_DIM,
     INPUT_DIM,
+    LINEAR_VELOCITY,
     ORIENTATION,
     POSITION,
     STATE_DIM,
@@ -68,7 +75,8 @@ class MpcSolution:
 
     forces: (N, NUM_CONTACTS, 3) ground-reaction forces on the robot, world frame, N; forces[k]
         is held over [k dt, (k + 1) dt).
-    predicted_states: (N + 1, 12), row 0 the state the MPC started from.
+    predicted_states: (N + 1, 12), row 0 the state the MPC started from, then the model's
+        prediction under ``forces``.
     reference_states: (N + 1, 12), row k the reference for predicted_states[k] (row 0 is not
         penalised: the initial state is fixed).
     status: 'solved', or what went wrong and what was returned instead.
@@ -99,15 +107,14 @@ class MpcSolution:
 
 @dataclasses.dataclass(frozen=True)
 class CondensedQp:
-    """The condensed QP of one solve: min 1/2 U^T P U + q^T U s.t. l <= G U <= u.
+    """The QP in condensed form: min 1/2 U^T P U + q^T U s.t. l <= G U <= u, U the forces (N).
 
-    hessian: dense symmetric (n, n), P. gradient: (n,), q. constraint_matrix: sparse (m, n), G.
-    lower, upper: (m,). state_matrix, input_matrix, gravity_offset: A (12, 12), B (12, 12 n_c),
-    g_hat (12,) of x(k+1) = A x(k) + B f(k) + g_hat. free_response: (N, 12), x(1..N) with zero
-    forces. reference: (N, 12), x_ref(1..N) after angle unwrapping. state: (12,), x(0).
-    state_weights: (N * 12,), the diagonal of Q stacked over the horizon. force_weight: R.
-    contact_mask: (N, NUM_CONTACTS) booleans. normal_force_lower, normal_force_upper:
-    (N, NUM_CONTACTS), the bounds of f_z, N.
+    hessian: dense symmetric (n, n), P = S_u^T Q S_u + R. gradient: (n,), S_u^T Q (X_free -
+    X_ref). constraint_matrix: sparse (m, n), G. lower, upper: (m,). state_matrix, input_matrix,
+    gravity_offset: A (12, 12), B (12, INPUT_DIM), g_hat (12,). free_response: (N, 12), x(1..N)
+    with zero forces. reference: (N, 12), x_ref(1..N) after angle unwrapping. state: (12,),
+    x(0). state_weights: (N * 12,), diag Q over the horizon. force_weight: R. contact_mask:
+    (N, NUM_CONTACTS). normal_force_lower, normal_force_upper: (N, NUM_CONTACTS), N.
     """
 
     hessian: np.ndarray
@@ -132,22 +139,10 @@ class CondensedQp:
         """N."""
         return self.reference.shape[0]
 
-    def input_response(self):
-        """S_u (N * 12, N * INPUT_DIM): X(1..N) = free_response.ravel() + S_u U (dense)."""
-        lag = np.subtract.outer(np.arange(self.horizon), np.arange(self.horizon))
-        lagged_input = (self.state_matrix - np.eye(STATE_DIM)) @ self.input_matrix
-        return (np.kron(lag >= 0, self.input_matrix)
-                + np.kron(np.maximum(lag, 0), lagged_input))
-
     def predict(self, forces):
         """States x(0..N) (N + 1, 12) under forces (N * INPUT_DIM,) by the model's recursion."""
-        forces = np.asarray(forces, dtype=float).reshape(self.horizon, INPUT_DIM)
-        states = np.empty((self.horizon + 1, STATE_DIM))
-        states[0] = self.state
-        for step in range(self.horizon):
-            states[step + 1] = (self.state_matrix @ states[step]
-                                + self.input_matrix @ forces[step] + self.gravity_offset)
-        return states
+        return _predict(self.state_matrix, self.input_matrix, self.gravity_offset, self.state,
+                        forces)
 
     def cost(self, forces, states=None):
         """The objective of eq. (20) under ``forces`` (states: their prediction, if known)."""
@@ -161,7 +156,7 @@ class LandingMpc:
     """Landing MPC on the lumped-mass model; OSQP set up once, updated and warm-started."""
 
     def __init__(self, config):
-        """Build the model and set up OSQP with the fixed sparsity pattern of the QP."""
+        """Build the model and set up OSQP with the fixed sparsity pattern of the sparse QP."""
         if not isinstance(config, MpcConfig):
             raise TypeError(f'config must be an MpcConfig, not {type(config).__name__}')
         self._config = config
@@ -169,23 +164,31 @@ class LandingMpc:
                                       gravity=config.gravity,
                                       discretisation=config.discretisation)
         self._horizon = config.horizon
-        self._num_variables = self._horizon * INPUT_DIM
-        self._num_constraints = self._horizon * ROWS_PER_STEP
+        # Decision variables: x(1..N) then v(0..N-1) with f = force_scale v. In N the forces are
+        # ~100x the states and ADMM converges badly; in units of weight per contact both are O(1).
+        self._force_scale = config.mass * config.gravity / NUM_CONTACTS
+        self._num_state_vars = self._horizon * STATE_DIM
+        self._num_variables = self._num_state_vars + self._horizon * INPUT_DIM
+        self._num_dynamics_rows = self._horizon * STATE_DIM
+        self._num_constraints = self._num_dynamics_rows + self._horizon * ROWS_PER_STEP
         self._step_weights = np.asarray(config.q_diag, dtype=float)
-        self._hessian_coefficients = _hessian_coefficients(self._horizon)
-        # Upper triangle of the dense Hessian in CSC order (column by column, rows 0..col):
-        # tril_indices gives (row r, col c <= r) row-major, i.e. the transpose in CSC order.
-        lower_rows, lower_cols = np.tril_indices(self._num_variables)
-        self._hessian_rows, self._hessian_cols = lower_cols, lower_rows
-        self._constraint_matrix = self._build_constraint_matrix(config.mu)
+        self._state_weights = np.tile(self._step_weights, self._horizon)
+        self._template, pattern = self._constraint_template(config.mu)
+        # Nonzeros in CSC order (column by column): the order of Ax in update().
+        pattern_cols, pattern_rows = np.nonzero(pattern.T)
+        self._pattern_rows, self._pattern_cols = pattern_rows, pattern_cols
+        self._constraint_indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
+        hessian_diagonal = np.concatenate([
+            self._state_weights,
+            np.full(self._horizon * INPUT_DIM, config.r_weight * self._force_scale**2)])
         self._solver = osqp.OSQP()
         settings = dict(verbose=False, eps_abs=config.osqp_eps_abs,
                         eps_rel=config.osqp_eps_rel, max_iter=config.osqp_max_iter,
                         polishing=config.osqp_polishing, warm_starting=True)
         if config.osqp_time_limit_s > 0.0:
             settings['time_limit'] = config.osqp_time_limit_s
-        self._solver.setup(self._upper_triangle_csc(np.eye(self._num_variables)),
-                           np.zeros(self._num_variables), self._constraint_matrix,
+        self._solver.setup(sparse.diags(hessian_diagonal, format='csc'),
+                           np.zeros(self._num_variables), self._constraint_csc(self._template),
                            np.zeros(self._num_constraints), np.zeros(self._num_constraints),
                            **settings)
         self._last_good = None
@@ -211,6 +214,11 @@ class LandingMpc:
         """The step of the horizon, s."""
         return self._config.dt
 
+    @property
+    def force_scale(self):
+        """N per unit of the solver's force variables (weight per contact)."""
+        return self._force_scale
+
     def reset(self):
         """Forget the last good solution and the warm start (call at every new touchdown)."""
         self._last_good = None
@@ -218,9 +226,36 @@ class LandingMpc:
         self._solver.warm_start(x=np.zeros(self._num_variables),
                                 y=np.zeros(self._num_constraints))
 
-    def build_qp(self, state, contacts, contact_mask, reference):
-        """The condensed QP of eq. (20)-(21) for these inputs (validated as in solve())."""
-        return self._build_qp(*self._checked_inputs(state, contacts, contact_mask, reference))
+    def build_condensed_qp(self, state, contacts, contact_mask, reference):
+        """The same QP in condensed form (forces only), for analysis and cross-checks."""
+        state, contacts, mask, reference = self._checked_inputs(state, contacts, contact_mask,
+                                                                reference)
+        state_matrix, input_matrix, gravity_offset = self._dynamics(state, contacts)
+        horizon = self._horizon
+        nilpotent = state_matrix - np.eye(STATE_DIM)
+        steps = np.arange(1, horizon + 1)[:, None]
+        # A^k = I + k (A - I) since (A - I)^2 = 0, so x(k) = x0 + k N x0 + k g + k(k-1)/2 N g
+        # and block (i, j) of S_u is B + (i - j) (A - I) B for i >= j.
+        free_response = (state + steps * (nilpotent @ state) + steps * gravity_offset
+                         + 0.5 * steps * (steps - 1) * (nilpotent @ gravity_offset))
+        lag = np.subtract.outer(np.arange(horizon), np.arange(horizon))
+        input_response = (np.kron(lag >= 0, input_matrix)
+                          + np.kron(np.maximum(lag, 0), nilpotent @ input_matrix))
+        weighted = input_response * self._state_weights[:, None]
+        hessian = input_response.T @ weighted
+        hessian[np.diag_indices_from(hessian)] += self._config.r_weight
+        gradient = weighted.T @ (free_response - reference).ravel()
+        fz_lower, fz_upper = self._force_bounds(mask)
+        lower, upper = self._force_constraint_bounds(fz_lower, fz_upper, scale=1.0)
+        return CondensedQp(
+            hessian=hessian, gradient=gradient,
+            constraint_matrix=sparse.kron(sparse.identity(horizon * NUM_CONTACTS),
+                                          self._pyramid(self._config.mu), format='csc'),
+            lower=lower, upper=upper, state_matrix=state_matrix, input_matrix=input_matrix,
+            gravity_offset=gravity_offset, free_response=free_response, reference=reference,
+            state=state, state_weights=self._state_weights.copy(),
+            force_weight=self._config.r_weight, contact_mask=mask,
+            normal_force_lower=fz_lower, normal_force_upper=fz_upper)
 
     def solve(self, state, contacts, contact_mask, reference):
         """Solve the landing MPC from ``state``; call it at ``rate_hz``.
@@ -236,30 +271,37 @@ class LandingMpc:
         with success=False, from_fallback=True and the reason in ``status``.
         """
         start = time.perf_counter()
-        qp = self._build_qp(*self._checked_inputs(state, contacts, contact_mask, reference))
+        state, contacts, mask, reference = self._checked_inputs(state, contacts, contact_mask,
+                                                                reference)
+        state_matrix, input_matrix, gravity_offset = self._dynamics(state, contacts)
+        fz_lower, fz_upper = self._force_bounds(mask)
         self._calls_since_good += 1
-        failure, raw, iterations = self._run_osqp(qp)
+        failure, raw, iterations = self._run_osqp(state, state_matrix, input_matrix,
+                                                  gravity_offset, reference, fz_lower, fz_upper)
+        reference_states = np.vstack([reference[:1], reference])
         if failure is not None:
-            return self._fallback(qp, failure, iterations, start)
-        violation = self._constraint_violation(raw, qp)
-        forces = self._project(raw, qp)
-        states = qp.predict(forces)
+            return self._fallback(state_matrix, input_matrix, gravity_offset, state, mask,
+                                  reference_states, failure, iterations, start)
+        violation = self._constraint_violation(raw, fz_lower, fz_upper)
+        forces = self._project(raw, fz_lower, fz_upper)
+        states = _predict(state_matrix, input_matrix, gravity_offset, state, forces)
+        error = (states[1:] - reference).ravel()
         solution = MpcSolution(
             forces=forces.reshape(self._horizon, NUM_CONTACTS, FORCE_DIM),
             predicted_states=states,
-            reference_states=np.vstack([qp.reference[:1], qp.reference]),
+            reference_states=reference_states,
             status=STATUS_SOLVED,
             solve_time_s=time.perf_counter() - start,
             iterations=iterations,
             success=True,
             from_fallback=False,
-            cost=qp.cost(forces, states),
+            cost=float(error @ (self._state_weights * error)
+                       + self._config.r_weight * forces @ forces),
             max_constraint_violation=violation,
             dt=self.dt)
         self._last_good = solution
         self._calls_since_good = 0
-        shifted_forces, _ = self._shifted(solution, self._steps_after(1))
-        self._solver.warm_start(x=shifted_forces.ravel())
+        self._warm_start_from(solution, self._steps_after(1))
         return solution
 
     # ----------------------------------------------------------------------------------------
@@ -286,51 +328,63 @@ class LandingMpc:
             reference[:, axis] = state[axis] + wrap_angle(reference[:, axis] - state[axis])
         return state, contacts, mask, reference
 
-    def _build_qp(self, state, contacts, mask, reference):
-        state_matrix, input_matrix, gravity_offset = self._model.discrete_dynamics(
-            state[ORIENTATION], state[POSITION], contacts, self.dt)
-        nilpotent = state_matrix - np.eye(STATE_DIM)
-        lagged_input = nilpotent @ input_matrix
-        steps = np.arange(1, self._horizon + 1)[:, None]
-        # x(k) = A^k x0 + sum_{m<k} A^m g = x0 + k N x0 + k g + k (k - 1) / 2 N g.
-        free_response = (state + steps * (nilpotent @ state) + steps * gravity_offset
-                         + 0.5 * steps * (steps - 1) * (nilpotent @ gravity_offset))
-        hessian = self._condensed_hessian(input_matrix, lagged_input)
-        gradient = self._condensed_gradient(input_matrix, lagged_input,
-                                            free_response - reference)
-        fz_lower, fz_upper = self._force_bounds(mask)
-        lower, upper = self._constraint_bounds(fz_lower, fz_upper)
-        return CondensedQp(
-            hessian=hessian, gradient=gradient, constraint_matrix=self._constraint_matrix,
-            lower=lower, upper=upper, state_matrix=state_matrix, input_matrix=input_matrix,
-            gravity_offset=gravity_offset, free_response=free_response, reference=reference,
-            state=state, state_weights=np.tile(self._step_weights, self._horizon),
-            force_weight=self._config.r_weight, contact_mask=mask,
-            normal_force_lower=fz_lower, normal_force_upper=fz_upper)
+    def _dynamics(self, state, contacts):
+        return self._model.discrete_dynamics(state[ORIENTATION], state[POSITION], contacts,
+                                             self.dt)
 
-    def _condensed_hessian(self, input_matrix, lagged_input):
-        """S_u^T Q S_u + R from the four 12 x 12 products (see _hessian_coefficients)."""
-        weighted_input = input_matrix.T * self._step_weights
-        weighted_lagged = lagged_input.T * self._step_weights
-        products = np.stack([weighted_input @ input_matrix, weighted_input @ lagged_input,
-                             weighted_lagged @ input_matrix, weighted_lagged @ lagged_input])
-        blocks = np.tensordot(self._hessian_coefficients, products, axes=([0], [0]))
-        hessian = blocks.transpose(0, 2, 1, 3).reshape(self._num_variables,
-                                                       self._num_variables)
-        hessian[np.diag_indices_from(hessian)] += self._config.r_weight
-        return hessian
+    @staticmethod
+    def _pyramid(mu):
+        return np.array([
+            [1.0, 0.0, -mu],
+            [1.0, 0.0, mu],
+            [0.0, 1.0, -mu],
+            [0.0, 1.0, mu],
+            [0.0, 0.0, 1.0],
+        ])
 
-    def _condensed_gradient(self, input_matrix, lagged_input, free_error):
-        """S_u^T Q (X_free - X_ref): q_j = B^T s0_j + C^T s1_j with reverse cumulative sums.
+    def _constraint_template(self, mu):
+        """Dense constraint matrix with the constant entries, and the fixed sparsity pattern.
 
-        s0_j = sum_{i >= j} Q e_i and s1_j = sum_{i >= j} (i - j) Q e_i.
+        Rows: the dynamics x(k+1) - A x(k) - B' v(k) = g_hat (B' = B force_scale), then the
+        pyramid rows of every contact and step. Columns: x(1..N), then v(0..N-1).
         """
-        weighted = free_error * self._step_weights
-        index = np.arange(self._horizon)[:, None]
-        tail_sum = np.cumsum(weighted[::-1], axis=0)[::-1]
-        tail_moment = np.cumsum((index * weighted)[::-1], axis=0)[::-1]
-        lagged_sum = tail_moment - index * tail_sum
-        return (tail_sum @ input_matrix + lagged_sum @ lagged_input).ravel()
+        template = np.zeros((self._num_constraints, self._num_variables))
+        pattern = np.zeros(template.shape, dtype=bool)
+        a_pattern = np.eye(STATE_DIM, dtype=bool)
+        a_pattern[ORIENTATION, ANGULAR_VELOCITY] = True
+        a_pattern[POSITION, LINEAR_VELOCITY] = np.eye(FORCE_DIM, dtype=bool)
+        b_pattern = np.zeros((STATE_DIM, INPUT_DIM), dtype=bool)
+        b_pattern[ORIENTATION] = True
+        b_pattern[ANGULAR_VELOCITY] = True
+        per_contact_diagonal = np.tile(np.eye(FORCE_DIM, dtype=bool), NUM_CONTACTS)
+        b_pattern[POSITION] = per_contact_diagonal
+        b_pattern[LINEAR_VELOCITY] = per_contact_diagonal
+        self._a_pattern, self._b_pattern = a_pattern, b_pattern
+        pyramid = np.kron(np.eye(NUM_CONTACTS), self._pyramid(mu))
+        for step in range(self._horizon):
+            rows = self._state_block(step)
+            template[rows, rows] = np.eye(STATE_DIM)
+            pattern[rows, rows] = np.eye(STATE_DIM, dtype=bool)
+            if step > 0:
+                pattern[rows, self._state_block(step - 1)] = a_pattern
+            pattern[rows, self._force_block(step)] = b_pattern
+            force_rows = slice(self._num_dynamics_rows + step * ROWS_PER_STEP,
+                               self._num_dynamics_rows + (step + 1) * ROWS_PER_STEP)
+            template[force_rows, self._force_block(step)] = pyramid
+            pattern[force_rows, self._force_block(step)] = pyramid != 0.0
+        return template, pattern
+
+    def _state_block(self, step):
+        return slice(step * STATE_DIM, (step + 1) * STATE_DIM)
+
+    def _force_block(self, step):
+        start = self._num_state_vars + step * INPUT_DIM
+        return slice(start, start + INPUT_DIM)
+
+    def _constraint_csc(self, dense):
+        return sparse.csc_matrix(
+            (dense[self._pattern_rows, self._pattern_cols], self._pattern_rows,
+             self._constraint_indptr), shape=dense.shape)
 
     def _force_bounds(self, mask):
         """Bounds of f_z (N, NUM_CONTACTS): [f_z_min, f_z_max] in contact, [0, 0] otherwise."""
@@ -338,47 +392,49 @@ class LandingMpc:
         upper = np.where(mask, self._config.f_z_max, 0.0)
         return lower, upper
 
-    def _constraint_bounds(self, fz_lower, fz_upper):
+    def _force_constraint_bounds(self, fz_lower, fz_upper, scale):
+        """l, u of the pyramid rows for forces in units of ``scale`` N."""
         lower = np.empty((self._horizon, NUM_CONTACTS, PYRAMID_ROWS))
         upper = np.empty_like(lower)
         lower[..., :NORMAL_ROW] = (-np.inf, 0.0, -np.inf, 0.0)
         upper[..., :NORMAL_ROW] = (0.0, np.inf, 0.0, np.inf)
-        lower[..., NORMAL_ROW] = fz_lower
-        upper[..., NORMAL_ROW] = fz_upper
+        lower[..., NORMAL_ROW] = fz_lower / scale
+        upper[..., NORMAL_ROW] = fz_upper / scale
         return lower.ravel(), upper.ravel()
-
-    def _build_constraint_matrix(self, mu):
-        pyramid = np.array([
-            [1.0, 0.0, -mu],
-            [1.0, 0.0, mu],
-            [0.0, 1.0, -mu],
-            [0.0, 1.0, mu],
-            [0.0, 0.0, 1.0],
-        ])
-        return sparse.kron(sparse.identity(self._horizon * NUM_CONTACTS), pyramid,
-                           format='csc')
-
-    def _upper_triangle_csc(self, symmetric):
-        """Dense upper triangle as CSC with every entry stored, so the pattern never changes."""
-        size = self._num_variables
-        data = symmetric[self._hessian_rows, self._hessian_cols]
-        indptr = np.concatenate([[0], np.cumsum(np.arange(1, size + 1))])
-        return sparse.csc_matrix((data, self._hessian_rows, indptr), shape=(size, size))
 
     # ----------------------------------------------------------------------------------------
     # Solving
 
-    def _run_osqp(self, qp):
-        """Update and solve; (failure reason or None, raw solution, iterations)."""
+    def _run_osqp(self, state, state_matrix, input_matrix, gravity_offset, reference,
+                  fz_lower, fz_upper):
+        """Update and solve; (failure reason or None, forces in N (N * INPUT_DIM,), iterations)."""
         # OSQP's update() rejects l > u (or non-finite data) only with a message on stderr and
         # then solves the previous problem: check here so that cannot pass for a solution.
-        if np.any(qp.lower > qp.upper):
+        if np.any(fz_lower > fz_upper):
             return 'infeasible bounds: a lower bound is above its upper bound', None, 0
-        if not (np.all(np.isfinite(qp.hessian)) and np.all(np.isfinite(qp.gradient))):
-            return 'non-finite QP data', None, 0
+        scaled_input = input_matrix * self._force_scale
+        if np.any(scaled_input[~self._b_pattern] != 0.0) or np.any(
+                state_matrix[~self._a_pattern] != 0.0):
+            raise RuntimeError('model matrices outside the QP sparsity pattern')  # a bug here
+        if not (np.all(np.isfinite(scaled_input)) and np.all(np.isfinite(state_matrix))):
+            return 'non-finite model matrices', None, 0
+        constraints = self._template
+        dynamics_rhs = np.tile(gravity_offset, self._horizon)
+        dynamics_rhs[:STATE_DIM] += state_matrix @ state
+        for step in range(self._horizon):
+            rows = self._state_block(step)
+            if step > 0:
+                constraints[rows, self._state_block(step - 1)] = -state_matrix
+            constraints[rows, self._force_block(step)] = -scaled_input
+        force_lower, force_upper = self._force_constraint_bounds(fz_lower, fz_upper,
+                                                                 self._force_scale)
+        gradient = np.concatenate([-self._state_weights * reference.ravel(),
+                                   np.zeros(self._horizon * INPUT_DIM)])
         try:
-            self._solver.update(Px=qp.hessian[self._hessian_rows, self._hessian_cols],
-                                q=qp.gradient, l=qp.lower, u=qp.upper)
+            self._solver.update(
+                Ax=constraints[self._pattern_rows, self._pattern_cols], q=gradient,
+                l=np.concatenate([dynamics_rhs, force_lower]),
+                u=np.concatenate([dynamics_rhs, force_upper]))
             result = self._solver.solve(raise_error=False)
         except (osqp.OSQPException, ValueError) as error:
             return f'osqp error {error!r}', None, 0
@@ -388,35 +444,48 @@ class LandingMpc:
         raw = np.array(result.x, dtype=float)
         if raw.shape != (self._num_variables,) or not np.all(np.isfinite(raw)):
             return 'osqp returned a non-finite solution', None, iterations
-        return None, raw, iterations
+        self._last_dual = np.array(result.y, dtype=float)
+        return None, raw[self._num_state_vars:] * self._force_scale, iterations
+
+    def _warm_start_from(self, solution, shift):
+        """Warm start with ``solution`` (and its duals) shifted by ``shift`` whole steps."""
+        forces, states = self._shifted(solution, shift)
+        primal = np.concatenate([states[1:].ravel(), forces.ravel() / self._force_scale])
+        dual = self._last_dual
+        dynamics_dual = dual[:self._num_dynamics_rows].reshape(self._horizon, STATE_DIM)
+        force_dual = dual[self._num_dynamics_rows:].reshape(self._horizon, ROWS_PER_STEP)
+        index = np.minimum(np.arange(self._horizon) + shift, self._horizon - 1)
+        self._solver.warm_start(
+            x=primal, y=np.concatenate([dynamics_dual[index].ravel(),
+                                        force_dual[index].ravel()]))
 
     def _steps_after(self, calls):
         """Whole horizon steps elapsed after ``calls`` calls at rate_hz (rounded down)."""
         elapsed = calls / self._config.rate_hz
         return int(math.floor(elapsed / self.dt + _STEP_ROUNDING))
 
-    def _constraint_violation(self, raw, qp):
+    def _constraint_violation(self, raw, fz_lower, fz_upper):
         forces = raw.reshape(self._horizon, NUM_CONTACTS, FORCE_DIM)
         normal = forces[..., FORCE_Z]
         cone = self._config.mu * normal
-        violations = (normal - qp.normal_force_upper, qp.normal_force_lower - normal,
+        violations = (normal - fz_upper, fz_lower - normal,
                       np.abs(forces[..., FORCE_X]) - cone, np.abs(forces[..., FORCE_Y]) - cone)
         return float(max(0.0, max(v.max() for v in violations)))
 
-    def _project(self, raw, qp):
+    def _project(self, raw, fz_lower, fz_upper):
         """Clip the solver's forces into the bounds and the pyramid (removes the tolerance)."""
         forces = raw.reshape(self._horizon, NUM_CONTACTS, FORCE_DIM).copy()
-        forces[..., FORCE_Z] = np.clip(forces[..., FORCE_Z], qp.normal_force_lower,
-                                       qp.normal_force_upper)
+        forces[..., FORCE_Z] = np.clip(forces[..., FORCE_Z], fz_lower, fz_upper)
         limit = self._config.mu * forces[..., FORCE_Z]
         for axis in (FORCE_X, FORCE_Y):
             forces[..., axis] = np.clip(forces[..., axis], -limit, limit)
-        return forces.reshape(self._num_variables)
+        return forces.reshape(self._horizon * INPUT_DIM)
 
     # ----------------------------------------------------------------------------------------
     # Fault handling
 
-    def _fallback(self, qp, reason, iterations, start):
+    def _fallback(self, state_matrix, input_matrix, gravity_offset, state, mask,
+                  reference_states, reason, iterations, start):
         """The last good solution shifted in time, or gravity compensation if there is none."""
         if self._last_good is not None:
             shift = self._steps_after(self._calls_since_good)
@@ -424,14 +493,15 @@ class LandingMpc:
             status = (f'{reason}; returned the last good solution shifted by {shift} '
                       f'step(s)')
         else:
-            forces = self._gravity_compensation(qp.contact_mask)
-            states = qp.predict(forces.ravel())
+            forces = self._gravity_compensation(mask)
+            states = _predict(state_matrix, input_matrix, gravity_offset, state, forces)
             status = f'{reason}; no good solution yet, returned gravity-compensation forces'
         # Next time start from the fallback, not from the failed iterate.
-        self._solver.warm_start(x=forces.ravel(), y=np.zeros(self._num_constraints))
+        self._solver.warm_start(
+            x=np.concatenate([states[1:].ravel(), forces.ravel() / self._force_scale]),
+            y=np.zeros(self._num_constraints))
         return MpcSolution(
-            forces=forces, predicted_states=states,
-            reference_states=np.vstack([qp.reference[:1], qp.reference]),
+            forces=forces, predicted_states=states, reference_states=reference_states,
             status=status, solve_time_s=time.perf_counter() - start, iterations=iterations,
             success=False, from_fallback=True, cost=float('nan'),
             max_constraint_violation=float('nan'), dt=self.dt)
@@ -456,20 +526,11 @@ class LandingMpc:
         return forces
 
 
-def _hessian_coefficients(horizon):
-    """Coefficient tables (4, N, N) of the condensed Hessian's block (j, l).
-
-    With S_u block (i, j) = B + (i - j) C for i >= j, block (j, l) of S_u^T Q S_u is
-    sum_{i >= max(j, l)} (B + (i - j) C)^T Q (B + (i - l) C), i.e. the four products
-    B^T Q B, B^T Q C, C^T Q B, C^T Q C times sum 1, sum (i - l), sum (i - j),
-    sum (i - j)(i - l) over i = max(j, l) .. N - 1.
-    """
-    coefficients = np.zeros((4, horizon, horizon))
-    for row in range(horizon):
-        for col in range(horizon):
-            later = np.arange(max(row, col), horizon)
-            coefficients[0, row, col] = later.size
-            coefficients[1, row, col] = np.sum(later - col)
-            coefficients[2, row, col] = np.sum(later - row)
-            coefficients[3, row, col] = np.sum((later - row) * (later - col))
-    return coefficients
+def _predict(state_matrix, input_matrix, gravity_offset, state, forces):
+    """States x(0..N) (N + 1, 12) of the recursion x(k+1) = A x(k) + B f(k) + g_hat."""
+    forces = np.asarray(forces, dtype=float).reshape(-1, INPUT_DIM)
+    states = np.empty((forces.shape[0] + 1, STATE_DIM))
+    states[0] = state
+    for step, force in enumerate(forces):
+        states[step + 1] = state_matrix @ states[step] + input_matrix @ force + gravity_offset
+    return states

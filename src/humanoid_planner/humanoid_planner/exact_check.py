@@ -2,8 +2,12 @@
 
 tau = S_j (H qdd + C qd + tau_G - sum_i J_c,i^T f_i) knot by knot, with Pinocchio's rnea and the
 planned contact forces. Pinocchio's free-flyer velocity is local ([R^T pd, R^T omega_world, sd]);
-its acceleration is the time derivative of that vector, taken here by the same backward
-difference the planner's continuity uses (knot 0, at rest, has zero acceleration). The contact
+its acceleration is the time derivative of that vector. The backward differences (the planner's
+discretisation; knot 0, at rest, has zero acceleration) are taken in the world frame (base
+linear and angular acceleration, joint accelerations) and then mapped to Pinocchio's local
+spatial acceleration, a_lin = R^T pdd - omega_l x v_l, a_ang = R^T omegad: differencing the
+local velocities directly adds a first-order error of the rotating frame (omega dt ~ 0.35 rad
+per knot in a flip), about 150 N of spurious base force. The contact
 Jacobians are LOCAL_WORLD_ALIGNED (world-frame point velocity), matching world-frame forces.
 
 Limits: ``ActuatorModel.torque_limits(qd, bus)`` (the full model: back-EMF, current,
@@ -42,8 +46,17 @@ def exact_generalized_forces(model, data, plan_arrays, dt):
                               plan_arrays['base_angular_velocity'][k],
                               plan_arrays['joint_velocity'][k]) for k in range(n)]
     out = np.zeros((n, model.nv))
+    lin_w = np.asarray(plan_arrays['base_linear_velocity'])
+    ang_w = np.asarray(plan_arrays['base_angular_velocity'])
+    joint_v = np.asarray(plan_arrays['joint_velocity'])
     for k, (q, v) in enumerate(states):
-        a = np.zeros(model.nv) if k == 0 else (v - states[k - 1][1]) / dt
+        a = np.zeros(model.nv)
+        if k > 0:
+            rot = plan_arrays['rotation'][k]
+            v_l, w_l = v[:3], v[3:6]
+            a[:3] = rot.T @ ((lin_w[k] - lin_w[k - 1]) / dt) - np.cross(w_l, v_l)
+            a[3:6] = rot.T @ ((ang_w[k] - ang_w[k - 1]) / dt)
+            a[6:] = (joint_v[k] - joint_v[k - 1]) / dt
         tau = np.array(pin.rnea(model, data, q, v, a))
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)

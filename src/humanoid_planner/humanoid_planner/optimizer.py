@@ -16,7 +16,9 @@ Constraints (every knot unless stated):
   friction   (eq. 11) |f_x|, |f_y| <= mu f_z (four-sided pyramid), f_z >= 0 (bounds)
   stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
   flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step)
-  joints              URDF position limits, |qd_j| <= no-load speed (bounds)
+  joints              URDF position limits, |qd_j| <= no-load speed (bounds), and (not in the
+                      paper) |qdd_j| <= a_max, a linear bound on the backward difference that
+                      keeps the inertial torques eq. (14) neglects within the torque margin
   terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
                       landing surface (past the box edge), mean contact xy under the CoM
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
@@ -54,6 +56,41 @@ class SolveOutcome:
     cost_terms: dict
     max_dynamics_residual: float
     residuals: dict
+
+
+class DeadlineCallback(cs.Callback):
+    """IPOPT iteration callback that stops the solve once a wall-clock deadline has passed.
+
+    The compiled solver carries the node's default time limit as IPOPT's max_wall_time /
+    max_cpu_time; a request with a shorter limit sets ``deadline`` (time.perf_counter() value)
+    and IPOPT then returns User_Requested_Stop, which the planner reports as a time-out.
+    """
+
+    def __init__(self, nx, ng, n_params):
+        cs.Callback.__init__(self)
+        self.deadline = float('inf')
+        self._dims = {'x': (nx, 1), 'f': (1, 1), 'g': (ng, 1), 'lam_x': (nx, 1),
+                      'lam_g': (ng, 1), 'lam_p': (n_params, 1)}
+        self.construct('deadline', {})
+
+    def get_n_in(self):
+        return cs.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return cs.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return 'ret'
+
+    def get_sparsity_in(self, i):
+        rows, cols = self._dims[cs.nlpsol_out(i)]
+        return cs.Sparsity.dense(rows, cols)
+
+    def eval(self, arg):
+        return [1 if time.perf_counter() > self.deadline else 0]
 
 
 def _sigmoid(x):
@@ -123,6 +160,16 @@ class KinoDynamicProblem:
                            ['residual'])
 
     @staticmethod
+    def _joint_acceleration_function():
+        x = cs.SX.sym('x', L.NX)
+        prev = cs.SX.sym('x_prev', L.NX)
+        dt = cs.SX.sym('dt')
+        joint_rates = L.SLICES['joint_velocity']
+        acc = (x[joint_rates] - prev[joint_rates]) / dt
+        return cs.Function('joint_acceleration', [x, prev, dt], [acc], ['x', 'x_prev', 'dt'],
+                           ['sdd'])
+
+    @staticmethod
     def _friction_function():
         x = cs.SX.sym('x', L.NX)
         mu = cs.SX.sym('mu')
@@ -186,6 +233,7 @@ class KinoDynamicProblem:
             'kinematics': self._kinematics_function().expand(),
             'continuity': self._continuity_function(),
             'friction': self._friction_function(),
+            'joint_acceleration': self._joint_acceleration_function(),
             'clearance': self._clearance_function(),
             'cost': self._cost_function(),
             'smoothing': self._smoothing_function(),
@@ -208,6 +256,7 @@ class KinoDynamicProblem:
             ('kinematics', fn['kinematics'].map(m)(x)),
             ('continuity', fn['continuity'].map(m)(x, prev, dt)),
             ('friction', fn['friction'].map(ns)(x[:, :ns], mu)),
+            ('joint_acceleration', fn['joint_acceleration'].map(m)(x, prev, dt)),
         ]
         if nf > 1:
             groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
@@ -243,6 +292,8 @@ class KinoDynamicProblem:
         if self._jit:
             options.update({'jit': True, 'compiler': 'shell',
                             'jit_options': {'flags': ['-O1'], 'verbose': False}})
+        self.deadline = DeadlineCallback(v.numel(), g.numel(), self._n_params)
+        options['iteration_callback'] = self.deadline
         self.solver = cs.nlpsol('kinodynamic', 'ipopt', nlp, options)
         self._cost_terms_fn = cs.Function('cost_parts', [v, params], [tracking, smoothing])
         self._residual_fn = cs.Function('residuals', [v, params], [g])
@@ -262,13 +313,3 @@ class KinoDynamicProblem:
         scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth]
         return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                                w.T.ravel(order='F'), scalars, slope])
-
-    def solve(self, params, lbx, ubx, lbg, ubg, guess, time_limit_s):
-        """Run IPOPT; returns (knots 1..N unscaled, stats dict)."""
-        opts_limit = float(time_limit_s)
-        del opts_limit  # the time limit is a solver option, set at construction or via cache
-        start = time.perf_counter()
-        sol = self.solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        elapsed = time.perf_counter() - start
-        stats = self.solver.stats()
-        return sol, stats, elapsed

@@ -49,9 +49,10 @@ class PlannerSettings:
 
     friction_coefficient: float = 0.7      # mu of the pyramid |f_x|, |f_y| <= mu f_z
     nominal_bus_voltage: float = 60.0      # V, full battery
-    bus_droop_margin: float = 8.0          # V planned below nominal for the AAKD lines
-    torque_margin: float = 0.9             # AAKD uses this share of the linear limits
+    bus_droop_margin: float = 12.0         # V planned below nominal for the AAKD lines
+    torque_margin: float = 0.85            # AAKD uses this share of the linear limits
     max_contact_force: float = 600.0       # N, f_z bound per point contact
+    max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
     terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
     acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
     time_limit_s: float = 30.0             # default IPOPT max_wall_time per solve
@@ -64,7 +65,7 @@ class PlannerSettings:
     RANGES = {
         'friction_coefficient': (0.1, 1.5), 'nominal_bus_voltage': (30.0, 60.0),
         'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
-        'max_contact_force': (50.0, 5000.0), 'terminal_posture_weight': (0.0, 1e4),
+        'max_contact_force': (50.0, 5000.0), 'max_joint_acceleration': (1.0, 1e4), 'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
         'residual_tolerance': (1e-10, 1e-2), 'cache_size': (0, 1000),
@@ -143,7 +144,8 @@ class Planner:
         """Plan a motion; ValueError for a request that cannot be served (see validate)."""
         task, mode = self.validate(motion, mode, parameter_names, parameter_values,
                                    time_limit_s)
-        limit = float(time_limit_s or 0.0) or self.settings.time_limit_s
+        limit = min(float(time_limit_s or 0.0) or self.settings.time_limit_s,
+                    self.settings.time_limit_s)
         key = (task.key(), mode, self._settings_key())
         with self._lock:
             if use_cache and key in self._plans:
@@ -155,6 +157,13 @@ class Planner:
                     self._plans.pop(next(iter(self._plans)))
                 self._plans[key] = plan
             return plan
+
+    def cached(self, task, mode):
+        """A cached plan of this request (stats.from_cache True) or None; never waits."""
+        cached = self._plans.get((task.key(), mode, self._settings_key()))
+        if cached is None:
+            return None
+        return replace(cached, stats=replace(cached.stats, from_cache=True))
 
     def _settings_key(self):
         s = self.settings
@@ -173,6 +182,7 @@ class Planner:
 
     def problem(self, task, mode, time_limit_s):
         """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
+        time_limit_s = self.settings.time_limit_s
         key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
                self.settings.solver_key())
         if key in self._problems:
@@ -259,6 +269,9 @@ class Planner:
         for name, _, size in problem.groups:
             if name in ('dynamics', 'kinematics', 'continuity'):
                 lo, hi = np.zeros(size), np.zeros(size)
+            elif name == 'joint_acceleration':
+                a_max = self.settings.max_joint_acceleration
+                lo, hi = np.full(size, -a_max), np.full(size, a_max)
             elif name == 'friction':
                 lo, hi = np.full(size, -np.inf), np.zeros(size)
             elif name == 'clearance':
@@ -298,10 +311,15 @@ class Planner:
         guess = problem._scale_knots(ref[1:]).ravel()
         guess = np.clip(guess, lbx, ubx)
         start = time.perf_counter()
+        problem.deadline.deadline = start + float(time_limit_s)
         sol = problem.solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - start
         stats = problem.solver.stats()
         status = str(stats.get('return_status', 'unknown'))
+        if status == 'User_Requested_Stop':
+            status = f'Maximum_WallTime_Exceeded (request limit {time_limit_s:g} s)'
+        elif status in ('Maximum_WallTime_Exceeded', 'Maximum_CpuTime_Exceeded'):
+            status = f'{status} (limit {time_limit_s:g} s)'
         success = bool(stats.get('success', False)) and status in SUCCESS_STATUSES
         v = np.array(sol['x']).ravel()
         knots = np.vstack([x0, v.reshape(-1, L.NX)])

@@ -18,7 +18,6 @@ Exit status: 0 when done, 1 when the bag cannot be read, 2 on bad parameters.
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
@@ -26,7 +25,6 @@ import time
 import rclpy
 import rclpy.exceptions
 import rclpy.logging
-import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -75,7 +73,6 @@ class PlayerNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=text, read_only=read_only,
                 dynamic_typing=isinstance(default, list)))
-        self.finished = threading.Event()
         self.exit_code = 0
         self.played = 0
         self._stop = threading.Event()
@@ -178,7 +175,7 @@ class PlayerNode(Node):
             self.get_logger().error(f'playback failed: {exc}')
         finally:
             if self.param('exit_when_done') or self.exit_code:
-                self.finished.set()
+                self.finish()
 
     def _wait_for_subscribers(self, timeout: float) -> None:
         end = time.monotonic() + timeout
@@ -224,6 +221,10 @@ class PlayerNode(Node):
 
     # -- shutdown ---------------------------------------------------------------------------
 
+    def finish(self) -> None:
+        """End the node from inside: shuts the context down, which ends the spin in main."""
+        rclpy.try_shutdown(context=self.context)
+
     def stop(self) -> int:
         """Stop playback; returns the exit status."""
         self._stop.set()
@@ -233,7 +234,7 @@ class PlayerNode(Node):
 
 def main(args=None) -> int:
     """Console entry: play the bag, exit when done (or on SIGINT/SIGTERM)."""
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down and end playback
     logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         node = PlayerNode()
@@ -245,8 +246,6 @@ def main(args=None) -> int:
         logger.error(f'not playing: bad parameter: {exc}')
         rclpy.try_shutdown()
         return 2
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: node.finished.set())
     from rclpy.experimental import EventsExecutor
     code = run_until_finished(node, EventsExecutor())
     node.destroy_node()

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -34,7 +33,6 @@ from datetime import datetime
 import rclpy
 import rclpy.exceptions
 import rclpy.logging
-import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -93,7 +91,6 @@ class RecorderNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=text, read_only=True, dynamic_typing=dynamic))
         self.exit_code = 0
-        self.finished = threading.Event()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._recording = True
         self._dropped = 0
@@ -294,9 +291,13 @@ class RecorderNode(Node):
         self.exit_code = 1
         self.get_logger().error(f'recording stopped: {exc}; the bag keeps what was flushed '
                                 'before the error')
-        self.finished.set()
+        self.finish()
 
     # -- shutdown ---------------------------------------------------------------------------
+
+    def finish(self) -> None:
+        """End the node from inside: shuts the context down, which ends the spin in main."""
+        rclpy.try_shutdown(context=self.context)
 
     def stop(self, timeout: float = 20.0) -> int:
         """Stop recording, write what is queued, close the bag; returns the exit status."""
@@ -337,9 +338,7 @@ def _make_executor(kind: str):
 
 def main(args=None) -> int:
     """Console entry: run the recorder until SIGINT/SIGTERM or a bag error."""
-    # Own signal handling: the context stays valid while the bag is closed (its log lines
-    # still reach /rosout), and SIGTERM from a supervisor is as clean as Ctrl-C.
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: a clean close
     logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         node = RecorderNode()
@@ -351,8 +350,6 @@ def main(args=None) -> int:
         logger.error(f'not recording: bad parameter: {exc}')
         rclpy.try_shutdown()
         return 2
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: node.finished.set())
     executor = _make_executor(node.param('executor'))
     code = run_until_finished(node, executor)
     node.destroy_node()
@@ -360,32 +357,21 @@ def main(args=None) -> int:
 
 
 def run_until_finished(node, executor) -> int:
-    """Spin ``node`` in a thread until ``node.finished``; then ``node.stop()`` and shut down.
+    """Spin ``node`` until the context shuts down, then ``node.stop()``; the exit status.
 
-    The main thread only waits, so Python signal handlers run at once (an executor blocked in
-    C++ would delay them); the context stays valid until the node has stopped.
+    rclpy's own SIGINT/SIGTERM handlers shut the context down, which ends the spin (the
+    executor must spin in the main thread for them); ``node.finish()`` does the same from
+    inside.
     """
     executor.add_node(node)
-
-    def spin() -> None:
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            node.finished.set()
-
-    spinner = threading.Thread(target=spin, name='executor', daemon=True)
-    spinner.start()
     try:
-        while not node.finished.wait(0.2):
-            pass
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
     finally:
         code = node.stop()
-        rclpy.try_shutdown()  # wakes the executor, which then returns
-        spinner.join(5.0)
+        rclpy.try_shutdown()
     return code
-
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -1,0 +1,35 @@
+# ROS parameters of the AAKD planner node (humanoid_planner/planner_node.py).
+# Every value is checked by the node's on-set callback (ranges in planner.PlannerSettings.RANGES).
+planner_node:
+  ros__parameters:
+    use_sim_time: true
+    motions_file: ""                 # "" = config/motions.yaml of the repository
+    friction_coefficient: 0.7        # mu of the linearised friction pyramid, eq. (11)
+    nominal_bus_voltage: 60.0        # V, full battery
+    bus_droop_margin: 12.0           # V: AAKD torque-speed lines at 60 - 12 = 48 V
+    torque_margin: 0.85              # AAKD constraint uses 85 % of the linear limits (eq. 14 error)
+    max_contact_force: 600.0         # N per point contact
+    max_joint_acceleration: 150.0    # rad/s^2 per joint (bounds the inertia eq. 14 neglects)
+    terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
+    acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term
+    time_limit_s: 30.0               # default and maximum IPOPT max_wall_time per solve, s
+    max_iterations: 1000
+    tolerance: 1.0e-6                # IPOPT tol and constr_viol_tol
+    residual_tolerance: 1.0e-5       # max dynamics / continuity gap of an accepted plan
+    cache_size: 32                   # plans kept for identical requests
+    queue_size: 4                    # requests waiting for the solver; more are refused
+    prebuild: [""]                   # motions whose NLPs are compiled at start ("" = none)
+    weights:                         # eq. (8) Q_X per block of X_k
+      base_position: 2.0
+      base_orientation: 5.0
+      joint_position: 0.5
+      base_velocity: 0.01
+      base_angular_rate: 0.01
+      joint_velocity: 0.002
+      com_position: 2.0
+      com_velocity: 0.05
+      com_acceleration: 1.0e-4
+      cam: 0.01
+      cam_rate: 1.0e-4
+      contact_position: 0.0
+      contact_force: 2.0e-6
