@@ -1,7 +1,8 @@
 """Unit tests of the landing MPC library (humanoid_mpc): model, reference, QP, faults, closed loop.
 
-Run with
-    PYTHONPATH=src/humanoid_mpc:src/humanoid_description .venv/bin/python -m pytest test/unit/test_mpc.py
+Run from the repository root with
+    PYTHONPATH=src/humanoid_mpc:src/humanoid_description \
+        .venv/bin/python -m pytest test/unit/test_mpc.py
 
 The closed-loop tests step the nonlinear single rigid body (gyroscopic term, exact rotation,
 moving moment arms) with the MPC re-solved at a fixed rate and its first force held in between
@@ -24,7 +25,6 @@ import qpsolvers
 import scipy.linalg
 import scipy.sparse as sparse
 from humanoid_description.joints import CONTACT_NAMES, NUM_CONTACTS
-
 from humanoid_mpc.config import MpcConfig, load_mpc_config
 from humanoid_mpc.landing_qp import LandingMpc, MpcSolution, NoContactError
 from humanoid_mpc.lumped_mass import (
@@ -97,8 +97,10 @@ CLARABEL_TOLERANCES = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10,
 
 @pytest.fixture(scope='module')
 def config():
-    """The shipped parameter file, with the solver time limit off: on a shared machine timing
-    must not decide a test's outcome."""
+    """The shipped parameter file, with the solver time limit off.
+
+    On a shared machine timing must not decide a test's outcome.
+    """
     return dataclasses.replace(load_mpc_config(CONFIG_PATH), osqp_time_limit_s=0.0)
 
 
@@ -239,8 +241,10 @@ def test_zoh_discretisation_is_the_matrix_exponential(model):
 
 
 def test_rigid_body_free_flight_conserves_momentum_and_energy(model):
-    """With no contact force the integrator keeps world angular momentum and rotational energy,
-    i.e. it has the gyroscopic term the MPC model drops; the CoM follows the parabola."""
+    """Free flight keeps world angular momentum and rotational energy.
+
+    So the integrator has the gyroscopic term the MPC model drops; the CoM follows the parabola.
+    """
     state = touchdown_state(down_speed=1.0, pitch_rate=6.0, yaw_rate=4.0,
                             euler=(0.1, 0.4, -0.2), forward_speed=0.5)
     state[ANGULAR_VELOCITY] += (0.5, 0.0, 0.0)  # off a principal axis: precession matters
@@ -351,8 +355,11 @@ def test_config_file_loads_and_is_checked():
 
 
 def test_condensed_qp_matches_the_direct_construction(config, model):
-    """Structured Hessian and gradient equal S_u^T Q S_u + R and S_u^T Q (X_free - X_ref), with
-    S_u and X_free built here step by step from the model's own discrete_dynamics."""
+    """The condensed Hessian and gradient equal S_u^T Q S_u + R and S_u^T Q (X_free - X_ref).
+
+    S_u and X_free are built here step by step (matrix powers of A) from the model's own
+    discrete_dynamics, independently of the A^k = I + k (A - I) shortcut of the library.
+    """
     mpc = LandingMpc(config)
     state = touchdown_state(down_speed=2.0, pitch_rate=-3.0, yaw_rate=1.0,
                             euler=(0.1, 0.5, 0.2))
@@ -592,7 +599,7 @@ def assert_settles(config, times, states, setpoints, solutions):
         assert solution.success, solution.status
         assert_forces_feasible(solution.forces[0], config)
     assert states[:, POSITION][:, 2].min() >= TOUCHDOWN_COM_HEIGHT - MAX_COM_DROP
-    for time_s, state, setpoint in zip(times[1:], states[1:], setpoints):
+    for time_s, state, setpoint in zip(times[1:], states[1:], setpoints, strict=True):
         if time_s < SETTLE_TIME_S - 1e-9:
             continue
         angle = rotation_angle_between(euler_zyx_to_rotation(state[ORIENTATION]),

@@ -41,9 +41,10 @@ def compiled_step():
     global _warned
     reason = None
     if _plugin_fast is None:
-        reason = f'not importable ({_IMPORT_ERROR})'
-    elif getattr(_plugin_fast, 'ABI_VERSION', None) != _ABI_VERSION:
-        reason = 'stale build (ABI version mismatch)'
+        reason = f'is not importable ({_IMPORT_ERROR})'
+    elif (getattr(_plugin_fast, 'ABI_VERSION', None) != _ABI_VERSION
+          or getattr(_plugin_fast, 'ROW_COUNT', None) != len(_ROWS)):
+        reason = 'is a stale build (ABI version mismatch)'
     if reason is None:
         return _plugin_fast.step
     if not _warned:

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import casadi as cs
 import numpy as np
 
-from humanoid_planner import layout as L
-from humanoid_planner.kinematics import NC, NJ, leg_joint_order
+from humanoid_planner import layout as lay
+from humanoid_planner.kinematics import NC, leg_joint_order
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
 CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
@@ -108,7 +108,7 @@ class KinoDynamicProblem:
         self.aakd = bool(aakd)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
-        self.force_scale = FORCE_SCALE_FRACTION * self.mass * L.GRAVITY
+        self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
         self._ipopt_options = dict(ipopt_options or {})
         self._expand = bool(expand)
         self._jit = bool(jit)
@@ -120,106 +120,106 @@ class KinoDynamicProblem:
 
     def _unscale(self, x):
         """NLP knot (forces scaled) -> physical quantities used by the factories."""
-        return x[L.F] * self.force_scale
+        return x[lay.F] * self.force_scale
 
     def _dynamics_function(self):
-        x = cs.SX.sym('x', L.NX)
+        x = cs.SX.sym('x', lay.NX)
         f = self._unscale(x)
-        q, qd = x[L.Q], x[L.QD]
-        r, h = x[L.R], x[L.H]
+        q, qd = x[lay.Q], x[lay.QD]
+        r, h = x[lay.R], x[lay.H]
         force_sum = cs.SX.zeros(3)
         moment = cs.SX.zeros(3)
         for i in range(NC):
             fi = f[3 * i:3 * i + 3]
             force_sum += fi
-            moment += cs.cross(x[L.C][3 * i:3 * i + 3] - r, fi)
-        linear = x[L.RDD] - force_sum / self.mass - cs.DM([0, 0, -L.GRAVITY])
-        angular = x[L.HD] - moment
+            moment += cs.cross(x[lay.C][3 * i:3 * i + 3] - r, fi)
+        linear = x[lay.RDD] - force_sum / self.mass - cs.DM([0, 0, -lay.GRAVITY])
+        angular = x[lay.HD] - moment
         cam = h - self.kin.cam_function()(q, qd)
         return cs.Function('centroidal_dynamics', [x], [cs.vertcat(linear, angular, cam)],
                            ['x'], ['residual'])
 
     def _kinematics_function(self):
-        x = cs.SX.sym('x', L.NX)
-        q = x[L.Q]
-        com = x[L.R] - self.kin.com_function()(q)
-        contacts = x[L.C] - self.kin.contact_function()(q)
+        x = cs.SX.sym('x', lay.NX)
+        q = x[lay.Q]
+        com = x[lay.R] - self.kin.com_function()(q)
+        contacts = x[lay.C] - self.kin.contact_function()(q)
         return cs.Function('kinematic_agreement', [x], [cs.vertcat(com, contacts)], ['x'],
                            ['residual'])
 
     @staticmethod
     def _continuity_function():
-        x = cs.SX.sym('x', L.NX)
-        prev = cs.SX.sym('x_prev', L.NX)
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
         dt = cs.SX.sym('dt')
-        res = cs.vertcat(x[L.Q] - prev[L.Q] - dt * x[L.QD],
-                         x[L.R] - prev[L.R] - dt * x[L.RD],
-                         x[L.RD] - prev[L.RD] - dt * x[L.RDD],
-                         x[L.H] - prev[L.H] - dt * x[L.HD])
+        res = cs.vertcat(x[lay.Q] - prev[lay.Q] - dt * x[lay.QD],
+                         x[lay.R] - prev[lay.R] - dt * x[lay.RD],
+                         x[lay.RD] - prev[lay.RD] - dt * x[lay.RDD],
+                         x[lay.H] - prev[lay.H] - dt * x[lay.HD])
         return cs.Function('backward_euler', [x, prev, dt], [res], ['x', 'x_prev', 'dt'],
                            ['residual'])
 
     @staticmethod
     def _joint_acceleration_function():
-        x = cs.SX.sym('x', L.NX)
-        prev = cs.SX.sym('x_prev', L.NX)
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
         dt = cs.SX.sym('dt')
-        joint_rates = L.SLICES['joint_velocity']
+        joint_rates = lay.SLICES['joint_velocity']
         acc = (x[joint_rates] - prev[joint_rates]) / dt
         return cs.Function('joint_acceleration', [x, prev, dt], [acc], ['x', 'x_prev', 'dt'],
                            ['sdd'])
 
     @staticmethod
     def _friction_function():
-        x = cs.SX.sym('x', L.NX)
+        x = cs.SX.sym('x', lay.NX)
         mu = cs.SX.sym('mu')
         rows = []
         for i in range(NC):
-            fx, fy, fz = x[L.F][3 * i], x[L.F][3 * i + 1], x[L.F][3 * i + 2]
+            fx, fy, fz = x[lay.F][3 * i], x[lay.F][3 * i + 1], x[lay.F][3 * i + 2]
             rows += [fx - mu * fz, -fx - mu * fz, fy - mu * fz, -fy - mu * fz]
         return cs.Function('friction_pyramid', [x, mu], [cs.vertcat(*rows)], ['x', 'mu'],
                            ['g_le_0'])
 
     @staticmethod
     def _clearance_function():
-        x = cs.SX.sym('x', L.NX)
+        x = cs.SX.sym('x', lay.NX)
         edge = cs.SX.sym('edge')
         height = cs.SX.sym('height')
         rows = []
         for i in range(NC):
-            cx, cz = x[L.C][3 * i], x[L.C][3 * i + 2]
+            cx, cz = x[lay.C][3 * i], x[lay.C][3 * i + 2]
             ground = height * _sigmoid((cx - edge + CLEARANCE_OFFSET) / CLEARANCE_WIDTH)
             rows.append(cz - ground)
         return cs.Function('ground_clearance', [x, edge, height], [cs.vertcat(*rows)],
                            ['x', 'edge', 'height'], ['g_ge_0'])
 
     def _torque_function(self):
-        x = cs.SX.sym('x', L.NX)
-        x_ref = cs.SX.sym('x_ref', L.NX)
+        x = cs.SX.sym('x', lay.NX)
+        x_ref = cs.SX.sym('x_ref', lay.NX)
         slope = cs.SX.sym('slope', 10)
-        tau = self.kin.approximate_torque_function()(x[L.Q], x_ref[L.Q], self._unscale(x))
+        tau = self.kin.approximate_torque_function()(x[lay.Q], x_ref[lay.Q], self._unscale(x))
         legs = list(leg_joint_order())
-        qd_legs = cs.vertcat(*[x[L.QD][6 + j] for j in legs])
+        qd_legs = cs.vertcat(*[x[lay.QD][6 + j] for j in legs])
         return cs.Function('aakd_torque', [x, x_ref, slope],
                            [cs.vertcat(tau, tau + slope * qd_legs)],
                            ['x', 'x_ref', 'slope'], ['tau_and_back_emf'])
 
     @staticmethod
     def _cost_function():
-        x = cs.SX.sym('x', L.NX)
-        x_ref = cs.SX.sym('x_ref', L.NX)
-        weight = cs.SX.sym('w', L.NX)
+        x = cs.SX.sym('x', lay.NX)
+        x_ref = cs.SX.sym('x_ref', lay.NX)
+        weight = cs.SX.sym('w', lay.NX)
         err = x - x_ref
         return cs.Function('tracking_cost', [x, x_ref, weight], [cs.sum1(weight * err * err)],
                            ['x', 'x_ref', 'w'], ['cost'])
 
     @staticmethod
     def _smoothing_function():
-        x = cs.SX.sym('x', L.NX)
-        prev = cs.SX.sym('x_prev', L.NX)
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
         dt = cs.SX.sym('dt')
         weight = cs.SX.sym('w')
-        acc = (x[L.QD] - prev[L.QD]) / dt
+        acc = (x[lay.QD] - prev[lay.QD]) / dt
         return cs.Function('acceleration_smoothing', [x, prev, dt, weight],
                            [weight * cs.sumsqr(acc)], ['x', 'x_prev', 'dt', 'w'], ['cost'])
 
@@ -241,14 +241,14 @@ class KinoDynamicProblem:
         if self.aakd:
             self.functions['torque'] = self._torque_function().expand()
         fn = self.functions
-        v = cs.MX.sym('V', L.NX * m)
-        p_x0 = cs.MX.sym('x0', L.NX)
-        p_ref = cs.MX.sym('x_ref', L.NX, n)
-        p_w = cs.MX.sym('w', L.NX, n)
+        v = cs.MX.sym('V', lay.NX * m)
+        p_x0 = cs.MX.sym('x0', lay.NX)
+        p_ref = cs.MX.sym('x_ref', lay.NX, n)
+        p_w = cs.MX.sym('w', lay.NX, n)
         p_scalars = cs.MX.sym('scalars', 5)  # dt, mu, box edge, box height, w_smooth
         p_slope = cs.MX.sym('slope', 10)
         dt, mu, edge, height, w_smooth = (p_scalars[i] for i in range(5))
-        x = cs.reshape(v, L.NX, m)
+        x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
         groups = [
@@ -265,7 +265,7 @@ class KinoDynamicProblem:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))
         last = x[:, -1]
-        feet = cs.vertcat(*[sum(last[L.C][3 * i + a] for i in range(NC)) / NC - last[L.R][a]
+        feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC - last[lay.R][a]
                             for a in (0, 1)])
         groups.append(('feet_under_com', feet))
         self.groups = []
@@ -302,14 +302,14 @@ class KinoDynamicProblem:
 
     def _scale_knots(self, knots):
         out = np.array(knots, dtype=float)
-        out[:, L.F] /= self.force_scale
+        out[:, lay.F] /= self.force_scale
         return out
 
     def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth):
         """The NLP parameter vector of a request (x0, ref with forces in N)."""
         refs = self._scale_knots(ref)
         w = np.array(weights, dtype=float)
-        w[:, L.F] *= self.force_scale ** 2
+        w[:, lay.F] *= self.force_scale ** 2
         scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth]
         return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                                w.T.ravel(order='F'), scalars, slope])

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS
 
-from humanoid_planner import layout as L
+from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
                                          rotation_to_quaternion_xyzw)
@@ -65,7 +65,8 @@ class PlannerSettings:
     RANGES = {
         'friction_coefficient': (0.1, 1.5), 'nominal_bus_voltage': (30.0, 60.0),
         'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
-        'max_contact_force': (50.0, 5000.0), 'max_joint_acceleration': (1.0, 1e4), 'terminal_posture_weight': (0.0, 1e4),
+        'max_contact_force': (50.0, 5000.0), 'max_joint_acceleration': (1.0, 1e4),
+        'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
         'residual_tolerance': (1e-10, 1e-2), 'cache_size': (0, 1000),
@@ -205,46 +206,46 @@ class Planner:
 
     def weights(self, task):
         """(n, NX) per-knot weights of eq. (8)."""
-        row = np.zeros(L.NX)
+        row = np.zeros(lay.NX)
         for name, value in self.settings.weights.items():
-            row[L.SLICES[name]] = value
+            row[lay.SLICES[name]] = value
         w = np.tile(row, (task.n_knots, 1))
-        w[-1, L.SLICES['joint_position']] *= self.settings.terminal_posture_weight
+        w[-1, lay.SLICES['joint_position']] *= self.settings.terminal_posture_weight
         return w
 
     def bounds(self, task, x0, problem):
         """(lbx, ubx, lbg, ubg) of a task: schedule, terminal set, limits (forces in N)."""
         m = task.n_knots - 1
         big = 1e3
-        lbx = np.full((m, L.NX), -big)
-        ubx = np.full((m, L.NX), big)
+        lbx = np.full((m, lay.NX), -big)
+        ubx = np.full((m, lay.NX), big)
         model = self.pin_model
         lin = self.linear_limits()
         vmax = np.asarray(lin.no_load_speed)
-        joint_pos = L.SLICES['joint_position']
-        joint_vel = L.SLICES['joint_velocity']
+        joint_pos = lay.SLICES['joint_position']
+        joint_vel = lay.SLICES['joint_velocity']
         lbx[:, joint_pos] = model.lowerPositionLimit[7:]
         ubx[:, joint_pos] = model.upperPositionLimit[7:]
         lbx[:, joint_vel] = -vmax
         ubx[:, joint_vel] = vmax
-        orient = L.SLICES['base_orientation']
+        orient = lay.SLICES['base_orientation']
         lbx[:, orient.start + 1:orient.stop] = -SECONDARY_ANGLE_BOUND
         ubx[:, orient.start + 1:orient.stop] = SECONDARY_ANGLE_BOUND
-        c0 = x0[L.C]
+        c0 = x0[lay.C]
         fz_max = self.settings.max_contact_force
         for k in range(1, task.n_knots):
             row = k - 1
             if k <= task.n_stance:
-                lbx[row, L.C] = c0
-                ubx[row, L.C] = c0
+                lbx[row, lay.C] = c0
+                ubx[row, lay.C] = c0
                 for i in range(NC):
-                    lbx[row, L.F.start + 3 * i + 2] = 0.0
-                    ubx[row, L.F.start + 3 * i + 2] = fz_max
+                    lbx[row, lay.F.start + 3 * i + 2] = 0.0
+                    ubx[row, lay.F.start + 3 * i + 2] = fz_max
             else:
-                lbx[row, L.F] = 0.0
-                ubx[row, L.F] = 0.0
+                lbx[row, lay.F] = 0.0
+                ubx[row, lay.F] = 0.0
                 for i in range(NC):
-                    lbx[row, L.C.start + 3 * i + 2] = min(0.0, task.landing_surface)
+                    lbx[row, lay.C.start + 3 * i + 2] = min(0.0, task.landing_surface)
         # Terminal set X_term at the touchdown knot.
         last = m - 1
         lbx[last, orient.start] = task.rotation - task.rotation_tolerance
@@ -252,19 +253,19 @@ class Planner:
         tol2 = task.secondary_angle_tolerance
         lbx[last, orient.start + 1:orient.stop] = -tol2
         ubx[last, orient.start + 1:orient.stop] = tol2
-        r0 = x0[L.R]
+        r0 = x0[lay.R]
         for axis in (0, 1):
             centre = r0[axis] + task.displacement[axis]
-            lbx[last, L.R.start + axis] = centre - task.displacement_tolerance[axis]
-            ubx[last, L.R.start + axis] = centre + task.displacement_tolerance[axis]
+            lbx[last, lay.R.start + axis] = centre - task.displacement_tolerance[axis]
+            ubx[last, lay.R.start + axis] = centre + task.displacement_tolerance[axis]
         for i in range(NC):
-            lbx[last, L.C.start + 3 * i + 2] = task.landing_surface
-            ubx[last, L.C.start + 3 * i + 2] = task.landing_surface
-            lbx[last, L.C.start + 3 * i] = max(-big, task.landing_x_min)
-            ubx[last, L.C.start + 3 * i] = min(big, task.landing_x_max)
+            lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
+            ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
+            lbx[last, lay.C.start + 3 * i] = max(-big, task.landing_x_min)
+            ubx[last, lay.C.start + 3 * i] = min(big, task.landing_x_max)
         scale = problem.force_scale
-        lbx[:, L.F] /= scale
-        ubx[:, L.F] /= scale
+        lbx[:, lay.F] /= scale
+        ubx[:, lay.F] /= scale
         lbg, ubg = [], []
         for name, _, size in problem.groups:
             if name in ('dynamics', 'kinematics', 'continuity'):
@@ -300,7 +301,7 @@ class Planner:
         kin = self.kinematics(task.sequence)
         ref = self.reference(task)
         x0 = ref[0].copy()
-        x0[L.Q] = initial_configuration(kin.numeric, task.start_surface)
+        x0[lay.Q] = initial_configuration(kin.numeric, task.start_surface)
         weights = self.weights(task)
         lin = self.linear_limits()
         slope = np.asarray(lin.slope)[list(leg_joint_order())]
@@ -322,8 +323,8 @@ class Planner:
             status = f'{status} (limit {time_limit_s:g} s)'
         success = bool(stats.get('success', False)) and status in SUCCESS_STATUSES
         v = np.array(sol['x']).ravel()
-        knots = np.vstack([x0, v.reshape(-1, L.NX)])
-        knots[1:, L.F] *= problem.force_scale
+        knots = np.vstack([x0, v.reshape(-1, lay.NX)])
+        knots[1:, lay.F] *= problem.force_scale
         g = np.array(problem._residual_fn(v, params)).ravel()
         residuals = {}
         for name, offset, size in problem.groups:
@@ -355,18 +356,18 @@ class Planner:
     def _cost_terms(knots, ref, weights):
         terms = {}
         err = (knots - ref) ** 2 * weights
-        for name, _ in L.BLOCKS:
-            terms[name] = float(err[1:, L.SLICES[name]].sum())
+        for name, _ in lay.BLOCKS:
+            terms[name] = float(err[1:, lay.SLICES[name]].sum())
         return terms
 
     def _make_plan(self, task, mode, knots, stats):
         kin = self.kinematics(task.sequence)
         n = len(knots)
-        angles = knots[:, L.SLICES['base_orientation']]
+        angles = knots[:, lay.SLICES['base_orientation']]
         rotations = np.array([rotation_matrix(task.sequence, a) for a in angles])
         quats = np.array([rotation_to_quaternion_xyzw(r) for r in rotations])
         omega_fn = kin.angular_velocity()
-        omegas = np.array([np.array(omega_fn(angles[k], knots[k, L.SLICES['base_angular_rate']]))
+        omegas = np.array([np.array(omega_fn(angles[k], knots[k, lay.SLICES['base_angular_rate']]))
                            .ravel() for k in range(n)])
         in_contact = np.zeros((n, NC), dtype=bool)
         in_contact[:task.n_stance + 1] = True
@@ -377,23 +378,23 @@ class Planner:
             motion=task.motion, mode=mode, parameters=dict(task.parameters), scene=task.scene,
             scene_height=task.scene_height, dt=task.dt, orientation_sequence=task.sequence,
             time=np.arange(n) * task.dt,
-            base_position=knots[:, L.SLICES['base_position']].copy(),
+            base_position=knots[:, lay.SLICES['base_position']].copy(),
             base_orientation=quats, base_angles=angles.copy(),
-            base_linear_velocity=knots[:, L.SLICES['base_velocity']].copy(),
+            base_linear_velocity=knots[:, lay.SLICES['base_velocity']].copy(),
             base_angular_velocity=omegas,
-            joint_position=knots[:, L.SLICES['joint_position']].copy(),
-            joint_velocity=knots[:, L.SLICES['joint_velocity']].copy(),
-            com_position=knots[:, L.R].copy(), com_velocity=knots[:, L.RD].copy(),
-            com_acceleration=knots[:, L.RDD].copy(), cam=knots[:, L.H].copy(),
-            cam_rate=knots[:, L.HD].copy(),
-            contact_position=knots[:, L.C].reshape(n, NC, 3).copy(),
-            contact_force=knots[:, L.F].reshape(n, NC, 3).copy(),
+            joint_position=knots[:, lay.SLICES['joint_position']].copy(),
+            joint_velocity=knots[:, lay.SLICES['joint_velocity']].copy(),
+            com_position=knots[:, lay.R].copy(), com_velocity=knots[:, lay.RD].copy(),
+            com_acceleration=knots[:, lay.RDD].copy(), cam=knots[:, lay.H].copy(),
+            cam_rate=knots[:, lay.HD].copy(),
+            contact_position=knots[:, lay.C].reshape(n, NC, 3).copy(),
+            contact_force=knots[:, lay.F].reshape(n, NC, 3).copy(),
             in_contact=in_contact, liftoff_time=task.liftoff_time,
             touchdown_time=task.touchdown_time,
-            flight_joint_position=knots[mid, L.SLICES['joint_position']].copy(),
-            landing_joint_position=knots[-1, L.SLICES['joint_position']].copy(),
+            flight_joint_position=knots[mid, lay.SLICES['joint_position']].copy(),
+            landing_joint_position=knots[-1, lay.SLICES['joint_position']].copy(),
             landing_base_orientation=quats[-1].copy(),
-            landing_com_position=knots[-1, L.R].copy(),
+            landing_com_position=knots[-1, lay.R].copy(),
             target_rotation=task.rotation, target_axis=axis,
             exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats)
         plan._rotations = rotations

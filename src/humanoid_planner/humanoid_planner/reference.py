@@ -22,7 +22,7 @@ import numpy as np
 from humanoid_description.joints import joint_index
 from humanoid_description.poses import pose_joint_positions
 
-from humanoid_planner import layout as L
+from humanoid_planner import layout as lay
 from humanoid_planner.kinematics import NC
 
 STAND_FLEXION = 0.55
@@ -54,7 +54,7 @@ def _interp_keys(t, keys):
 
 def initial_configuration(funcs, start_surface):
     """q (22,) of the standing start: stand pose, upright, lowest contact on the surface."""
-    q = np.zeros(L.NX)[L.Q]
+    q = np.zeros(lay.NX)[lay.Q]
     q[6:] = pose_joint_positions('stand')
     contacts = np.array(funcs['contacts'](q)).reshape(NC, 3)
     q[2] = start_surface - contacts[:, 2].min()
@@ -99,7 +99,7 @@ def build_reference(task, funcs, mass):
     r_td = np.array([r0[0] + task.displacement[0], r0[1] + task.displacement[1],
                      task.landing_surface + com_rel[2] - land_rel[:, 2].min()])
     t_f = t_td - t_lo
-    gravity = np.array([0.0, 0.0, -L.GRAVITY])
+    gravity = np.array([0.0, 0.0, -lay.GRAVITY])
     v_lo = (r_td - r_lo - 0.5 * gravity * t_f ** 2) / t_f
     for k in range(task.n_stance + 1, n):
         tau = k * dt - t_lo
@@ -108,24 +108,24 @@ def build_reference(task, funcs, mass):
         q[0:3] = 0.0
         q[0:3] = r - np.array(funcs['com'](q)).ravel()
         qs[k] = q
-    ref = np.zeros((n, L.NX))
-    ref[:, L.Q] = qs
-    ref[1:, L.QD] = np.diff(qs, axis=0) / dt
+    ref = np.zeros((n, lay.NX))
+    ref[:, lay.Q] = qs
+    ref[1:, lay.QD] = np.diff(qs, axis=0) / dt
     for k in range(n):
-        ref[k, L.R] = np.array(funcs['com'](qs[k])).ravel()
-        ref[k, L.C] = np.array(funcs['contacts'](qs[k])).ravel()
-        ref[k, L.H] = np.array(funcs['cam'](qs[k], ref[k, L.QD])).ravel()
-    ref[1:, L.RD] = np.diff(ref[:, L.R], axis=0) / dt
-    ref[1:, L.RDD] = np.diff(ref[:, L.RD], axis=0) / dt
-    ref[1:, L.HD] = np.diff(ref[:, L.H], axis=0) / dt
+        ref[k, lay.R] = np.array(funcs['com'](qs[k])).ravel()
+        ref[k, lay.C] = np.array(funcs['contacts'](qs[k])).ravel()
+        ref[k, lay.H] = np.array(funcs['cam'](qs[k], ref[k, lay.QD])).ravel()
+    ref[1:, lay.RD] = np.diff(ref[:, lay.R], axis=0) / dt
+    ref[1:, lay.RDD] = np.diff(ref[:, lay.RD], axis=0) / dt
+    ref[1:, lay.HD] = np.diff(ref[:, lay.H], axis=0) / dt
     for k in range(n):
         if k <= task.n_stance:
-            ref[k, L.C] = c0.ravel()
-            total = mass * (ref[k, L.RDD] - gravity)
+            ref[k, lay.C] = c0.ravel()
+            total = mass * (ref[k, lay.RDD] - gravity)
             total[2] = max(total[2], 0.0)
-            ref[k, L.F] = np.tile(total / NC, NC)
+            ref[k, lay.F] = np.tile(total / NC, NC)
         else:
-            ref[k, L.F] = 0.0
-    ref[0, L.RDD] = 0.0
-    ref[0, L.HD] = 0.0
+            ref[k, lay.F] = 0.0
+    ref[0, lay.RDD] = 0.0
+    ref[0, lay.HD] = 0.0
     return ref

@@ -25,6 +25,7 @@ import time
 import rclpy
 import rclpy.exceptions
 import rclpy.logging
+import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -74,6 +75,7 @@ class PlayerNode(Node):
                 description=text, read_only=read_only,
                 dynamic_typing=isinstance(default, list)))
         self.exit_code = 0
+        self.stopping = threading.Event()
         self.played = 0
         self._stop = threading.Event()
         self._clock: PlaybackClock | None = None
@@ -222,8 +224,8 @@ class PlayerNode(Node):
     # -- shutdown ---------------------------------------------------------------------------
 
     def finish(self) -> None:
-        """End the node from inside: shuts the context down, which ends the spin in main."""
-        rclpy.try_shutdown(context=self.context)
+        """Ask the main loop to stop the node (from a signal handler or another thread)."""
+        self.stopping.set()
 
     def stop(self) -> int:
         """Stop playback; returns the exit status."""
@@ -234,7 +236,8 @@ class PlayerNode(Node):
 
 def main(args=None) -> int:
     """Console entry: play the bag, exit when done (or on SIGINT/SIGTERM)."""
-    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down and end playback
+    # Signals are handled by run_until_finished (the context stays up until the node stops).
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         node = PlayerNode()

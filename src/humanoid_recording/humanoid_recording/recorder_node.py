@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import queue
+import signal
 import sys
 import threading
 import time
@@ -33,9 +34,11 @@ from datetime import datetime
 import rclpy
 import rclpy.exceptions
 import rclpy.logging
+import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_writer import (COMPRESSIONS, BagWriteError, BagWriter,
@@ -91,6 +94,7 @@ class RecorderNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=text, read_only=True, dynamic_typing=dynamic))
         self.exit_code = 0
+        self.stopping = threading.Event()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._recording = True
         self._dropped = 0
@@ -296,8 +300,8 @@ class RecorderNode(Node):
     # -- shutdown ---------------------------------------------------------------------------
 
     def finish(self) -> None:
-        """End the node from inside: shuts the context down, which ends the spin in main."""
-        rclpy.try_shutdown(context=self.context)
+        """Ask the main loop to stop the node (from a signal handler or another thread)."""
+        self.stopping.set()
 
     def stop(self, timeout: float = 20.0) -> int:
         """Stop recording, write what is queued, close the bag; returns the exit status."""
@@ -338,7 +342,8 @@ def _make_executor(kind: str):
 
 def main(args=None) -> int:
     """Console entry: run the recorder until SIGINT/SIGTERM or a bag error."""
-    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: a clean close
+    # Signals are handled by run_until_finished (a clean close with the context still up).
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         node = RecorderNode()
@@ -357,19 +362,25 @@ def main(args=None) -> int:
 
 
 def run_until_finished(node, executor) -> int:
-    """Spin ``node`` until the context shuts down, then ``node.stop()``; the exit status.
+    """Spin ``node`` until SIGINT/SIGTERM or ``node.finish()``, then ``node.stop()``.
 
-    rclpy's own SIGINT/SIGTERM handlers shut the context down, which ends the spin (the
-    executor must spin in the main thread for them); ``node.finish()`` does the same from
-    inside.
+    The signals only set a flag (rclpy's own handlers are off, see ``main``), so the context
+    is still valid while the node stops and its last log lines reach /rosout. The spin is cut
+    into 0.2 s slices so the flag is seen soon; slices use spin_until_future_complete because
+    rclpy 7.1's EventsExecutor.spin() does not dispatch anything here.
     """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: node.finish())
     executor.add_node(node)
+    never = Future()  # never completed: the slices just time out
     try:
-        executor.spin()
+        while rclpy.ok(context=node.context) and not node.stopping.is_set():
+            executor.spin_until_future_complete(never, timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         code = node.stop()
+        executor.remove_node(node)
         rclpy.try_shutdown()
     return code
 

@@ -1,0 +1,127 @@
+"""The /plan_motion service from a separate process: refusals, one solve, the cache, /motion_plan.
+
+The node runs as its own process group on its own ROS domain id (100 + pid % 50); the group is
+killed in ``finally`` whatever happens.
+"""
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+pytest.importorskip('humanoid_msgs')
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+PARAMS = os.path.join(ROOT, 'config', 'planner.yaml')
+SOLVE_TIMEOUT_S = 400.0
+
+
+def _start_node(domain_id, log_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    with open(log_path, 'w') as log:
+        return subprocess.Popen(
+            [sys.executable, '-m', 'humanoid_planner.planner_node', '--ros-args',
+             '--params-file', PARAMS, '-p', 'use_sim_time:=false'],
+            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _kill(process):
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGTERM)
+    try:
+        process.wait(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait(timeout=5.0)
+
+
+def _call(node, client, request, timeout):
+    future = client.call_async(request)
+    start = time.monotonic()
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    assert future.done(), f'no answer within {timeout} s'
+    return future.result(), time.monotonic() - start
+
+
+def _request(motion, names=(), values=(), mode='aakd', time_limit=0.0, use_cache=True):
+    from humanoid_msgs.srv import PlanMotion
+    req = PlanMotion.Request()
+    req.motion = motion
+    req.mode = mode
+    req.parameter_names = list(names)
+    req.parameter_values = [float(v) for v in values]
+    req.time_limit_s = float(time_limit)
+    req.use_cache = use_cache
+    return req
+
+
+@pytest.mark.slow
+def test_planner_service(tmp_path):
+    from humanoid_description.graph import MOTION_PLAN, PLAN_MOTION_SERVICE, latched_qos
+    from humanoid_msgs.msg import MotionPlan
+    from humanoid_msgs.srv import PlanMotion
+    domain_id = 100 + os.getpid() % 50
+    process = _start_node(domain_id, tmp_path / 'planner_node.log')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node('planner_service_probe', context=context)
+    try:
+        client = node.create_client(PlanMotion, PLAN_MOTION_SERVICE)
+        assert client.wait_for_service(timeout_sec=60.0), 'planner node did not come up'
+        refusals = [
+            (_request('moonwalk'), 'unknown motion'),
+            (_request('forward_jump', ['distance'], [0.9]), 'outside its range'),
+            (_request('forward_jump', ['distance'], [float('nan')]), 'NaN'),
+            (_request('forward_jump', ['distance', 'height'], [0.3]), 'same length'),
+            (_request('forward_jump', mode='fast'), 'unknown mode'),
+            (_request('forward_jump', time_limit=-1.0), 'time_limit_s'),
+        ]
+        _call(node, client, refusals[0][0], 5.0)  # warm-up of the discovery path
+        for request, fragment in refusals:
+            response, elapsed = _call(node, client, request, 5.0)
+            assert not response.success
+            assert fragment in response.message, response.message
+            assert elapsed < 0.1, f'refusal took {elapsed:.3f} s'
+        received = []
+        node.create_subscription(MotionPlan, MOTION_PLAN, received.append, latched_qos())
+        # A solve that cannot finish in 0.2 s: IPOPT's status in the answer.
+        response, _ = _call(node, client, _request('vertical_jump', time_limit=0.2),
+                            SOLVE_TIMEOUT_S)
+        assert not response.success
+        assert 'WallTime' in response.message or 'CpuTime' in response.message, \
+            response.message
+        # A solve, a second identical request queued behind it, and a refusal while it runs.
+        first = client.call_async(_request('vertical_jump'))
+        second = client.call_async(_request('vertical_jump'))
+        rclpy.spin_once(node, timeout_sec=0.5)
+        response, elapsed = _call(node, client, refusals[0][0], 5.0)
+        assert not response.success and elapsed < 0.1, f'refusal during a solve: {elapsed} s'
+        assert not first.done()
+        rclpy.spin_until_future_complete(node, first, timeout_sec=SOLVE_TIMEOUT_S)
+        rclpy.spin_until_future_complete(node, second, timeout_sec=60.0)
+        response = first.result()
+        assert response.success, response.message
+        assert second.done() and second.result().success
+        assert second.result().plan.stats.from_cache
+        plan = response.plan
+        assert plan.motion == 'vertical_jump' and plan.mode == 'aakd'
+        assert len(plan.knots) > 10 and plan.touchdown_time > plan.liftoff_time
+        assert plan.stats.max_torque_ratio <= 1.0
+        assert plan.stats.max_dynamics_residual < 1e-5
+        assert not plan.stats.from_cache
+        cached, elapsed = _call(node, client, _request('vertical_jump'), 10.0)
+        assert cached.success and cached.plan.stats.from_cache
+        deadline = time.monotonic() + 10.0
+        while not received and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert received and received[-1].motion == 'vertical_jump'
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        _kill(process)

@@ -1,0 +1,240 @@
+"""Tests of humanoid_planner: kinematics, motion selector, AAKD/KD solves, the exact check."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip('casadi')
+pytest.importorskip('pinocchio')
+
+from humanoid_planner import layout as lay  # noqa: E402
+from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,  # noqa: E402
+                                         rotation_matrix, rotation_to_quaternion_xyzw)
+from humanoid_planner.motions import MotionLibrary  # noqa: E402
+
+SEVEN = ('backflip', 'frontflip', 'spin180', 'forward_jump', 'lateral_jump',
+         'platform_backflip', 'table_jump')
+RESIDUAL_TOL = 1e-5
+BOUND_TOL = 1e-6
+
+
+@pytest.fixture(scope='module')
+def planner():
+    from humanoid_planner.planner import Planner
+    return Planner()
+
+
+@pytest.fixture(scope='module')
+def library():
+    return MotionLibrary.from_yaml()
+
+
+# ---- kinematics ------------------------------------------------------------------------------
+
+
+def _pin_state(q):
+    rot = rotation_matrix('yxz', q[3:6])
+    return np.concatenate([q[:3], rotation_to_quaternion_xyzw(rot), q[6:]]), rot
+
+
+def test_symbolic_kinematics_match_pinocchio():
+    import pinocchio as pin
+    from humanoid_description.joints import CONTACT_NAMES
+    from humanoid_description.model import load_pinocchio_model
+    kin = RobotKinematics('yxz')
+    model = load_pinocchio_model()
+    data = model.createData()
+    rng = np.random.default_rng(3)
+    q = np.concatenate([[0.1, -0.2, 0.6], [2.5, 0.2, -0.3], rng.uniform(-0.4, 0.4, 16)])
+    qd = rng.normal(size=22)
+    q_pin, rot = _pin_state(q)
+    omega = np.array(kin.angular_velocity()(q[3:6], qd[3:6])).ravel()
+    v_pin = np.concatenate([rot.T @ qd[:3], rot.T @ omega, qd[6:]])
+    pin.ccrba(model, data, q_pin, v_pin)
+    cam = np.array(kin.cam_function()(q, qd)).ravel()
+    assert np.allclose(cam, data.hg.angular, atol=1e-9)
+    assert np.allclose(np.array(kin.com_function()(q)).ravel(),
+                       pin.centerOfMass(model, data, q_pin), atol=1e-9)
+    pin.framesForwardKinematics(model, data, q_pin)
+    contacts = np.array(kin.contact_function()(q)).reshape(NC, 3)
+    for i, name in enumerate(CONTACT_NAMES):
+        assert np.allclose(contacts[i], data.oMf[model.getFrameId(name)].translation, atol=1e-9)
+    # eq. (14) at the reference is exactly -S J^T f.
+    force = rng.normal(size=12) * 80
+    pin.computeJointJacobians(model, data, q_pin)
+    pin.updateFramePlacements(model, data)
+    tau = np.zeros(22)
+    for i, name in enumerate(CONTACT_NAMES):
+        jac = pin.getFrameJacobian(model, data, model.getFrameId(name), pin.LOCAL_WORLD_ALIGNED)
+        tau -= jac[:3].T @ force[3 * i:3 * i + 3]
+    approx = np.array(kin.approximate_torque_function()(q, q, force)).ravel()
+    assert np.allclose(approx, tau[6:][list(leg_joint_order())], atol=1e-9)
+    # Away from the reference only the first-order error remains.
+    q_ref = q.copy()
+    q_ref[6:] += 0.05
+    approx_off = np.array(kin.approximate_torque_function()(q, q_ref, force)).ravel()
+    assert np.max(np.abs(approx_off - approx)) < 0.05 * np.max(np.abs(approx)) + 0.5
+
+
+@pytest.mark.parametrize('sequence', ['yxz', 'zyx'])
+def test_angular_velocity_matches_rotation_derivative(sequence):
+    kin_omega = __import__('humanoid_planner.kinematics', fromlist=['x'])
+    omega_fn = kin_omega.angular_velocity_function(sequence)
+    alpha = np.array([-4.0, 0.3, -0.2])
+    rate = np.array([12.0, -1.0, 0.5])
+    eps = 1e-6
+    rot = rotation_matrix(sequence, alpha)
+    drot = (rotation_matrix(sequence, alpha + eps * rate)
+            - rotation_matrix(sequence, alpha - eps * rate)) / (2 * eps)
+    skew = drot @ rot.T
+    omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+    assert np.allclose(np.array(omega_fn(alpha, rate)).ravel(), omega, atol=1e-6)
+
+
+def test_quaternion_of_rotation():
+    for angle in np.linspace(-2 * math.pi, 2 * math.pi, 9):
+        rot = rotation_matrix('yxz', [angle, 0.1, 0.2])
+        x, y, z, w = rotation_to_quaternion_xyzw(rot)
+        back = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(back, rot, atol=1e-12)
+
+
+# ---- motion selector -------------------------------------------------------------------------
+
+
+def test_library_has_the_seven_motions(library):
+    assert set(SEVEN) <= set(library.names())
+    flip = library.task('backflip')
+    assert flip.sequence == 'yxz' and flip.rotation == pytest.approx(-2 * math.pi)
+    assert library.task('frontflip').rotation == pytest.approx(2 * math.pi)
+    assert library.task('spin180').rotation == pytest.approx(math.pi)
+    assert library.task('forward_jump', ['distance'], [0.5]).displacement[0] == 0.5
+    assert library.task('lateral_jump').displacement[1] == pytest.approx(0.3)
+    platform = library.task('platform_backflip')
+    assert platform.start_surface == pytest.approx(0.4) and platform.landing_surface == 0.0
+    table = library.task('table_jump')
+    assert table.landing_surface == pytest.approx(0.25) and table.landing_x_min > 0.25
+
+
+@pytest.mark.parametrize('names, values, fragment', [
+    (['distance'], [0.9], 'outside its range'),
+    (['distance'], [0.1], 'outside its range'),
+    (['distance'], [float('nan')], 'not a finite number'),
+    (['distance', 'distance'], [0.3, 0.4], 'given twice'),
+    (['distance'], [0.3, 0.4], 'same length'),
+    (['height'], [0.3], 'has no parameter'),
+])
+def test_library_refuses_bad_parameters(library, names, values, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        library.task('forward_jump', names, values)
+
+
+def test_library_refuses_unknown_motion(library):
+    with pytest.raises(ValueError, match='unknown motion'):
+        library.task('moonwalk')
+
+
+def test_reference_starts_standing_and_reaches_terminal_state(planner):
+    task = planner.library.task('backflip')
+    ref = planner.reference(task)
+    assert ref.shape == (task.n_knots, lay.NX)
+    contacts = ref[0, lay.C].reshape(NC, 3)
+    assert np.allclose(contacts[:, 2], 0.0, atol=1e-9)
+    assert np.allclose(ref[0, lay.QD], 0.0)
+    assert ref[-1, lay.SLICES['base_orientation']][0] == pytest.approx(task.rotation)
+    assert np.isclose(ref[0, lay.F][2::3].sum(), planner.kinematics('yxz').mass * lay.GRAVITY,
+                      rtol=1e-6)
+
+
+# ---- solves ------------------------------------------------------------------------------------
+
+
+def check_plan(planner, plan, task):
+    """Assert the plan holds every constraint of the formulation and its terminal set."""
+    stats = plan.stats
+    assert stats.success, stats.solver_status
+    assert stats.max_dynamics_residual < RESIDUAL_TOL
+    for group in ('dynamics', 'kinematics', 'continuity', 'friction', 'joint_acceleration',
+                  'feet_under_com'):
+        assert stats.residuals[group] < RESIDUAL_TOL, group
+    model = planner.pin_model
+    assert np.all(plan.joint_position >= model.lowerPositionLimit[7:] - BOUND_TOL)
+    assert np.all(plan.joint_position <= model.upperPositionLimit[7:] + BOUND_TOL)
+    mu = planner.settings.friction_coefficient
+    forces = plan.contact_force
+    stance = plan.in_contact[:, 0]
+    assert np.all(forces[stance][..., 2] >= -BOUND_TOL)
+    assert np.all(np.abs(forces[stance][..., :2]) <= mu * forces[stance][..., 2:3] + 1e-5)
+    assert np.all(forces[~stance] == 0.0)
+    start = plan.contact_position[0]
+    assert np.allclose(plan.contact_position[stance], start, atol=1e-9)
+    assert np.allclose(start[:, 2], task.start_surface, atol=1e-6)
+    assert np.all(plan.contact_position[~stance][..., 2] >= min(0.0, task.landing_surface)
+                  - BOUND_TOL)
+    # Centroidal dynamics, recomputed from the arrays.
+    mass = planner.kinematics(task.sequence).mass
+    for k in range(1, plan.n_knots):
+        total = forces[k].sum(axis=0) + mass * np.array([0.0, 0.0, -lay.GRAVITY])
+        assert np.allclose(mass * plan.com_acceleration[k], total, atol=1e-4)
+        moment = np.cross(plan.contact_position[k] - plan.com_position[k], forces[k]).sum(0)
+        assert np.allclose(plan.cam_rate[k], moment, atol=1e-4)
+        assert np.allclose(plan.com_position[k] - plan.com_position[k - 1],
+                           task.dt * plan.com_velocity[k], atol=1e-7)
+    # Terminal set.
+    err = stats.terminal_error
+    assert abs(err['rotation']) <= task.rotation_tolerance + 1e-6
+    assert err['secondary_angles'] <= task.secondary_angle_tolerance + 1e-6
+    assert abs(err['displacement_x']) <= task.displacement_tolerance[0] + 1e-6
+    assert abs(err['displacement_y']) <= task.displacement_tolerance[1] + 1e-6
+    assert err['contact_height'] < 1e-6
+    landing = plan.contact_position[-1]
+    assert np.all(landing[:, 0] >= task.landing_x_min - 1e-6)
+    assert np.all(landing[:, 0] <= task.landing_x_max + 1e-6)
+    assert plan.touchdown_time == pytest.approx(plan.time[-1])
+    assert plan.liftoff_time == pytest.approx(plan.time[plan.liftoff_index])
+
+
+def test_vertical_jump_aakd(planner):
+    task = planner.library.task('vertical_jump')
+    plan = planner.plan('vertical_jump', 'aakd')
+    check_plan(planner, plan, task)
+    assert plan.stats.max_torque_ratio <= 1.0
+    assert plan.com_position[task.n_stance + task.n_flight // 2, 2] > plan.com_position[0, 2]
+    again = planner.plan('vertical_jump', 'aakd')
+    assert again.stats.from_cache
+
+
+def test_plan_to_msg(planner):
+    pytest.importorskip('humanoid_msgs')
+    from humanoid_planner.conversion import plan_to_msg
+    plan = planner.plan('vertical_jump', 'aakd')
+    msg = plan_to_msg(plan)
+    assert len(msg.knots) == plan.n_knots
+    assert msg.knots[-1].time == pytest.approx(plan.touchdown_time)
+    assert list(msg.knots[0].in_contact) == [True] * 4
+    assert msg.stats.max_torque_ratio == pytest.approx(plan.stats.max_torque_ratio)
+    assert len(msg.landing_joint_position) == 16
+
+
+@pytest.mark.slow
+def test_backflip_aakd_within_limits_kd_not(planner):
+    task = planner.library.task('backflip')
+    aakd = planner.plan('backflip', 'aakd')
+    check_plan(planner, aakd, task)
+    assert aakd.stats.max_torque_ratio <= 1.0
+    assert aakd.base_angles[-1, 0] == pytest.approx(-2 * math.pi, abs=0.051)
+    kd = planner.plan('backflip', 'kd')
+    check_plan(planner, kd, task)
+    assert kd.stats.max_torque_ratio > 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('motion', [m for m in SEVEN if m != 'backflip'])
+def test_all_motions_aakd(planner, motion):
+    task = planner.library.task(motion)
+    plan = planner.plan(motion, 'aakd')
+    check_plan(planner, plan, task)
+    assert plan.stats.max_torque_ratio <= 1.0, plan.stats.max_torque_ratio_per_joint
