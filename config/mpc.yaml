@@ -3,7 +3,9 @@
 # Units: s, Hz, N, m, kg, rad.
 mpc_node:
   ros__parameters:
-    # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s), solved at 10 Hz.
+    # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s), solved at 10 Hz. rate_hz is also how
+    # far the fallback shifts the last solution per call. The MPC alone (no WBIC in between)
+    # stabilises pitch rates up to ~3 rad/s at 10 Hz and 6 rad/s at 20 Hz (test_mpc.py).
     dt: 0.1
     horizon: 15
     rate_hz: 10.0
@@ -57,9 +59,11 @@ mpc_node:
     # literally (forces reach p and Theta one step late). See humanoid_mpc/lumped_mass.py.
     discretisation: zoh
 
-    # OSQP. Polishing gives the active set exactly (the forces are then accurate to ~1e-6 N);
-    # the time limit (s, 0 = none) keeps a bad solve inside the 0.1 s period: the fallback is
-    # then the last solution shifted by one step.
+    # OSQP on the sparse form of the QP (see humanoid_mpc/landing_qp.py for why not condensed).
+    # eps 1e-5: the objective ends within ~1e-5 of the optimum (checked against Clarabel in the
+    # tests). Polishing off: on this problem it finds no active set worth polishing, costs a
+    # second factorisation and prints to stdout. The time limit (s, 0 = none) keeps a bad solve
+    # inside the period: the fallback is then the last solution shifted in time.
     osqp_eps_abs: 1.0e-5
     osqp_eps_rel: 1.0e-5
     osqp_max_iter: 4000

@@ -10,8 +10,8 @@
 Trajectory: a constant set-point over the horizon, x_ref(k) = x_set for k = 1..N, as in the
 paper. An interpolation from the current state would be a second, hand-made plan of the landing
 layered on top of the one the MPC optimises; with the constant set-point the MPC itself decides
-how fast to absorb the impact, through Q and R, over its 1.5 s horizon, and the closed-loop tests
-show it settling within the horizon from the hardest touchdowns we test.
+how fast to absorb the impact, through Q and R, over its 1.5 s horizon; the closed-loop tests
+show it settling within 1.5 s.
 """
 
 import numpy as np

@@ -1,0 +1,139 @@
+"""The bag-only evaluation: a synthetic good back flip passes, bad landings fail each check."""
+import math
+
+import numpy as np
+import pytest
+from humanoid_msgs.msg import ActuatorState, ControlPhase, MotionPlan, PlanKnot, RobotState
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from humanoid_actuators import load_default_model
+from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
+from humanoid_recording.bag_reader import BagError
+from humanoid_recording.bag_writer import BagWriter
+from humanoid_recording.evaluation import (accumulated_rotation, evaluate_bag,
+                                           first_liftoff_and_touchdown, quaternion_to_matrix)
+
+DT = 0.002
+STAND_Z = 0.61
+
+
+def stamp(msg, t):
+    msg.header.stamp.sec = int(t)
+    msg.header.stamp.nanosec = int(round((t - int(t)) * 1e9))
+
+
+def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0):
+    """A back flip as the bag would show it: stand 0.5 s, fly 0.5 s rotating, land, stand 2.5 s.
+
+    fall=True tips the torso over after landing. The numbers are made up; the point is that
+    each criterion reads what the bag says.
+    """
+    actuators = load_default_model()
+    writer = BagWriter(path, compression='none')
+    for topic, kind in (('/robot_state', 'humanoid_msgs/msg/RobotState'),
+                        ('/actuator_state', 'humanoid_msgs/msg/ActuatorState'),
+                        ('/joint_states', 'sensor_msgs/msg/JointState'),
+                        ('/motion_plan', 'humanoid_msgs/msg/MotionPlan'),
+                        ('/control_phase', 'humanoid_msgs/msg/ControlPhase')):
+        writer.add_topic(topic, kind)
+    plan = MotionPlan(motion='backflip', mode='aakd', scene='flat')
+    knot = PlanKnot()
+    knot.base_pose.position.x = -0.15
+    knot.base_pose.position.z = STAND_Z
+    plan.knots = [knot]
+    plan.stats.solve_time_s = 0.9
+    writer.write('/motion_plan', 1, serialize_message(plan))
+    phases = [(0.0, 'STAND'), (0.01, 'TAKEOFF'), (0.5, 'FLIGHT'), (1.0, 'LANDING')]
+    for start, name in phases:
+        phase = ControlPhase(phase_name=name, phase_start_time=start)
+        writer.write('/control_phase', int(start * 1e9) + 2, serialize_message(phase))
+    for k in range(int(3.5 / DT)):
+        t = k * DT
+        in_flight = 0.5 <= t < 1.0
+        s = min(max((t - 0.5) / 0.5, 0.0), 1.0)
+        pitch = rotation * s
+        if fall and t > 1.3:
+            pitch += min((t - 1.3) * 3.0, 1.5)
+        x = -0.15 * s
+        z = STAND_Z + (0.3 * math.sin(math.pi * s) if in_flight else 0.0)
+        state = RobotState()
+        stamp(state, t)
+        state.control_tick = k
+        state.base_pose.position.x = x
+        state.base_pose.position.z = z if not fall or t < 1.3 else max(0.15, z - (t - 1.3))
+        state.base_pose.orientation.w = math.cos(pitch / 2)
+        state.base_pose.orientation.y = math.sin(pitch / 2)
+        state.foot_contact = [not in_flight] * 4
+        state.non_foot_contact = bool(fall and t > 1.8)
+        actuator = ActuatorState()
+        stamp(actuator, t)
+        actuator.bus_voltage = 55.0
+        actuator.tau_applied = [10.0 + torque_excess] * NUM_JOINTS
+        actuator.physics_steps = 2
+        actuator.steps_any_saturated = 0
+        joints = JointState(name=list(JOINT_NAMES))
+        stamp(joints, t)
+        joints.velocity = [0.0] * NUM_JOINTS
+        wall = int((1000.0 + t / 2.0) * 1e9)  # 1 s of wall time per 2 s of sim time: RTF 2
+        writer.write('/robot_state', wall, serialize_message(state))
+        writer.write('/actuator_state', wall, serialize_message(actuator))
+        writer.write('/joint_states', wall, serialize_message(joints))
+    writer.close()
+    del actuators
+
+
+@pytest.fixture(scope='module')
+def actuators():
+    return load_default_model()
+
+
+def test_good_backflip_passes(tmp_path, actuators):
+    synthetic_backflip(tmp_path / 'bag')
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert evaluation.success, evaluation.as_dict()
+    fig = evaluation.figures
+    assert fig['rotation_achieved_deg'] == pytest.approx(-360.0, abs=1.0)
+    assert fig['touchdown_time_s'] == pytest.approx(1.0, abs=DT)
+    assert fig['real_time_factor'] == pytest.approx(2.0, rel=0.01)
+    assert fig['landing_position_error_m'] < 0.01
+
+
+def test_fall_after_landing_fails(tmp_path, actuators):
+    synthetic_backflip(tmp_path / 'bag', fall=True)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert not evaluation.success
+    assert {'tilt', 'height', 'only_feet_touch'} <= set(evaluation.failed_checks())
+
+
+def test_under_rotation_fails(tmp_path, actuators):
+    synthetic_backflip(tmp_path / 'bag', rotation=-1.6 * math.pi)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert {'rotation', 'tilt'} == set(evaluation.failed_checks())  # lands 72 deg short
+
+
+def test_torque_outside_the_model_fails(tmp_path, actuators):
+    synthetic_backflip(tmp_path / 'bag', torque_excess=500.0)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert 'applied_torque_inside_model' in evaluation.failed_checks()
+
+
+def test_not_a_bag_is_one_clear_error(tmp_path, actuators):
+    (tmp_path / 'bag').mkdir()
+    (tmp_path / 'bag' / 'x.txt').write_text('hello')
+    with pytest.raises(BagError):
+        evaluate_bag(tmp_path / 'bag', actuators)
+
+
+def test_rotation_and_contact_helpers():
+    angles = np.linspace(0, -2 * math.pi, 200)
+    rotations = quaternion_to_matrix(np.cos(angles / 2), 0 * angles, np.sin(angles / 2),
+                                     0 * angles)
+    assert accumulated_rotation(rotations, 'pitch')[-1] == pytest.approx(-2 * math.pi)
+    yaw = quaternion_to_matrix(np.cos(angles / 4), 0 * angles, 0 * angles, np.sin(-angles / 4))
+    assert accumulated_rotation(yaw, 'yaw')[-1] == pytest.approx(math.pi)
+    time = np.arange(100) * 0.01
+    contacts = np.ones((100, 4), dtype=bool)
+    contacts[40:43] = False  # 30 ms: a lift-off
+    contacts[20] = False     # 10 ms blip: not a lift-off
+    assert first_liftoff_and_touchdown(time, contacts) == pytest.approx((0.40, 0.43))
