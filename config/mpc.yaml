@@ -5,7 +5,7 @@ mpc_node:
   ros__parameters:
     # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s), solved at 10 Hz. rate_hz is also how
     # far the fallback shifts the last solution per call. The MPC alone (no WBIC in between)
-    # stabilises pitch rates up to ~3 rad/s at 10 Hz and 6 rad/s at 20 Hz (test_mpc.py).
+    # settles 4 m/s landings with pitch rates up to ~3 rad/s at 10 Hz, 6 rad/s at 20 Hz.
     dt: 0.1
     horizon: 15
     rate_hz: 10.0
@@ -30,16 +30,17 @@ mpc_node:
     f_z_min: 0.0
     f_z_max: 300.0
 
-    # Weights of eq. (20), Bryson-style: weight = 1 / (acceptable error)^2 per step, the balance
-    # then chosen on the closed-loop tests (test/unit/test_mpc.py) from a handful of sets:
+    # Weights of eq. (20), Bryson-style: weight = 1 / (acceptable error)^2 per step:
     #   roll, pitch 2000 -> 0.022 rad; yaw 400 -> 0.05 rad (no gravity torque acts on yaw).
     #   CoM x, y 1000 -> 0.03 m; z 300 -> 0.06 m, softer so that the impact is absorbed over
     #     the leg's stroke rather than fought with a force spike.
     #   omega 1 -> 1 rad/s and p_dot 1 -> 1 m/s: light damping terms.
     #   R 1e-5 per N^2 -> 316 N, about f_z_max.
-    # Orientation outweighs position on purpose: a body kept upright stays recoverable, a CoM
-    # off by a few cm does not matter. A set that weighted the CoM (2500) over orientation (400)
-    # let the body tip at 4 m/s + 4 rad/s and fell at 10 Hz.
+    # Orientation is weighted over position because the WBIC's first task is the body
+    # orientation the MPC plans. The CoM-first set [400, 400, 200, 2500, 2500, 1000, 1, 1, 1, 4,
+    # 4, 4] settles exactly the same closed-loop cases (test_mpc.py) with a shallower crouch
+    # (CoM 0.39 m instead of 0.35 m at 4 m/s) and larger orientation excursions. Larger R
+    # (1e-3, 3e-3) settles fewer of the hard cases; 1e-4 the same.
     q_diag: [2000.0, 2000.0, 400.0, 1000.0, 1000.0, 300.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     r_weight: 1.0e-5
 
@@ -57,6 +58,7 @@ mpc_node:
 
     # 'zoh': exact zero-order-hold discretisation of the lumped-mass model; 'euler': eq. (19)
     # literally (forces reach p and Theta one step late). See humanoid_mpc/lumped_mass.py.
+    # With 'euler' the 4 m/s, 3 rad/s landings end in a 1-2 rad/s rocking that does not settle.
     discretisation: zoh
 
     # OSQP on the sparse form of the QP (see humanoid_mpc/landing_qp.py for why not condensed).

@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -45,18 +46,17 @@ DURATION_S = 2.0
 PLANT_SUBSTEP_S = 0.002
 # (down speed m/s, pitch rate rad/s, yaw rate rad/s, MPC rate Hz), as in the tests.
 SCENARIOS = [
-    (0.5, 0.0, 0.0, 10.0), (4.0, 0.0, 0.0, 10.0), (4.0, 0.0, -4.0, 10.0),
-    (4.0, 3.0, 4.0, 10.0), (4.0, -3.0, -4.0, 10.0), (4.0, 3.0, -4.0, 10.0),
-    (4.0, -3.0, 4.0, 10.0), (0.5, 3.0, 4.0, 10.0), (2.0, -3.0, -2.0, 10.0),
+    (0.5, 0.0, 0.0, 10.0), (4.0, 0.0, -4.0, 10.0), (4.0, 3.0, 4.0, 10.0),
+    (4.0, -3.0, -4.0, 10.0), (4.0, 3.0, -4.0, 10.0), (4.0, -3.0, 4.0, 10.0),
+    (2.0, 6.0, 4.0, 10.0), (2.0, -6.0, -4.0, 10.0), (0.5, 6.0, -4.0, 10.0),
     (4.0, 6.0, 4.0, 20.0), (4.0, -6.0, -4.0, 20.0), (4.0, 6.0, -4.0, 20.0),
-    (4.0, -6.0, 4.0, 20.0), (0.5, 6.0, 4.0, 20.0), (0.5, -6.0, -4.0, 20.0),
-    (4.0, 4.0, 4.0, 20.0),
+    (4.0, -6.0, 4.0, 20.0), (4.0, 4.0, 4.0, 20.0), (3.0, -6.0, 4.0, 20.0),
 ]
 PERCENTILES = (50, 99, 100)
 
 
 def run_scenario(config, model, contacts, down_speed, pitch_rate, yaw_rate, rate_hz):
-    """Closed loop of one landing; (solve times s, OSQP iterations, failed solves)."""
+    """Closed loop of one landing; (wall times s, CPU times s, iterations, failed solves)."""
     mpc = LandingMpc(dataclasses.replace(config, rate_hz=rate_hz))
     state = np.zeros(STATE_DIM)
     centre = contacts.mean(axis=0)
@@ -67,14 +67,17 @@ def run_scenario(config, model, contacts, down_speed, pitch_rate, yaw_rate, rate
     mask = np.ones(len(contacts), dtype=bool)
     hold = 1.0 / rate_hz
     substeps = max(1, round(hold / PLANT_SUBSTEP_S))
-    times, iterations, failures = [], [], 0
+    times, cpu_times, iterations, failures = [], [], [], 0
     for _ in range(round(DURATION_S * rate_hz)):
-        solution = mpc.solve(state, contacts, mask, reference.setpoint(contacts))
+        setpoint = reference.setpoint(contacts)
+        cpu_start = time.process_time()
+        solution = mpc.solve(state, contacts, mask, setpoint)
+        cpu_times.append(time.process_time() - cpu_start)
         times.append(solution.solve_time_s)
         iterations.append(solution.iterations)
         failures += not solution.success
         state = model.simulate_rigid_body(state, solution.forces[0], contacts, hold, substeps)
-    return times, iterations, failures
+    return times, cpu_times, iterations, failures
 
 
 def main(argv=None):
@@ -87,15 +90,16 @@ def main(argv=None):
     config = dataclasses.replace(load_mpc_config(args.config), osqp_time_limit_s=0.0)
     model = LumpedMassModel(config.mass, config.body_inertia_matrix(), config.gravity)
     contacts = np.array([CONTACT_POSITIONS[name] for name in CONTACT_NAMES])
-    all_times, all_iterations, all_failures = [], [], 0
+    all_times, all_cpu_times, all_iterations, all_failures = [], [], [], 0
     print(f'{"scenario (v_down, pitch rate, yaw rate, Hz)":<44} {"median ms":>9} '
           f'{"p99 ms":>8} {"max ms":>8} {"iter med":>8}')
     for scenario in SCENARIOS:
         times, iterations = [], []
         for _ in range(args.repeat):
-            run_times, run_iterations, failures = run_scenario(config, model, contacts,
-                                                               *scenario)
+            run_times, cpu_times, run_iterations, failures = run_scenario(
+                config, model, contacts, *scenario)
             times += run_times
+            all_cpu_times += cpu_times
             iterations += run_iterations
             all_failures += failures
         median, p99, worst = np.percentile(times, PERCENTILES) * 1e3
@@ -108,6 +112,9 @@ def main(argv=None):
     print(f'\nall {len(all_times)} solves: median {median:.2f} ms, p99 {p99:.2f} ms, '
           f'max {worst:.2f} ms; OSQP iterations median {iteration_median:.0f}, '
           f'p99 {iteration_p99:.0f}; failed solves {all_failures}')
+    cpu_median, cpu_p99, _ = np.percentile(all_cpu_times, PERCENTILES) * 1e3
+    print(f'CPU time of the process per solve (less sensitive to other load): median '
+          f'{cpu_median:.2f} ms, p99 {cpu_p99:.2f} ms')
     print(f'load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (aim: median < 2 ms, '
           'p99 < 5 ms)')
     return 0

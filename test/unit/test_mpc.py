@@ -6,13 +6,13 @@ Run from the repository root with
 
 The closed-loop tests step the nonlinear single rigid body (gyroscopic term, exact rotation,
 moving moment arms) with the MPC re-solved at a fixed rate and its first force held in between
-(zero-order hold). At the paper's 10 Hz with 0.1 s holds the MPC alone settles landings up to
-4 m/s down with +-3 rad/s pitch and +-4 rad/s yaw. The +-6 rad/s pitch corners (and +-4 rad/s at
-4 m/s) are settled with the MPC re-solved at 20 Hz (same dt 0.1 s, horizon 15): see
-test_closed_loop_corners_at_20_hz. At 10 Hz the MPC alone does not stabilise them: over one
-0.1 s hold the body turns 0.4-0.6 rad and drops 0.18 m, far from the linearisation, and the CoM
-is pushed out over the toes. On the robot the 500 Hz WBIC tracks the MPC's plan in between
-(Section III-C), so this is a limit of the MPC-only test, to be revisited with the WBIC.
+(zero-order hold). At the paper's 10 Hz with 0.1 s holds the MPC alone settles landings of 4 m/s
+down with +-3 rad/s pitch and +-4 rad/s yaw, and +-6 rad/s pitch up to 2 m/s down. The corners,
+4 m/s with +-6 rad/s pitch (and 4 m/s with 4 rad/s, 3 m/s with 6 rad/s), it settles when
+re-solved at 20 Hz (same dt 0.1 s and horizon 15): test_closed_loop_corners_at_20_hz. At 10 Hz
+the MPC alone does not stabilise those: over one 0.1 s hold the body turns 0.4-0.6 rad and
+drops 0.18 m, far from the linearisation, and the CoM is pushed out over the toes. On the robot
+the 500 Hz WBIC tracks the MPC's plan in between (Section III-C); to be revisited with it.
 """
 
 import dataclasses
@@ -613,23 +613,22 @@ def assert_settles(config, times, states, setpoints, solutions):
 # (down speed m/s, pitch rate rad/s, yaw rate rad/s)
 PAPER_RATE_CASES = [
     (0.5, 0.0, 0.0),
-    (4.0, 0.0, 0.0),
     (4.0, 0.0, -4.0),
     (4.0, 3.0, 4.0),
     (4.0, -3.0, -4.0),
     (4.0, 3.0, -4.0),
     (4.0, -3.0, 4.0),
-    (0.5, 3.0, 4.0),
-    (2.0, -3.0, -2.0),
+    (2.0, 6.0, 4.0),
+    (2.0, -6.0, -4.0),
+    (0.5, 6.0, -4.0),
 ]
 CORNER_CASES = [
     (4.0, 6.0, 4.0),
     (4.0, -6.0, -4.0),
     (4.0, 6.0, -4.0),
     (4.0, -6.0, 4.0),
-    (0.5, 6.0, 4.0),
-    (0.5, -6.0, -4.0),
     (4.0, 4.0, 4.0),
+    (3.0, -6.0, 4.0),
 ]
 
 

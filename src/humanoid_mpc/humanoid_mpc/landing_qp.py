@@ -8,13 +8,13 @@
 The model is LTI over the horizon (the paper's choice: linearised at the current state).
 
 Form solved: sparse (states and forces both decision variables, the dynamics as equality rows),
-not condensed. Measured on this problem (see the design notes in the report of this package):
-the condensed Hessian S_u^T Q S_u + R has eigenvalues from R = 1e-5 (internal forces, late
-forces) to ~4e3, and OSQP's ADMM stops at its tolerance 13-30 % above the optimum on hard
-landings (170 N off in the net vertical force), or needs > 4000 iterations for 1e-7; each solve
-also refactors a dense 180 x 180 block (2.6 ms). The sparse form with the forces expressed in
-units of weight per contact (``force_scale``) is well scaled for ADMM: 75-225 iterations from a
-cold start to within 1e-5 of the optimum, a constant diagonal P and a banded KKT matrix.
+not condensed. Measured on this problem: the condensed Hessian S_u^T Q S_u + R has eigenvalues
+from R = 1e-5 (internal and late forces) to ~4e3; OSQP's ADMM then stops at its tolerance 13-32 %
+above the optimum on hard landings (170 N off in the net vertical force) or needs > 4000
+iterations for eps 1e-7, and every solve refactors a dense 180 x 180 block (2.6 ms). The sparse
+form with the forces in units of weight per contact (``force_scale``) is well scaled for ADMM:
+75-225 iterations from a cold start to within ~1e-5 of the optimum, a constant diagonal P and a
+banded KKT matrix that refactors in ~0.5 ms.
 
 OSQP is set up once with a fixed sparsity pattern. Per solve only ``Ax`` (the A and B blocks),
 ``q`` (the reference), ``l`` and ``u`` (x(0) and the force bounds) change: update(Ax=, q=, l=,
@@ -173,11 +173,13 @@ class LandingMpc:
         self._num_constraints = self._num_dynamics_rows + self._horizon * ROWS_PER_STEP
         self._step_weights = np.asarray(config.q_diag, dtype=float)
         self._state_weights = np.tile(self._step_weights, self._horizon)
-        self._template, pattern = self._constraint_template(config.mu)
+        template, pattern = self._constraint_template(config.mu)
         # Nonzeros in CSC order (column by column): the order of Ax in update().
         pattern_cols, pattern_rows = np.nonzero(pattern.T)
         self._pattern_rows, self._pattern_cols = pattern_rows, pattern_cols
         self._constraint_indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
+        self._constant_data = template[pattern_rows, pattern_cols]
+        self._a_data_index, self._b_data_index = self._model_data_indices(pattern)
         hessian_diagonal = np.concatenate([
             self._state_weights,
             np.full(self._horizon * INPUT_DIM, config.r_weight * self._force_scale**2)])
@@ -188,10 +190,11 @@ class LandingMpc:
         if config.osqp_time_limit_s > 0.0:
             settings['time_limit'] = config.osqp_time_limit_s
         self._solver.setup(sparse.diags(hessian_diagonal, format='csc'),
-                           np.zeros(self._num_variables), self._constraint_csc(self._template),
+                           np.zeros(self._num_variables), self._constraint_csc(self._constant_data),
                            np.zeros(self._num_constraints), np.zeros(self._num_constraints),
                            **settings)
         self._last_good = None
+        self._last_dual = np.zeros(self._num_constraints)
         self._calls_since_good = 0
 
     @property
@@ -222,6 +225,7 @@ class LandingMpc:
     def reset(self):
         """Forget the last good solution and the warm start (call at every new touchdown)."""
         self._last_good = None
+        self._last_dual = np.zeros(self._num_constraints)
         self._calls_since_good = 0
         self._solver.warm_start(x=np.zeros(self._num_variables),
                                 y=np.zeros(self._num_constraints))
@@ -374,6 +378,21 @@ class LandingMpc:
             pattern[force_rows, self._force_block(step)] = pyramid != 0.0
         return template, pattern
 
+    def _model_data_indices(self, pattern):
+        """Positions in Ax of the -A blocks (N - 1, n_a) and -B' blocks (N, n_b), step by step."""
+        position = np.full(pattern.shape, -1)
+        position[self._pattern_rows, self._pattern_cols] = np.arange(self._pattern_rows.size)
+        a_rows, a_cols = np.nonzero(self._a_pattern)
+        b_rows, b_cols = np.nonzero(self._b_pattern)
+        a_index = np.array([position[step * STATE_DIM + a_rows, (step - 1) * STATE_DIM + a_cols]
+                            for step in range(1, self._horizon)])
+        b_index = np.array([position[step * STATE_DIM + b_rows,
+                                     self._force_block(step).start + b_cols]
+                            for step in range(self._horizon)])
+        if np.any(a_index < 0) or np.any(b_index < 0):
+            raise RuntimeError('model blocks outside the constraint pattern')  # a bug here
+        return a_index, b_index
+
     def _state_block(self, step):
         return slice(step * STATE_DIM, (step + 1) * STATE_DIM)
 
@@ -381,10 +400,9 @@ class LandingMpc:
         start = self._num_state_vars + step * INPUT_DIM
         return slice(start, start + INPUT_DIM)
 
-    def _constraint_csc(self, dense):
-        return sparse.csc_matrix(
-            (dense[self._pattern_rows, self._pattern_cols], self._pattern_rows,
-             self._constraint_indptr), shape=dense.shape)
+    def _constraint_csc(self, data):
+        return sparse.csc_matrix((data, self._pattern_rows, self._constraint_indptr),
+                                 shape=(self._num_constraints, self._num_variables))
 
     def _force_bounds(self, mask):
         """Bounds of f_z (N, NUM_CONTACTS): [f_z_min, f_z_max] in contact, [0, 0] otherwise."""
@@ -418,21 +436,18 @@ class LandingMpc:
             raise RuntimeError('model matrices outside the QP sparsity pattern')  # a bug here
         if not (np.all(np.isfinite(scaled_input)) and np.all(np.isfinite(state_matrix))):
             return 'non-finite model matrices', None, 0
-        constraints = self._template
+        constraint_data = self._constant_data.copy()
+        constraint_data[self._a_data_index] = -state_matrix[self._a_pattern]
+        constraint_data[self._b_data_index] = -scaled_input[self._b_pattern]
         dynamics_rhs = np.tile(gravity_offset, self._horizon)
         dynamics_rhs[:STATE_DIM] += state_matrix @ state
-        for step in range(self._horizon):
-            rows = self._state_block(step)
-            if step > 0:
-                constraints[rows, self._state_block(step - 1)] = -state_matrix
-            constraints[rows, self._force_block(step)] = -scaled_input
         force_lower, force_upper = self._force_constraint_bounds(fz_lower, fz_upper,
                                                                  self._force_scale)
         gradient = np.concatenate([-self._state_weights * reference.ravel(),
                                    np.zeros(self._horizon * INPUT_DIM)])
         try:
             self._solver.update(
-                Ax=constraints[self._pattern_rows, self._pattern_cols], q=gradient,
+                Ax=constraint_data, q=gradient,
                 l=np.concatenate([dynamics_rhs, force_lower]),
                 u=np.concatenate([dynamics_rhs, force_upper]))
             result = self._solver.solve(raise_error=False)

@@ -176,11 +176,11 @@ class LumpedMassModel:
         a_cont[ORIENTATION, ANGULAR_VELOCITY] = euler_rate_map
         a_cont[POSITION, LINEAR_VELOCITY] = np.eye(SPATIAL_DIM)
         world_inertia_inv = np.linalg.inv(self.world_inertia(theta0))
+        arms = contacts - com
         b_cont = np.zeros((STATE_DIM, INPUT_DIM))
-        for contact, point in enumerate(contacts):
-            columns = slice(contact * FORCE_DIM, (contact + 1) * FORCE_DIM)
-            b_cont[ANGULAR_VELOCITY, columns] = world_inertia_inv @ skew(point - com)
-            b_cont[LINEAR_VELOCITY, columns] = np.eye(SPATIAL_DIM) / self._mass
+        # omega rows: I_G^-1 [c_i - p]x for every contact side by side.
+        b_cont[ANGULAR_VELOCITY] = world_inertia_inv @ np.hstack([skew(arm) for arm in arms])
+        b_cont[LINEAR_VELOCITY] = np.tile(np.eye(SPATIAL_DIM) / self._mass, NUM_CONTACTS)
         g_cont = np.zeros(STATE_DIM)
         g_cont[LINEAR_VELOCITY] = self._gravity_vector
         return a_cont, b_cont, g_cont

@@ -152,7 +152,7 @@ class Bag:
         self.metadata: dict[str, Any] | None = None
         self.files = self._find_files()
         self._summaries = {p: _read_summary(p) for p in self.files}
-        self._scan_cache: dict[Path, tuple[dict[int, Schema], dict[int, Channel]]] = {}
+        self._scan_cache: dict[Path, tuple] = {}
         self.topics = self._collect_topics()
 
     @property
@@ -241,15 +241,23 @@ class Bag:
         summary = self._summaries[path]
         if summary is not None:
             return summary.schemas, summary.channels
+        schemas, channels, _ = self._scan(path)
+        return schemas, channels
+
+    def _scan(self, path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message]]:
+        """One recovery scan of a file without summary, kept for the life of the Bag."""
         if path not in self._scan_cache:
             schemas: dict[int, Schema] = {}
             channels: dict[int, Channel] = {}
+            messages: list[Message] = []
             for rec in scan_mcap(path):
-                if isinstance(rec, Schema):
+                if isinstance(rec, Message):
+                    messages.append(rec)
+                elif isinstance(rec, Schema):
                     schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
                     channels[rec.id] = rec
-            self._scan_cache[path] = (schemas, channels)
+            self._scan_cache[path] = (schemas, channels, messages)
         return self._scan_cache[path]
 
     def _collect_topics(self) -> dict[str, TopicInfo]:
@@ -284,8 +292,8 @@ class Bag:
         info = self.topics.get(topic)
         return info.type if info else ''
 
-    def _scan_messages(self, path: Path) -> Iterator[Message]:
-        return (r for r in scan_mcap(path) if isinstance(r, Message))
+    def _scan_messages(self, path: Path) -> list[Message]:
+        return self._scan(path)[2]
 
     def _iter_raw(self, wanted: set[str] | None, start_ns: int | None,
                   log_time_order: bool) -> Iterator[tuple[Message, Schema | None, Channel]]:

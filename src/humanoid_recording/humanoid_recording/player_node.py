@@ -78,7 +78,7 @@ class PlayerNode(Node):
         self.stopping = threading.Event()
         self.played = 0
         self._stop = threading.Event()
-        self._clock: PlaybackClock | None = None
+        self._playback: PlaybackClock | None = None
         self._bag = self._open_bag()
         self._publishers_by_topic = self._create_publishers()
         self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
@@ -117,8 +117,8 @@ class PlayerNode(Node):
             if p.name in ('loop', 'publish_clock', 'exit_when_done') and not isinstance(v, bool):
                 return SetParametersResult(successful=False, reason=f'{p.name} must be a bool')
         for p in parameters:
-            if p.name == 'rate' and self._clock is not None:
-                self._clock.set_rate(float(p.value))
+            if p.name == 'rate' and self._playback is not None:
+                self._playback.set_rate(float(p.value))
                 self.get_logger().info(f'rate {p.value}')
         return SetParametersResult(successful=True)
 
@@ -190,7 +190,7 @@ class PlayerNode(Node):
         """Publish the selected messages once, on time; returns how many were published."""
         first, _ = self._bag.time_range_ns()
         start_ns = first + int(round(self.param('start_offset') * 1e9))
-        clock = self._clock = PlaybackClock(start_ns, self.param('rate'))
+        clock = self._playback = PlaybackClock(start_ns, self.param('rate'))
         period = 1.0 / self.param('clock_hz')
         next_tick = time.monotonic()
         count = 0

@@ -1,0 +1,268 @@
+"""Recorder and player over ROS: every graph type round trip, replay, and the 500 Hz load.
+
+Each test runs its processes on a ROS domain id of its own (150..199) and kills their process
+groups when it ends. The publisher is humanoid_recording.sample_traffic, which keeps the exact
+bytes it published. rmw (Fast DDS) pads every serialized message with zeros to a multiple of 4
+bytes on the wire, so a subscriber, and therefore the bag, sees the published bytes plus that
+padding (``pad4``); from the bag on, bytes are identical.
+"""
+import contextlib
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+
+from humanoid_recording import ros_types
+from humanoid_recording.bag_reader import Bag, read_bag
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+PARAMS = os.path.join(ROOT, 'config', 'recording.yaml')
+LATCHED = ('/motion_plan', '/control_phase', '/execute_motion/_action/status', '/rosout')
+
+
+def domain_id(k):
+    """A ROS domain id in 150..199 for test k of this process."""
+    return 150 + (os.getpid() + 7 * k) % 50
+
+
+def pad4(data):
+    """The bytes a subscriber receives for ``data`` (rmw pads to a multiple of 4)."""
+    return data + b'\x00' * (-len(data) % 4)
+
+
+def env_for(domain, tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
+               ROS_LOG_DIR=str(tmp_path / 'ros_log'))
+    return env
+
+
+@contextlib.contextmanager
+def process_group():
+    """Processes started for a test; every one's process group is killed at the end."""
+    procs = []
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=5)
+
+
+def spawn(procs, module, args, domain, tmp_path, log_name):
+    """Start ``python -m module args`` in its own session; output to tmp_path/log_name."""
+    log = open(tmp_path / log_name, 'w')
+    p = subprocess.Popen([sys.executable, '-m', module, *args], env=env_for(domain, tmp_path),
+                         stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                         cwd=str(tmp_path))
+    procs.append(p)
+    return p
+
+
+def recorder_args(bag, *params):
+    args = ['--ros-args', '--params-file', PARAMS, '-p', f'output:={bag}']
+    for p in params:
+        args += ['-p', p]
+    return args
+
+
+def start_recorder(procs, bag, domain, tmp_path, *params, log_name='recorder.log'):
+    return spawn(procs, 'humanoid_recording.recorder_node', recorder_args(bag, *params),
+                 domain, tmp_path, log_name)
+
+
+def traffic(procs, domain, tmp_path, out, profile='stream', rate=500.0, duration=3.0,
+            log_name='traffic.log'):
+    return spawn(procs, 'humanoid_recording.sample_traffic',
+                 ['--profile', profile, '--rate', str(rate), '--duration', str(duration),
+                  '--depth', '1000', '--wait-subscribers', '1', '--wait-timeout', '20',
+                  '--out', str(out)], domain, tmp_path, log_name)
+
+
+def finish(p, sig=None, timeout=20.0):
+    """Send ``sig`` (if any) and wait; returns the exit status (None if still running)."""
+    if sig is not None and p.poll() is None:
+        p.send_signal(sig)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        p.wait(timeout=timeout)
+    return p.poll()
+
+
+def published(path):
+    with open(path, 'rb') as f:
+        data = pickle.load(f)
+    assert data['matched'], 'the recorder never subscribed to every sample topic'
+    return data
+
+
+class RawProbe:
+    """A node in this process with raw subscriptions that keeps every received byte string."""
+
+    def __init__(self, domain, topics_types):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node('recording_probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received = {t: [] for t in topics_types}
+        self.times = {t: [] for t in topics_types}
+        for topic, type_name in topics_types.items():
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED
+                                         else DurabilityPolicy.VOLATILE))
+            self.node.create_subscription(
+                ros_types.import_message_class(type_name), topic,
+                lambda data, topic=topic: self._on(topic, data), qos, raw=True)
+
+    def _on(self, topic, data):
+        self.received[topic].append(data)
+        self.times[topic].append(time.monotonic())
+
+    def spin_while(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and predicate():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def test_every_graph_type_round_trips_through_recorder_and_player(tmp_path):
+    domain = domain_id(0)
+    bag = tmp_path / 'bag'
+    with process_group() as procs:
+        rec = start_recorder(procs, bag, domain, tmp_path)
+        pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=200.0,
+                      duration=2.0)
+        assert finish(pub, timeout=45) == 0, (tmp_path / 'traffic.log').read_text()
+        assert finish(rec, signal.SIGINT) == 0, (tmp_path / 'recorder.log').read_text()
+    sent = published(tmp_path / 'pub.pkl')['published']
+
+    # The bag: closed properly, every sample message byte-identical and in order.
+    b = Bag(bag)
+    assert not b.recovered
+    series = read_bag(bag, decode=False)
+    for topic, items in sent.items():
+        want = [pad4(d) for _, d in items]
+        got = series[topic].raw
+        if topic == '/rosout':  # every node logs there too: ours in order among theirs
+            it = iter(got)
+            assert all(any(w == g for g in it) for w in want)
+        else:
+            assert got == want, topic
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in meta['topics_with_message_count']}
+    assert counts == {t: len(s) for t, s in series.items()}
+    assert meta['message_count'] == sum(counts.values())
+    # Offered QoS as the publishers offered it; the latched topics stay latched.
+    for topic in sent:
+        qos = b.topics[topic].offered_qos_profiles
+        assert qos and all(q['reliability'] == 'reliable' for q in qos), topic
+        latched = all(q['durability'] == 'transient_local' for q in qos)
+        assert latched == (topic in LATCHED), topic
+        assert b.topics[topic].type_description_hash.startswith('RIHS01_')
+    # rosbags reads the real recording too (type hashes of the publishers agree with it).
+    with AnyReader([bag]) as reader:
+        n = sum(1 for c, _, raw in reader.messages() if reader.deserialize(raw, c.msgtype))
+    assert n == meta['message_count']
+
+    # The player republishes the bag's bytes, per topic in the same order, at rate 2.
+    topics = {t: b.topics[t].type for t in sent if t != '/rosout'}
+    probe = RawProbe(domain, topics)
+    try:
+        with process_group() as procs:
+            player = spawn(procs, 'humanoid_recording.player_node',
+                           ['--ros-args', '--params-file', PARAMS, '-p', f'bag:={bag}',
+                            '-p', 'rate:=2.0', '-p', f'topics:={list(topics)}',
+                            '-p', 'wait_for_subscribers_s:=15.0'],
+                           domain, tmp_path, 'player.log')
+            want = {t: len(series[t]) for t in topics}
+            probe.spin_while(lambda: any(len(probe.received[t]) < want[t] for t in topics),
+                             timeout=40)
+            assert finish(player, timeout=10) == 0, (tmp_path / 'player.log').read_text()
+        for topic in topics:
+            assert probe.received[topic] == series[topic].raw, topic
+        span = (series['/robot_state'].log_time_ns[-1] - series['/robot_state'].log_time_ns[0])
+        played = probe.times['/robot_state'][-1] - probe.times['/robot_state'][0]
+        assert played == pytest.approx(span * 1e-9 / 2.0, rel=0.3)
+    finally:
+        probe.close()
+
+
+def test_player_clock_from_log_times_replaces_the_bag_clock(tmp_path):
+    domain = domain_id(1)
+    bag = tmp_path / 'bag'
+    with process_group() as procs:
+        rec = start_recorder(procs, bag, domain, tmp_path,
+                             "topics:=['/clock','/battery']")
+        pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=100.0,
+                      duration=1.5)
+        finish(pub, timeout=45)
+        assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
+    b = Bag(bag)
+    assert set(b.topics) == {'/clock', '/battery'}  # the topic list is respected
+    first, last = b.time_range_ns()
+    probe = RawProbe(domain, {'/clock': 'rosgraph_msgs/msg/Clock',
+                              '/battery': 'sensor_msgs/msg/BatteryState'})
+    try:
+        with process_group() as procs:
+            player = spawn(procs, 'humanoid_recording.player_node',
+                           ['--ros-args', '--params-file', PARAMS, '-p', f'bag:={bag}',
+                            '-p', 'publish_clock:=true', '-p', 'clock_hz:=50.0',
+                            '-p', 'wait_for_subscribers_s:=15.0'], domain, tmp_path,
+                           'player.log')
+            probe.spin_while(lambda: player.poll() is None, timeout=30)
+            probe.spin_while(lambda: True, timeout=0.3)
+            assert finish(player, timeout=5) == 0
+        from rclpy.serialization import deserialize_message
+        from rosgraph_msgs.msg import Clock
+        clocks = [deserialize_message(d, Clock).clock for d in probe.received['/clock']]
+        ns = [c.sec * 10**9 + c.nanosec for c in clocks]
+        # Generated from the log times (system time here), not the recorded sim clock (1000 s).
+        assert len(ns) >= 40 and ns == sorted(ns)
+        assert first - 50_000_000 <= ns[0] and ns[-1] <= last + 50_000_000
+        assert len(probe.received['/battery']) == b.topics['/battery'].message_count
+    finally:
+        probe.close()
+
+
+def test_recorder_keeps_up_with_three_500_hz_streams(tmp_path):
+    """3 topics x 500 Hz x 3 s, reliable depth 1000: every message is in the bag."""
+    domain = domain_id(2)
+    bag = tmp_path / 'bag'
+    with process_group() as procs:
+        rec = start_recorder(procs, bag, domain, tmp_path)
+        pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', duration=3.0)
+        assert finish(pub, timeout=45) == 0, (tmp_path / 'traffic.log').read_text()
+        assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
+    data = published(tmp_path / 'pub.pkl')
+    series = read_bag(bag, topics=list(data['published']), decode=False)
+    total = 0
+    for topic, items in data['published'].items():
+        assert len(items) == 1500
+        assert series[topic].raw == [pad4(d) for _, d in items], topic
+        total += len(items)
+    info = Bag(bag)
+    assert not info.recovered  # SIGTERM closed it with its summary
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert {e['topic_metadata']['name']: e['message_count']
+            for e in meta['topics_with_message_count']
+            if e['topic_metadata']['name'] in data['published']} == {
+                t: 1500 for t in data['published']}
+    print(f'recorder sustained {total / data["elapsed"]:.0f} messages/s, lost 0 of {total}')
