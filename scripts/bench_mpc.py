@@ -43,7 +43,7 @@ CONTACT_POSITIONS = {
 }
 TOUCHDOWN_COM_HEIGHT = 0.55
 DURATION_S = 2.0
-PLANT_SUBSTEP_S = 0.002
+PLANT_SUBSTEP_S = 0.005
 # (down speed m/s, pitch rate rad/s, yaw rate rad/s, MPC rate Hz), as in the tests.
 SCENARIOS = [
     (0.5, 0.0, 0.0, 10.0), (4.0, 0.0, -4.0, 10.0), (4.0, 3.0, 4.0, 10.0),

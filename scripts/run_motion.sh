@@ -38,7 +38,10 @@ while [ $# -gt 0 ]; do
     esac
 done
 
-"$root/scripts/setup.sh" > /dev/null || { echo "run_motion.sh: set-up failed" >&2; exit 1; }
+setup_log="$(mktemp)"
+"$root/scripts/setup.sh" > "$setup_log" 2>&1 || {
+    cat "$setup_log" >&2; echo "run_motion.sh: set-up failed (output above)" >&2; exit 1; }
+rm -f "$setup_log"
 # shellcheck disable=SC1091
 . "$root/scripts/env.sh"
 

@@ -84,11 +84,12 @@ def start_recorder(procs, bag, domain, tmp_path, *params, log_name='recorder.log
 
 
 def traffic(procs, domain, tmp_path, out, profile='stream', rate=500.0, duration=3.0,
-            log_name='traffic.log'):
+            log_name='traffic.log', topics=None):
+    extra = ['--topics', ','.join(topics)] if topics else []
     return spawn(procs, 'humanoid_recording.sample_traffic',
                  ['--profile', profile, '--rate', str(rate), '--duration', str(duration),
                   '--depth', '1000', '--wait-subscribers', '1', '--wait-timeout', '20',
-                  '--out', str(out)], domain, tmp_path, log_name)
+                  '--out', str(out), *extra], domain, tmp_path, log_name)
 
 
 def finish(p, sig=None, timeout=20.0):
@@ -193,8 +194,10 @@ def test_every_graph_type_round_trips_through_recorder_and_player(tmp_path):
                             '-p', 'wait_for_subscribers_s:=15.0'],
                            domain, tmp_path, 'player.log')
             want = {t: len(series[t]) for t in topics}
+            probe.spin_while(lambda: player.poll() is None and any(
+                len(probe.received[t]) < want[t] for t in topics), timeout=40)
             probe.spin_while(lambda: any(len(probe.received[t]) < want[t] for t in topics),
-                             timeout=40)
+                             timeout=1.0)
             assert finish(player, timeout=10) == 0, (tmp_path / 'player.log').read_text()
         for topic in topics:
             assert probe.received[topic] == series[topic].raw, topic
@@ -209,11 +212,12 @@ def test_player_clock_from_log_times_replaces_the_bag_clock(tmp_path):
     domain = domain_id(1)
     bag = tmp_path / 'bag'
     with process_group() as procs:
+        # /rosout and /parameter_events exist too but are not in the list: not recorded.
         rec = start_recorder(procs, bag, domain, tmp_path,
                              "topics:=['/clock','/battery']")
         pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=100.0,
-                      duration=1.5)
-        finish(pub, timeout=45)
+                      duration=1.5, topics=['/clock', '/battery'])
+        assert finish(pub, timeout=45) == 0
         assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
     b = Bag(bag)
     assert set(b.topics) == {'/clock', '/battery'}  # the topic list is respected

@@ -100,7 +100,11 @@ def test_bad_commands_are_logged_and_missing_commands_damp(probe, tmp_path):
                            tau_ff=[float('nan')] * NUM_JOINTS)]
         for msg in bad:
             pub.publish(msg)
-        # No good command at all: the sim advances on its timeout and damps after 50 ms.
+        time.sleep(1.0)
+        assert rec.states[-1].control_tick == state.control_tick, \
+            'before any good command the sim waits for the controllers'
+        # One good command, then silence: the sim advances on its timeout and damps after 50 ms.
+        pub.publish(command_for(rec.states[-1], pose_joint_positions('stand')))
         assert spin_until(probe, lambda: rec.states[-1].control_tick >= 30, 40.0)
         time.sleep(0.5)
     log = (tmp_path / 'logs' / 'sim.log').read_text()

@@ -78,7 +78,7 @@ TOLERANCE_ANGLE = 0.05            # rad, angle of R_ref^T R
 # The lumped mass has no legs: require the landing to fit the leg's stroke. CoM at most 0.25 m
 # below touchdown (0.55 m -> 0.30 m is a deep crouch for 0.25 + 0.28 m leg segments).
 MAX_COM_DROP = 0.25
-PLANT_SUBSTEP_S = 0.002
+PLANT_SUBSTEP_S = 0.005   # midpoint rule: 0.03 rad per substep at 6 rad/s
 FORCE_TOLERANCE_SCALE = 1e-6      # times f_z_max, for the cone and bound checks
 
 # Independent check: the condensed form of the same QP solved by Clarabel (interior point)

@@ -27,6 +27,7 @@ import rclpy.exceptions
 import rclpy.logging
 import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -69,6 +70,7 @@ class PlayerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self._playback: PlaybackClock | None = None  # the on-set check below may look at it
         self.add_on_set_parameters_callback(self._on_set_parameters)
         for name, (default, text, read_only) in self.PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
@@ -78,7 +80,6 @@ class PlayerNode(Node):
         self.stopping = threading.Event()
         self.played = 0
         self._stop = threading.Event()
-        self._playback: PlaybackClock | None = None
         self._bag = self._open_bag()
         self._publishers_by_topic = self._create_publishers()
         self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
@@ -172,12 +173,20 @@ class PlayerNode(Node):
                                        f'{time.monotonic() - start:.2f} s')
                 if not self.param('loop') or count == 0:
                     break
+            self._wait_for_acks(2.0)
         except Exception as exc:  # noqa: BLE001 - report and end instead of a dead thread
             self.exit_code = 1
             self.get_logger().error(f'playback failed: {exc}')
         finally:
             if self.param('exit_when_done') or self.exit_code:
                 self.finish()
+
+    def _wait_for_acks(self, timeout: float) -> None:
+        """Give reliable subscribers the time to acknowledge the last messages before exit."""
+        end = time.monotonic() + timeout
+        for pub in self._publishers_by_topic.values():
+            left = max(0.0, end - time.monotonic())
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
     def _wait_for_subscribers(self, timeout: float) -> None:
         end = time.monotonic() + timeout

@@ -223,11 +223,16 @@ PROFILES = {'stream': STREAM, 'all': {**STREAM, **OTHERS}}
 
 
 def run(profile: str, rate: float, duration: float, depth: int, wait_subscribers: int,
-        wait_timeout: float, out: str | None, linger: float) -> int:
-    """Publish the profile's topics at ``rate`` for ``duration`` s; returns the exit status."""
+        wait_timeout: float, out: str | None, linger: float,
+        only: list[str] | None = None) -> int:
+    """Publish the profile's topics (or ``only`` those) at ``rate`` for ``duration`` s;
+    returns the exit status."""
+    topics = {k: v for k, v in PROFILES[profile].items() if not only or k in only}
+    if not topics:
+        print(f'sample_traffic: no topic of {only} in profile {profile}', file=sys.stderr)
+        return 2
     rclpy.init()
     node = Node('sample_traffic')
-    topics = PROFILES[profile]
     pubs = {name: node.create_publisher(cls, name, _qos(1 if latched else depth, latched))
             for name, (_, cls, _, latched) in topics.items()}
     published: dict[str, list[tuple[float, bytes]]] = {name: [] for name in topics}
@@ -281,9 +286,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--linger', type=float, default=1.0,
                         help='s to stay after the last message')
     parser.add_argument('--out', help='pickle of the published bytes and wall times')
+    parser.add_argument('--topics', help='comma-separated subset of the profile')
     a = parser.parse_args(argv)
+    only = [t for t in (a.topics or '').split(',') if t]
     return run(a.profile, a.rate, a.duration, a.depth, a.wait_subscribers, a.wait_timeout,
-               a.out, a.linger)
+               a.out, a.linger, only)
 
 
 if __name__ == '__main__':

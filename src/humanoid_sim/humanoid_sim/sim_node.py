@@ -59,6 +59,7 @@ class SimNode(Node):
         self._damping = False
         self._last_tick_wall = time.monotonic()
         self._timeouts = 0
+        self._commanded = False
 
         stream = graph.stream_qos()
         self.clock_pub = self.create_publisher(Clock, graph.CLOCK, graph.clock_qos())
@@ -135,6 +136,7 @@ class SimNode(Node):
                                     throttle_duration_sec=1.0)
             return
         self._last_command_sim_time = self.sim.time
+        self._commanded = True
         if self._damping and not command.damping:
             self.get_logger().info('commands are back: leaving damping')
         self._damping = False
@@ -144,7 +146,9 @@ class SimNode(Node):
     def _on_watchdog(self):
         waited = time.monotonic() - self._last_tick_wall
         timeout = self.get_parameter('command_timeout_s').value
-        if waited < timeout:
+        if waited < timeout or not self._commanded:
+            # (Before the first command ever, the controllers are still starting: waiting for
+            # them is not a fault, and stepping an unactuated robot would drop it.)
             # A controller that started after this state went out never saw it: say it again
             # (same tick, so no double step), once per watchdog period.
             if waited > self._watchdog_period:
