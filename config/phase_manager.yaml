@@ -9,6 +9,9 @@ phase_manager_node:
     # liftoff_late_s after the planned lift-off: the jump failed -> STAND, ABORTED.
     liftoff_force_n: 5.0
     liftoff_late_s: 0.15
+    # Sensors all open earlier than this before the planned lift-off are the crouch unloading
+    # the feet (the plan drops the body at nearly 1 g), not a lift-off.
+    liftoff_early_s: 0.1
     # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
     flight_timeout_s: 0.5
     # Touchdown: the paper waits for full contact; we also start LANDING after >= 2 contacts

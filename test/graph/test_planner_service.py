@@ -14,6 +14,7 @@ import time
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 pytest.importorskip('humanoid_msgs')
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
@@ -41,10 +42,10 @@ def _kill(process):
         process.wait(timeout=5.0)
 
 
-def _call(node, client, request, timeout):
+def _call(executor, client, request, timeout):
     future = client.call_async(request)
     start = time.monotonic()
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
     assert future.done(), f'no answer within {timeout} s'
     return future.result(), time.monotonic() - start
 
@@ -71,6 +72,8 @@ def test_planner_service(tmp_path):
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = rclpy.create_node('planner_service_probe', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
     try:
         client = node.create_client(PlanMotion, PLAN_MOTION_SERVICE)
         assert client.wait_for_service(timeout_sec=60.0), 'planner node did not come up'
@@ -82,16 +85,16 @@ def test_planner_service(tmp_path):
             (_request('forward_jump', mode='fast'), 'unknown mode'),
             (_request('forward_jump', time_limit=-1.0), 'time_limit_s'),
         ]
-        _call(node, client, refusals[0][0], 5.0)  # warm-up of the discovery path
+        _call(executor, client, refusals[0][0], 5.0)  # warm-up of the discovery path
         for request, fragment in refusals:
-            response, elapsed = _call(node, client, request, 5.0)
+            response, elapsed = _call(executor, client, request, 5.0)
             assert not response.success
             assert fragment in response.message, response.message
             assert elapsed < 0.1, f'refusal took {elapsed:.3f} s'
         received = []
         node.create_subscription(MotionPlan, MOTION_PLAN, received.append, latched_qos())
         # A solve that cannot finish in 0.2 s: IPOPT's status in the answer.
-        response, _ = _call(node, client, _request('vertical_jump', time_limit=0.2),
+        response, _ = _call(executor, client, _request('vertical_jump', time_limit=0.2),
                             SOLVE_TIMEOUT_S)
         assert not response.success
         assert 'WallTime' in response.message or 'CpuTime' in response.message, \
@@ -99,12 +102,12 @@ def test_planner_service(tmp_path):
         # A solve, a second identical request queued behind it, and a refusal while it runs.
         first = client.call_async(_request('vertical_jump'))
         second = client.call_async(_request('vertical_jump'))
-        rclpy.spin_once(node, timeout_sec=0.5)
-        response, elapsed = _call(node, client, refusals[0][0], 5.0)
+        executor.spin_once(timeout_sec=0.5)
+        response, elapsed = _call(executor, client, refusals[0][0], 5.0)
         assert not response.success and elapsed < 0.1, f'refusal during a solve: {elapsed} s'
         assert not first.done()
-        rclpy.spin_until_future_complete(node, first, timeout_sec=SOLVE_TIMEOUT_S)
-        rclpy.spin_until_future_complete(node, second, timeout_sec=60.0)
+        executor.spin_until_future_complete(first, timeout_sec=SOLVE_TIMEOUT_S)
+        executor.spin_until_future_complete(second, timeout_sec=60.0)
         response = first.result()
         assert response.success, response.message
         assert second.done() and second.result().success
@@ -115,13 +118,14 @@ def test_planner_service(tmp_path):
         assert plan.stats.max_torque_ratio <= 1.0
         assert plan.stats.max_dynamics_residual < 1e-5
         assert not plan.stats.from_cache
-        cached, elapsed = _call(node, client, _request('vertical_jump'), 10.0)
+        cached, elapsed = _call(executor, client, _request('vertical_jump'), 10.0)
         assert cached.success and cached.plan.stats.from_cache
         deadline = time.monotonic() + 10.0
         while not received and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         assert received and received[-1].motion == 'vertical_jump'
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
         _kill(process)

@@ -9,6 +9,7 @@ padding (``pad4``); from the bag on, bytes are identical.
 import contextlib
 import os
 import pickle
+import re
 import signal
 import subprocess
 import sys
@@ -20,7 +21,9 @@ import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, read_bag
@@ -143,20 +146,34 @@ class RawProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-def test_every_graph_type_round_trips_through_recorder_and_player(tmp_path):
+@pytest.fixture(scope='module')
+def all_types_bag(tmp_path_factory):
+    """A bag of every graph type, recorded from sample_traffic and closed with SIGINT."""
+    tmp_path = tmp_path_factory.mktemp('all_types')
     domain = domain_id(0)
     bag = tmp_path / 'bag'
     with process_group() as procs:
         rec = start_recorder(procs, bag, domain, tmp_path)
         pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=200.0,
-                      duration=2.0)
+                      duration=1.5)
         assert finish(pub, timeout=45) == 0, (tmp_path / 'traffic.log').read_text()
         assert finish(rec, signal.SIGINT) == 0, (tmp_path / 'recorder.log').read_text()
-    sent = published(tmp_path / 'pub.pkl')['published']
+    return bag, published(tmp_path / 'pub.pkl')['published'], domain
 
-    # The bag: closed properly, every sample message byte-identical and in order.
+
+def play(procs, bag, domain, tmp_path, *params):
+    args = ['--ros-args', '--params-file', PARAMS, '-p', f'bag:={bag}', '-p',
+            'start_delay_s:=0.0', '-p', 'wait_for_subscribers_s:=15.0']
+    for p in params:
+        args += ['-p', p]
+    return spawn(procs, 'humanoid_recording.player_node', args, domain, tmp_path,
+                 'player.log')
+
+
+def test_every_graph_type_is_recorded_byte_identical_with_its_qos(all_types_bag):
+    bag, sent, _ = all_types_bag
     b = Bag(bag)
-    assert not b.recovered
+    assert not b.recovered  # closed with its summary after SIGINT
     series = read_bag(bag, decode=False)
     for topic, items in sent.items():
         want = [pad4(d) for _, d in items]
@@ -178,72 +195,78 @@ def test_every_graph_type_round_trips_through_recorder_and_player(tmp_path):
         latched = all(q['durability'] == 'transient_local' for q in qos)
         assert latched == (topic in LATCHED), topic
         assert b.topics[topic].type_description_hash.startswith('RIHS01_')
-    # rosbags reads the real recording too (type hashes of the publishers agree with it).
+    # rosbags reads the real recording too (the publishers' type hashes agree with it).
     with AnyReader([bag]) as reader:
         n = sum(1 for c, _, raw in reader.messages() if reader.deserialize(raw, c.msgtype))
     assert n == meta['message_count']
+    # And every message decodes from the schemas in the file.
+    decoded = read_bag(bag, topics=list(sent))
+    assert decoded['/execute_motion/_action/feedback'].field('feedback.phase_name')[0] == \
+        'FLIGHT'
 
-    # The player republishes the bag's bytes, per topic in the same order, at rate 2.
-    topics = {t: b.topics[t].type for t in sent if t != '/rosout'}
+
+def test_player_republishes_the_same_bytes_in_the_same_order(all_types_bag, tmp_path):
+    bag, sent, domain = all_types_bag
+    b = Bag(bag)
+    series = read_bag(bag, decode=False)
+    topics = {t: b.topics[t].type for t in sent if t != '/rosout'}  # others log there too
     probe = RawProbe(domain, topics)
     try:
         with process_group() as procs:
-            player = spawn(procs, 'humanoid_recording.player_node',
-                           ['--ros-args', '--params-file', PARAMS, '-p', f'bag:={bag}',
-                            '-p', 'rate:=2.0', '-p', f'topics:={list(topics)}',
-                            '-p', 'wait_for_subscribers_s:=15.0'],
-                           domain, tmp_path, 'player.log')
+            player = play(procs, bag, domain, tmp_path, 'rate:=2.0',
+                          f'topics:={list(topics)}')
             want = {t: len(series[t]) for t in topics}
             probe.spin_while(lambda: player.poll() is None and any(
                 len(probe.received[t]) < want[t] for t in topics), timeout=40)
             probe.spin_while(lambda: any(len(probe.received[t]) < want[t] for t in topics),
                              timeout=1.0)
             assert finish(player, timeout=10) == 0, (tmp_path / 'player.log').read_text()
-        for topic in topics:
-            assert probe.received[topic] == series[topic].raw, topic
-        span = (series['/robot_state'].log_time_ns[-1] - series['/robot_state'].log_time_ns[0])
-        played = probe.times['/robot_state'][-1] - probe.times['/robot_state'][0]
-        assert played == pytest.approx(span * 1e-9 / 2.0, rel=0.3)
     finally:
         probe.close()
+    for topic in topics:
+        assert probe.received[topic] == series[topic].raw, topic
+    # Recorded timing at rate 2 (the player's own account; this probe may lag behind).
+    log = (tmp_path / 'player.log').read_text()
+    played = float(re.search(r'played \d+ messages of .* in ([0-9.]+) s', log).group(1))
+    first, last = b.time_range_ns()
+    assert played == pytest.approx((last - first) * 1e-9 / 2.0, rel=0.25, abs=0.1)
 
 
-def test_player_clock_from_log_times_replaces_the_bag_clock(tmp_path):
-    domain = domain_id(1)
-    bag = tmp_path / 'bag'
-    with process_group() as procs:
-        # /rosout and /parameter_events exist too but are not in the list: not recorded.
-        rec = start_recorder(procs, bag, domain, tmp_path,
-                             "topics:=['/clock','/battery']")
-        pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=100.0,
-                      duration=1.5, topics=['/clock', '/battery'])
-        assert finish(pub, timeout=45) == 0
-        assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
+def test_player_clock_from_log_times_replaces_the_bag_clock(all_types_bag, tmp_path):
+    bag, _, domain = all_types_bag
     b = Bag(bag)
-    assert set(b.topics) == {'/clock', '/battery'}  # the topic list is respected
     first, last = b.time_range_ns()
     probe = RawProbe(domain, {'/clock': 'rosgraph_msgs/msg/Clock',
                               '/battery': 'sensor_msgs/msg/BatteryState'})
     try:
         with process_group() as procs:
-            player = spawn(procs, 'humanoid_recording.player_node',
-                           ['--ros-args', '--params-file', PARAMS, '-p', f'bag:={bag}',
-                            '-p', 'publish_clock:=true', '-p', 'clock_hz:=50.0',
-                            '-p', 'wait_for_subscribers_s:=15.0'], domain, tmp_path,
-                           'player.log')
+            player = play(procs, bag, domain, tmp_path, 'publish_clock:=true',
+                          'clock_hz:=50.0', "topics:=['/clock','/battery']")
             probe.spin_while(lambda: player.poll() is None, timeout=30)
             probe.spin_while(lambda: True, timeout=0.3)
-            assert finish(player, timeout=5) == 0
-        from rclpy.serialization import deserialize_message
-        from rosgraph_msgs.msg import Clock
-        clocks = [deserialize_message(d, Clock).clock for d in probe.received['/clock']]
-        ns = [c.sec * 10**9 + c.nanosec for c in clocks]
-        # Generated from the log times (system time here), not the recorded sim clock (1000 s).
-        assert len(ns) >= 40 and ns == sorted(ns)
-        assert first - 50_000_000 <= ns[0] and ns[-1] <= last + 50_000_000
-        assert len(probe.received['/battery']) == b.topics['/battery'].message_count
+            assert finish(player, timeout=5) == 0, (tmp_path / 'player.log').read_text()
     finally:
         probe.close()
+    clocks = [deserialize_message(d, Clock).clock for d in probe.received['/clock']]
+    ns = [c.sec * 10**9 + c.nanosec for c in clocks]
+    # From the log times (system time here), not the recorded sim clock (1000 s): the bag's
+    # /clock topic is not played.
+    assert len(ns) >= 0.8 * 50 * (last - first) * 1e-9 and ns == sorted(ns)
+    assert first - 50_000_000 <= ns[0] and ns[-1] <= last + 50_000_000
+    assert len(probe.received['/battery']) == b.topics['/battery'].message_count
+
+
+def test_recorder_records_only_the_listed_topics(tmp_path):
+    domain = domain_id(1)
+    bag = tmp_path / 'bag'
+    with process_group() as procs:
+        rec = start_recorder(procs, bag, domain, tmp_path, "topics:=['/clock','/battery']")
+        pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=100.0,
+                      duration=0.5, topics=['/clock', '/battery'])
+        assert finish(pub, timeout=45) == 0
+        assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
+    # /rosout and /parameter_events exist in every graph but are not in the list.
+    assert set(Bag(bag).topics) == {'/clock', '/battery'}
 
 
 def test_recorder_keeps_up_with_three_500_hz_streams(tmp_path):

@@ -39,7 +39,7 @@ class Script:
 
 def walk_to_landing(script):
     script.execute()
-    script.tick(100, contacts=FULL, normal_forces=(60.0,) * 4)     # 0.2 s of push-off
+    script.tick(175, contacts=FULL, normal_forces=(60.0,) * 4)     # 0.35 s of push-off
     assert script.machine.phase == pm.TAKEOFF
     script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4, base_height=0.7)
     assert script.machine.phase == pm.FLIGHT
@@ -68,6 +68,17 @@ def test_full_motion_stand_takeoff_flight_landing_stand():
     assert motion.liftoff_at < motion.touchdown_at < motion.settle_at
 
 
+def test_sensors_opening_early_in_the_crouch_are_not_a_liftoff():
+    script = Script()
+    script.execute(liftoff=0.4)
+    script.tick(10, contacts=FULL, normal_forces=(60.0,) * 4)
+    script.tick(20, contacts=OPEN, normal_forces=(3.0,) * 4)       # unloaded feet at 0.02 s
+    assert script.machine.phase == pm.TAKEOFF
+    script.tick(150, contacts=FULL, normal_forces=(150.0,) * 4)
+    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4)        # at 0.362 s: lift-off
+    assert script.machine.phase == pm.FLIGHT
+
+
 def test_flight_when_liftoff_time_passes_without_contact_force():
     script = Script()
     script.execute(liftoff=0.1)
@@ -80,7 +91,7 @@ def test_flight_when_liftoff_time_passes_without_contact_force():
 
 def test_partial_touchdown_after_timeout():
     script = Script()
-    script.execute()
+    script.execute(liftoff=0.05)
     script.tick(1, contacts=OPEN)
     two = (True, False, True, False)                      # toes down, heels late
     script.tick(10, contacts=two)                         # 10 samples span 18 ms
@@ -92,7 +103,7 @@ def test_partial_touchdown_after_timeout():
 
 def test_single_contact_does_not_land():
     script = Script()
-    script.execute()
+    script.execute(liftoff=0.05)
     script.tick(1, contacts=OPEN)
     script.tick(50, contacts=(True, False, False, False))
     assert script.machine.phase == pm.FLIGHT
@@ -100,7 +111,7 @@ def test_single_contact_does_not_land():
 
 def test_no_touchdown_goes_to_damping():
     script = Script()
-    script.execute(liftoff=0.2, touchdown=0.5)
+    script.execute(liftoff=0.05, touchdown=0.5)
     script.tick(1, contacts=OPEN)
     script.tick(500, contacts=OPEN)
     assert script.machine.phase == pm.DAMPING
@@ -174,7 +185,7 @@ def test_cancel_in_takeoff_and_in_flight():
     assert script.machine.cancel(script.t).name == 'STAND'
     assert script.machine.motion.outcome == pm.CANCELED
     script = Script()
-    script.execute()
+    script.execute(liftoff=0.05)
     script.tick(1, contacts=OPEN)
     assert script.machine.cancel(script.t) is None            # in the air: land first
     script.tick(1, contacts=FULL)

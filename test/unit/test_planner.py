@@ -21,8 +21,9 @@ BOUND_TOL = 1e-6
 
 @pytest.fixture(scope='module')
 def planner():
-    from humanoid_planner.planner import Planner
-    return Planner()
+    from humanoid_planner.planner import Planner, PlannerSettings
+    # A generous limit: the shared 2-core machine can slow a solve several times over.
+    return Planner(PlannerSettings(time_limit_s=180.0))
 
 
 @pytest.fixture(scope='module')

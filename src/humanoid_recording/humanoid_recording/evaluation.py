@@ -89,10 +89,17 @@ def accumulated_rotation(rotations, axis):
 
 
 def first_liftoff_and_touchdown(time, contacts):
-    """(lift-off, touchdown) sim times from contact flags (N, 4); None where absent."""
+    """(lift-off, touchdown) sim times from contact flags (N, 4); None where absent.
+
+    The search starts once the robot has first stood on all four contacts (the first ticks
+    after a reset may show it settling onto the ground).
+    """
     airborne = ~contacts.any(axis=1)
+    stood = np.flatnonzero(contacts.all(axis=1))
+    if stood.size == 0:
+        return None, None
     liftoff = None
-    for i in np.flatnonzero(airborne):
+    for i in np.flatnonzero(airborne[stood[0]:]) + stood[0]:
         j = np.searchsorted(time, time[i] + LIFTOFF_DEBOUNCE_S)
         if j <= len(time) and airborne[i:j].all():
             liftoff = i

@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--wait-subscribers', type=int, default=0,
                         help='wait until every topic has this many subscribers')
     parser.add_argument('--wait-timeout', type=float, default=15.0)
-    parser.add_argument('--linger', type=float, default=1.0,
+    parser.add_argument('--linger', type=float, default=0.5,
                         help='s to stay after the last message')
     parser.add_argument('--out', help='pickle of the published bytes and wall times')
     parser.add_argument('--topics', help='comma-separated subset of the profile')

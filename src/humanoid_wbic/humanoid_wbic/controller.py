@@ -221,7 +221,9 @@ class WbicController:
             return self.damping(f'TAKEOFF of {self.phase_motion!r} but the plan is for '
                                 f'{self.plan.motion!r}', state)
         sample = self.plan.sample(now - self.phase_start)
-        active = tuple(i for i in contacts if sample.in_contact[i])
+        # The plan's contact schedule, not the sensors: in the crouch the plan unloads the feet
+        # to a few newtons, below the touch sensors' threshold, while they are still down.
+        active = tuple(i for i in range(NUM_CONTACTS) if sample.in_contact[i])
         refs = dict(rotation=sample.rotation, omega=sample.angular_velocity,
                     h=sample.angular_momentum, com=sample.com_position,
                     com_vel=sample.com_velocity, com_acc=sample.com_acceleration,

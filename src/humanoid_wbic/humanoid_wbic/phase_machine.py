@@ -43,6 +43,7 @@ class PhaseMachineConfig:
 
     stale_state_s: float = 0.02
     liftoff_late_s: float = 0.15
+    liftoff_early_s: float = 0.1
     liftoff_force_n: float = 5.0
     flight_timeout_s: float = 0.5
     landing_min_contacts: int = 2
@@ -183,7 +184,9 @@ class PhaseMachine:
         in_phase = t - self.phase_start
         if self.phase == TAKEOFF:
             motion = self.motion
-            if not any(contacts):
+            # Open sensors count as lift-off only near the planned lift-off: earlier in the
+            # stance the plan may unload the feet (the crouch drops the body at nearly 1 g).
+            if not any(contacts) and in_phase >= motion.liftoff_time - cfg.liftoff_early_s:
                 motion.liftoff_at = t
                 return self._switch(FLIGHT, 'all four contact sensors open', t)
             if (in_phase >= motion.liftoff_time
