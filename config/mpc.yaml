@@ -71,3 +71,9 @@ mpc_node:
     osqp_max_iter: 4000
     osqp_polishing: false
     osqp_time_limit_s: 0.05
+
+    # Node: plan on all four contact points once LANDING began (the paper lands on full
+    # contact); solve in STAND too (off: the WBIC balances alone there).
+    full_contact_landing: true
+    active_in_stand: false
+    stale_state_s: 0.02

@@ -12,7 +12,7 @@ planner_node:
     max_joint_acceleration: 150.0    # rad/s^2 per joint (bounds the inertia eq. 14 neglects)
     terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
     acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term
-    time_limit_s: 30.0               # default and maximum IPOPT max_wall_time per solve, s
+    time_limit_s: 120.0              # default and maximum IPOPT max_wall_time per solve, s
     max_iterations: 1000
     tolerance: 1.0e-6                # IPOPT tol and constr_viol_tol
     residual_tolerance: 1.0e-5       # max dynamics / continuity gap of an accepted plan

@@ -19,6 +19,8 @@ usage() { sed -n 2,13p "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "replay.sh: $*" >&2; echo "(see scripts/replay.sh --help)" >&2; exit 2; }
 need_value() { [ $# -ge 2 ] && [ -n "$2" ] && [ "${2#--}" = "$2" ] || die "$1 needs a value"; }
 is_number() { [[ "$1" =~ ^[0-9]+([.][0-9]*)?$|^[.][0-9]+$ ]]; }
+# ROS double parameters refuse integers ("4"): always pass a decimal point.
+as_float() { case "$1" in *.*) echo "$1" ;; *) echo "$1.0" ;; esac; }
 
 bag=""
 declare -a args=()
@@ -27,10 +29,10 @@ while [ $# -gt 0 ]; do
         --rate)
             need_value "$@"; is_number "$2" && [[ ! "$2" =~ ^[0.]+$ ]] \
                 || die "--rate must be a number > 0, not '$2'"
-            args+=(-p "rate:=$2"); shift 2 ;;
+            args+=(-p "rate:=$(as_float "$2")"); shift 2 ;;
         --start)
             need_value "$@"; is_number "$2" || die "--start must be seconds >= 0, not '$2'"
-            args+=(-p "start_offset:=$2"); shift 2 ;;
+            args+=(-p "start_offset:=$(as_float "$2")"); shift 2 ;;
         --topics)
             need_value "$@"
             list=""
@@ -46,7 +48,7 @@ while [ $# -gt 0 ]; do
         --loop) args+=(-p loop:=true); shift ;;
         --clock)
             args+=(-p publish_clock:=true); shift
-            if [ $# -gt 0 ] && is_number "$1"; then args+=(-p "clock_hz:=$1"); shift; fi ;;
+            if [ $# -gt 0 ] && is_number "$1"; then args+=(-p "clock_hz:=$(as_float "$1")"); shift; fi ;;
         --param) need_value "$@"; args+=(-p "$2"); shift 2 ;;
         -h|--help) usage; exit 0 ;;
         -*) die "unknown option '$1'" ;;

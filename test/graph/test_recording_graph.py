@@ -256,17 +256,27 @@ def test_player_clock_from_log_times_replaces_the_bag_clock(all_types_bag, tmp_p
     assert len(probe.received['/battery']) == b.topics['/battery'].message_count
 
 
-def test_recorder_records_only_the_listed_topics(tmp_path):
+def test_recorder_records_only_the_listed_topics_on_sim_time(tmp_path):
     domain = domain_id(1)
     bag = tmp_path / 'bag'
     with process_group() as procs:
-        rec = start_recorder(procs, bag, domain, tmp_path, "topics:=['/clock','/battery']")
+        rec = start_recorder(procs, bag, domain, tmp_path, "topics:=['/clock','/battery']",
+                             'use_sim_time:=true')
         pub = traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', profile='all', rate=100.0,
                       duration=0.5, topics=['/clock', '/battery'])
         assert finish(pub, timeout=45) == 0
         assert finish(rec, signal.SIGTERM) == 0, (tmp_path / 'recorder.log').read_text()
     # /rosout and /parameter_events exist in every graph but are not in the list.
     assert set(Bag(bag).topics) == {'/clock', '/battery'}
+    # Log times on the sim clock (sample_traffic's /clock runs from 1000 s, its header stamps
+    # too): receive time = the last /clock seen, a few ticks around the stamp (0 before the
+    # first /clock).
+    battery = read_bag(bag, topics=['/battery'], decode=False)['/battery']
+    assert len(battery) == 50
+    log, stamp = battery.log_time_s, battery.publish_time_s
+    on_clock = log > 0
+    assert on_clock.sum() >= len(log) - 2
+    assert (abs(log[on_clock] - stamp[on_clock]) <= 0.05).all()
 
 
 def test_recorder_keeps_up_with_three_500_hz_streams(tmp_path):

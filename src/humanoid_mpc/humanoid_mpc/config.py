@@ -16,6 +16,9 @@ NODE_NAME = 'mpc_node'
 ROS_PARAMETERS_KEY = 'ros__parameters'
 INERTIA_DIAGONAL_LEN = 3
 INERTIA_FULL_LEN = 6  # ixx, iyy, izz, ixy, ixz, iyz
+# Parameters of mpc_node itself (same section of the file), not of the MPC.
+NODE_ONLY_PARAMETERS = ('active_in_stand', 'full_contact_landing', 'stale_state_s',
+                        'use_sim_time')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,15 +100,19 @@ class MpcConfig:
         return cls(**values)
 
 
-def load_mpc_config(path, node_name=NODE_NAME):
-    """Read ``node_name: ros__parameters: {...}`` of a ROS parameter file into MpcConfig."""
+def load_mpc_config(path, node_name=NODE_NAME, node_only=NODE_ONLY_PARAMETERS):
+    """Read ``node_name: ros__parameters: {...}`` of a ROS parameter file into MpcConfig.
+
+    node_only: names of the node's own parameters in the same section, skipped here.
+    """
     with Path(path).open(encoding='utf-8') as stream:
         document = yaml.safe_load(stream)
     try:
         parameters = document[node_name][ROS_PARAMETERS_KEY]
     except (KeyError, TypeError):
         raise ValueError(f'{path}: no {node_name}/{ROS_PARAMETERS_KEY} section') from None
-    return MpcConfig.from_parameters(parameters)
+    return MpcConfig.from_parameters({k: v for k, v in parameters.items()
+                                      if k not in node_only})
 
 
 def _require(condition, name, value, expected):

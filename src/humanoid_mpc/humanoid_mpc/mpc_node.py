@@ -26,7 +26,9 @@ from humanoid_mpc.reference import LandingReference
 from humanoid_mpc.rotation import rotation_to_euler_zyx
 from humanoid_msgs.msg import ControlPhase, MpcSolution, RobotState
 
-NODE_DEFAULTS = {'active_in_stand': False, 'stale_state_s': 0.02}
+# full_contact_landing: plan on all four contact points once LANDING began (the paper starts
+# the landing controller on full contact); the sensors' flags then only gate the start.
+NODE_DEFAULTS = {'active_in_stand': False, 'stale_state_s': 0.02, 'full_contact_landing': True}
 
 
 def stamp_seconds(stamp):
@@ -166,17 +168,22 @@ class MpcNode(Node):
                                    throttle_duration_sec=1.0)
             return
         mask = np.array(state.foot_contact, dtype=bool)
+        if self.reference is not None and self.get_parameter('full_contact_landing').value:
+            mask[:] = True
         if self.reference is None:
             if not mask.any():
                 self.get_logger().warn('LANDING with no foot in contact: waiting',
                                        throttle_duration_sec=1.0)
                 return
             self._start_landing(state, x)
+            if self.get_parameter('full_contact_landing').value:
+                mask[:] = True
         period = 1.0 / self.config.rate_hz
         self.next_solve_time = (now if self.next_solve_time is None
                                 else self.next_solve_time) + period
         try:
-            reference = self.reference.trajectory(contacts, self.config.horizon, mask)
+            # The paper's set-point: the CoM over the centre of all four contact points.
+            reference = self.reference.trajectory(contacts, self.config.horizon)
             solution = self.mpc.solve(x, contacts, mask, reference)
         except NoContactError as error:
             self.get_logger().warn(f'no solve: {error}', throttle_duration_sec=1.0)

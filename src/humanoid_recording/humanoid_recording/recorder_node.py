@@ -36,6 +36,7 @@ import rclpy.exceptions
 import rclpy.logging
 import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
@@ -81,8 +82,8 @@ class RecorderNode(Node):
         'flush_period_s': (0.5, 's between chunk flushes (the most a kill -9 loses)'),
         'discovery_period_s': (0.5, 's between polls of the graph for new topics'),
         'queue_depth': (1000, 'history depth of each subscription'),
-        'max_queue_messages': (200000, 'messages waiting for the writer before new ones are '
-                                       'dropped (and counted) to bound memory'),
+        'max_queue_messages': (200000, 'messages waiting for the writer beyond which new ones '
+                                       'are dropped (and counted): bounds memory'),
         'executor': ('events', 'events (rclpy EventsExecutor, fast) or single'),
     }
 
@@ -105,8 +106,10 @@ class RecorderNode(Node):
         self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer',
                                                daemon=True)
         self._writer_thread.start()
-        self._discovery_timer = self.create_timer(self.param('discovery_period_s'),
-                                                  self._on_discovery_timer)
+        # Wall-clock timer: on sim time a ROS-clock timer would wait for /clock to advance.
+        self._discovery_timer = self.create_timer(
+            self.param('discovery_period_s'), self._on_discovery_timer,
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'recording {self._describe_selection()} to {self._writer.bag_dir} '
             f'({self.param("compression")}, flush every {self.param("flush_period_s")} s, '
@@ -174,6 +177,9 @@ class RecorderNode(Node):
             return False
         if topics:
             return topic in topics
+        if topic.endswith('/_service_event'):
+            # As rosbag2: service introspection only when asked for by name.
+            return False
         return self.param('include_hidden_topics') or not _hidden(topic)
 
     def _warn_once(self, key: str, text: str) -> None:
@@ -213,12 +219,17 @@ class RecorderNode(Node):
         type_hash = str(infos[0].topic_type_hash) if infos[0].topic_type_hash else ''
         # The topic is queued before its first message, so the writer knows it in time.
         self._queue.put((None, (topic, type_name, offered, type_hash)))
-        put, clock = self._queue.put, self.get_clock()
+        put, size, clock = self._queue.put, self._queue.qsize, self.get_clock()
+        limit = self.param('max_queue_messages')
 
         def on_message(data: bytes, topic: str = topic) -> None:
             # Hot path: only the receive time and the bytes; the writer thread does the rest.
-            if self._recording:
+            if not self._recording:
+                return
+            if size() < limit:
                 put((topic, clock.now().nanoseconds, data))
+            else:
+                self._dropped += 1  # memory bound: the writer is hopelessly behind
 
         self._recorded[topic] = self.create_subscription(msg_class, topic, on_message,
                                                               qos, raw=True)
@@ -240,7 +251,6 @@ class RecorderNode(Node):
     def _writer_loop(self) -> None:
         """Writer thread: topics and messages from the queue into the bag; periodic flush."""
         period = self.param('flush_period_s')
-        limit = self.param('max_queue_messages')
         next_flush = time.monotonic() + period
         writer = self._writer
         failed = False
@@ -253,7 +263,7 @@ class RecorderNode(Node):
                 break
             if item is not None and not failed:
                 try:
-                    self._write_item(writer, item, limit)
+                    self._write_item(writer, item)
                     if time.monotonic() >= next_flush:
                         writer.flush()
                         next_flush = time.monotonic() + period
@@ -275,7 +285,7 @@ class RecorderNode(Node):
         else:
             writer.abort()
 
-    def _write_item(self, writer: BagWriter, item, limit: int) -> None:
+    def _write_item(self, writer: BagWriter, item) -> None:
         topic, payload = item[0], item[1:]
         if topic is None:
             name, type_name, offered, type_hash = payload[0]
@@ -283,9 +293,6 @@ class RecorderNode(Node):
                 writer.add_topic(name, type_name, offered, type_hash)
             except DefinitionError as exc:
                 self.get_logger().warning(f'{name}: recorded without a schema: {exc}')
-            return
-        if self._queue.qsize() > limit:
-            self._dropped += 1  # memory guard: the writer is hopelessly behind
             return
         writer.write(topic, payload[0], payload[1])
 
@@ -366,7 +373,7 @@ def run_until_finished(node, executor) -> int:
 
     The signals only set a flag (rclpy's own handlers are off, see ``main``), so the context
     is still valid while the node stops and its last log lines reach /rosout. The spin is cut
-    into 0.2 s slices so the flag is seen soon; slices use spin_until_future_complete because
+    into 0.1 s slices so the flag is seen soon; slices use spin_until_future_complete because
     rclpy 7.1's EventsExecutor.spin() does not dispatch anything here.
     """
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -375,7 +382,7 @@ def run_until_finished(node, executor) -> int:
     never = Future()  # never completed: the slices just time out
     try:
         while rclpy.ok(context=node.context) and not node.stopping.is_set():
-            executor.spin_until_future_complete(never, timeout_sec=0.2)
+            executor.spin_until_future_complete(never, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

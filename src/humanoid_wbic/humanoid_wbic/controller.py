@@ -248,7 +248,9 @@ class WbicController:
                         h=dyn.centroidal_inertia @ x[6:9], com=x[3:6], com_vel=x[9:12],
                         com_acc=np.zeros(3), joints=posture, joint_vel=np.zeros(NUM_JOINTS))
             step = min(int(max(age, 0.0) / mpc.dt), mpc.contact_force.shape[0] - 1)
-            active = tuple(i for i in contacts if mpc.contact_mask[i])
+            # The MPC's contact set (the paper lands on full contact: all four points), not
+            # the sensors: a heel that rebounds for a few ms must still be held flat.
+            active = tuple(i for i in range(NUM_CONTACTS) if mpc.contact_mask[i])
             # The step of the latest solution we are in now: its first step while the
             # solution is younger than one MPC dt (always, at 10 Hz with dt = 0.1 s).
             f_ref = mpc.contact_force[step][list(active)]
