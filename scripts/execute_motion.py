@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 
 from humanoid_description import graph
 from humanoid_msgs.action import ExecuteMotion
+from humanoid_msgs.srv import PlanMotion
 
 
 def parse_param(text):
@@ -51,6 +52,14 @@ def main():
         if not client.wait_for_server(timeout_sec=120.0):
             outcome['message'] = 'no /execute_motion server within 120 s'
             return finish(outcome, args.result, 2)
+        # The phase manager asks the planner: wait until the whole graph is discovered.
+        planner = node.create_client(PlanMotion, graph.PLAN_MOTION_SERVICE)
+        if not planner.wait_for_service(timeout_sec=120.0):
+            outcome['message'] = f'no {graph.PLAN_MOTION_SERVICE} service within 120 s'
+            return finish(outcome, args.result, 2)
+        deadline = time.monotonic() + 60.0
+        while sim_time[0] <= 0.0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
         goal = ExecuteMotion.Goal(motion=args.motion, mode=args.mode,
                                   parameter_names=[n for n, _ in args.param],
                                   parameter_values=[v for _, v in args.param])

@@ -4,6 +4,7 @@
 #
 # usage: scripts/run_motion.sh MOTION [--out DIR] [--mode aakd|kd] [--seed N] [--perturb]
 #                              [--no-report] [--node-param NODE:NAME:=VALUE]...
+#                              [--without NODE]   (e.g. --without mpc: a deliberately bad run)
 #                              [--NAME VALUE]...        (motion parameters, e.g. --distance 0.5)
 #   MOTION: backflip frontflip spin180 forward_jump lateral_jump platform_backflip table_jump
 #   motion parameters and ranges: config/motions.yaml (forward_jump --distance 0.2..0.6,
@@ -23,6 +24,7 @@ perturb=0
 report=1
 declare -a goal_params=()
 declare -a node_params=()
+nodes="sim,planner,mpc,wbic,phase_manager,recorder"
 while [ $# -gt 0 ]; do
     case "$1" in
         --out) out="$2"; shift 2 ;;
@@ -31,6 +33,10 @@ while [ $# -gt 0 ]; do
         --perturb) perturb=1; shift ;;
         --no-report) report=0; shift ;;
         --node-param) node_params+=("$2"); shift 2 ;;
+        --without) [ "$2" != recorder ] && [ "$2" != sim ] || {
+                       echo "run_motion.sh: cannot run without $2" >&2; exit 2; }
+                   nodes="$(echo "$nodes" | tr ',' '\n' | grep -vx "$2" | paste -sd, -)"
+                   shift 2 ;;
         --*=*) name="${1%%=*}"; goal_params+=("${name#--}=${1#*=}"); shift ;;
         --*) [ $# -ge 2 ] || { echo "run_motion.sh: $1 needs a value" >&2; exit 2; }
              goal_params+=("${1#--}=$2"); shift 2 ;;
@@ -82,7 +88,7 @@ if [ -e "$out/bag" ]; then
 fi
 mkdir -p "$out"
 
-declare -a start_args=(--run-dir "$out" --param "sim:scene:=$scene"
+declare -a start_args=(--run-dir "$out" --nodes "$nodes" --param "sim:scene:=$scene"
                        --param "sim:scene_height:=$scene_height" --param "sim:seed:=$seed"
                        --param "phase_manager:surface_height:=0.0")
 [ "$perturb" = 1 ] && start_args+=(--param "sim:perturb:=true"

@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, read_bag
+from humanoid_recording.sample_traffic import PROFILES
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 PARAMS = os.path.join(ROOT, 'config', 'recording.yaml')
@@ -87,12 +88,27 @@ def start_recorder(procs, bag, domain, tmp_path, *params, log_name='recorder.log
 
 
 def traffic(procs, domain, tmp_path, out, profile='stream', rate=500.0, duration=3.0,
-            log_name='traffic.log', topics=None):
+            log_name='traffic.log', topics=None, recorder_log='recorder.log'):
+    """Start sample_traffic; it publishes once the recorder logged every topic subscribed."""
+    names = topics or list(PROFILES[profile])
+    start_file = tmp_path / (log_name + '.go')
     extra = ['--topics', ','.join(topics)] if topics else []
-    return spawn(procs, 'humanoid_recording.sample_traffic',
-                 ['--profile', profile, '--rate', str(rate), '--duration', str(duration),
-                  '--depth', '1000', '--wait-subscribers', '1', '--wait-timeout', '20',
-                  '--out', str(out), *extra], domain, tmp_path, log_name)
+    p = spawn(procs, 'humanoid_recording.sample_traffic',
+              ['--profile', profile, '--rate', str(rate), '--duration', str(duration),
+               '--depth', '1000', '--wait-subscribers', '1', '--wait-timeout', '30',
+               '--out', str(out), '--start-file', str(start_file), *extra],
+              domain, tmp_path, log_name)
+    # The recorder logs "recording <topic> [type]" when it subscribes: only then go (a
+    # subscriber count alone may include a stale participant on this domain id).
+    end = time.monotonic() + 30
+    log = tmp_path / recorder_log
+    while time.monotonic() < end:
+        text = log.read_text() if log.exists() else ''
+        if all(f'recording {t} [' in text for t in names):
+            break
+        time.sleep(0.05)
+    start_file.touch()
+    return p
 
 
 def finish(p, sig=None, timeout=20.0):

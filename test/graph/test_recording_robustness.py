@@ -7,6 +7,7 @@ not allowed.
 import contextlib
 import hashlib
 import os
+import random
 import signal
 import subprocess
 import time
@@ -46,7 +47,7 @@ def test_kill_9_at_500_hz_leaves_a_readable_bag_missing_at_most_the_last_second(
         rec = g.start_recorder(procs, bag, domain, tmp_path)
         pub = g.traffic(procs, domain, tmp_path, tmp_path / 'pub.pkl', duration=3.5)
         # Kill once the bag holds about a second of the streams (metadata is rewritten at
-        # every flush), while the publisher keeps going.
+        # every flush), at a random phase of the flush cycle, while the publisher goes on.
         end = time.monotonic() + 30
         while time.monotonic() < end:
             with contextlib.suppress(OSError, yaml.YAMLError, TypeError, KeyError):
@@ -54,7 +55,7 @@ def test_kill_9_at_500_hz_leaves_a_readable_bag_missing_at_most_the_last_second(
                 if meta['rosbag2_bagfile_information']['message_count'] > 1500:
                     break
             time.sleep(0.05)
-        time.sleep(0.5)
+        time.sleep(random.uniform(0.3, 0.8))
         os.killpg(rec.pid, signal.SIGKILL)
         killed_at = time.time()
         assert g.finish(pub, timeout=45) == 0, (tmp_path / 'traffic.log').read_text()

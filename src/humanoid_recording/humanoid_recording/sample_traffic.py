@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import pickle
 import signal
 import sys
@@ -224,7 +225,7 @@ PROFILES = {'stream': STREAM, 'all': {**STREAM, **OTHERS}}
 
 def run(profile: str, rate: float, duration: float, depth: int, wait_subscribers: int,
         wait_timeout: float, out: str | None, linger: float,
-        only: list[str] | None = None) -> int:
+        only: list[str] | None = None, start_file: str | None = None) -> int:
     """Publish the profile's topics (or ``only`` those) at ``rate`` for ``duration`` s;
     returns the exit status."""
     topics = {k: v for k, v in PROFILES[profile].items() if not only or k in only}
@@ -243,6 +244,10 @@ def run(profile: str, rate: float, duration: float, depth: int, wait_subscribers
             p.get_subscription_count() >= wait_subscribers for p in pubs.values()):
         time.sleep(0.02)
     matched = all(p.get_subscription_count() >= wait_subscribers for p in pubs.values())
+    # A test may hold the start until it has seen its own recorder subscribe (a subscriber
+    # count can include stale participants of killed processes).
+    while start_file and not os.path.exists(start_file) and time.monotonic() < end:
+        time.sleep(0.02)
     period = 1.0 / rate
     start = time.monotonic()
     ticks = int(round(duration * rate))
@@ -287,10 +292,11 @@ def main(argv: list[str] | None = None) -> int:
                         help='s to stay after the last message')
     parser.add_argument('--out', help='pickle of the published bytes and wall times')
     parser.add_argument('--topics', help='comma-separated subset of the profile')
+    parser.add_argument('--start-file', help='after the subscribers, wait for this file')
     a = parser.parse_args(argv)
     only = [t for t in (a.topics or '').split(',') if t]
     return run(a.profile, a.rate, a.duration, a.depth, a.wait_subscribers, a.wait_timeout,
-               a.out, a.linger, only)
+               a.out, a.linger, only, a.start_file)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,58 @@
+"""End to end: scripts/run_motion.sh runs the whole graph, and scripts/evaluate.py judges the run
+from its bag alone. Each working motion stays here so it keeps working.
+
+Sized for CI (2 cores, 90 min): each run plans (AAKD) and simulates a few seconds in lock-step.
+"""
+import json
+import os
+import subprocess
+
+import pytest
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]
+
+# Motions that succeed end to end today (see the README's status table); the others are
+# planned but do not yet land and stand, and are not claimed here.
+WORKING_MOTIONS = ['vertical_jump']
+
+
+def run_motion(motion, out, *extra, timeout=1500):
+    return subprocess.run([RUN_MOTION, motion, '--out', str(out), '--no-report', *extra],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize('motion', WORKING_MOTIONS)
+def test_motion_succeeds_through_run_motion(motion, tmp_path):
+    result = run_motion(motion, tmp_path / motion)
+    report_path = tmp_path / motion / 'report.json'
+    assert report_path.exists(), result.stdout + result.stderr
+    report = json.loads(report_path.read_text())
+    assert result.returncode == 0, (result.stdout, report['failed_checks'])
+    assert report['success']
+    assert (tmp_path / motion / 'bag' / 'metadata.yaml').exists()
+    assert report['touchdown_time_s'] is not None
+    assert report['max_tilt_after_touchdown_rad'] < 0.6
+    assert report['min_bus_voltage_v'] >= 30.0
+
+
+def test_evaluation_fails_a_run_without_the_landing_controller(tmp_path):
+    # No MPC: in LANDING the WBIC has no force plan and damps after its grace period, so the
+    # robot does not stand. The bag must say so.
+    result = run_motion('vertical_jump', tmp_path / 'bad', '--without', 'mpc')
+    report = json.loads((tmp_path / 'bad' / 'report.json').read_text())
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert not report['success']
+    assert report['failed_checks'], report
+
+
+def test_bad_requests_fail_fast_without_starting_the_graph(tmp_path):
+    result = run_motion('moonwalk', tmp_path / 'a', timeout=300)
+    assert result.returncode == 2
+    assert 'unknown motion' in result.stderr
+    result = run_motion('forward_jump', tmp_path / 'b', '--distance', '3.0', timeout=300)
+    assert result.returncode == 2
+    assert 'outside its range' in result.stderr
+    assert not (tmp_path / 'b' / 'bag').exists()
