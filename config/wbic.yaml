@@ -36,6 +36,11 @@ wbic_node:
       joint_kp: [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0,
                  40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0]
       joint_kd: [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8, 1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8]
+      # The legs follow the plan's flight joint trajectory (to its landing posture), with the
+      # torso's attitude error taken out at the hips so the feet land where the plan puts
+      # them in the world (rad, largest correction): a 0.1 rad pitch error at take-off would
+      # otherwise put the feet 5 cm off the CoM at touchdown.
+      attitude_correction_limit: 0.5
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

@@ -257,7 +257,8 @@ def test_player_clock_from_log_times_replaces_the_bag_clock(all_types_bag, tmp_p
     try:
         with process_group() as procs:
             player = play(procs, bag, domain, tmp_path, 'publish_clock:=true',
-                          'clock_hz:=50.0', "topics:=['/clock','/battery']")
+                          'clock_hz:=50.0', "topics:=['/clock','/battery']",
+                          'start_offset:=0.5')
             probe.spin_while(lambda: player.poll() is None, timeout=30)
             probe.spin_while(lambda: True, timeout=0.3)
             assert finish(player, timeout=5) == 0, (tmp_path / 'player.log').read_text()
@@ -266,10 +267,30 @@ def test_player_clock_from_log_times_replaces_the_bag_clock(all_types_bag, tmp_p
     clocks = [deserialize_message(d, Clock).clock for d in probe.received['/clock']]
     ns = [c.sec * 10**9 + c.nanosec for c in clocks]
     # From the log times (system time here), not the recorded sim clock (1000 s): the bag's
-    # /clock topic is not played.
-    assert len(ns) >= 0.8 * 50 * (last - first) * 1e-9 and ns == sorted(ns)
-    assert first - 50_000_000 <= ns[0] and ns[-1] <= last + 50_000_000
-    assert len(probe.received['/battery']) == b.topics['/battery'].message_count
+    # /clock topic is not played. The first 0.5 s of the bag are skipped.
+    start = first + 500_000_000
+    assert len(ns) >= 0.8 * 50 * (last - start) * 1e-9 and ns == sorted(ns)
+    assert start - 1_000_000 <= ns[0] and ns[-1] <= last + 50_000_000
+    battery = read_bag(bag, topics=['/battery'], decode=False)['/battery']
+    assert probe.received['/battery'] == [d for t, d in zip(battery.log_time_ns, battery.raw)
+                                          if t >= start]
+
+
+def test_player_loops_until_stopped(all_types_bag, tmp_path):
+    bag, _, domain = all_types_bag
+    raw = read_bag(bag, topics=['/battery'], decode=False)['/battery'].raw
+    probe = RawProbe(domain, {'/battery': 'sensor_msgs/msg/BatteryState'})
+    try:
+        with process_group() as procs:
+            player = play(procs, bag, domain, tmp_path, 'loop:=true', 'rate:=4.0',
+                          "topics:=['/battery']")
+            probe.spin_while(lambda: len(probe.received['/battery']) < 2 * len(raw) + 5,
+                             timeout=30)
+            assert player.poll() is None  # still looping
+            assert finish(player, signal.SIGINT, timeout=10) == 0
+    finally:
+        probe.close()
+    assert probe.received['/battery'][:2 * len(raw)] == raw + raw
 
 
 def test_recorder_records_only_the_listed_topics_on_sim_time(tmp_path):

@@ -1,10 +1,12 @@
 """The per-phase controller (ROS-free): commands per phase and every safety case -> damping."""
+import dataclasses
 import os
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from humanoid_description.joints import JOINT_NAMES
 from humanoid_description.model import load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
 from humanoid_wbic import phase_machine as pm
@@ -71,7 +73,7 @@ def test_stand_tracks_with_finite_torques_inside_limits(controller, model):
     assert abs(forces[:, 2].sum() - controller.dyn.mass * 9.81) < 5.0   # holds the weight
 
 
-def test_takeoff_follows_plan_and_flight_holds_posture(controller, model):
+def test_takeoff_follows_plan_and_flight_follows_the_plan_joints(controller, model):
     state = stand_state(model)
     controller.set_plan(static_plan(controller, state))
     controller.set_phase(pm.TAKEOFF, 0.9, 'forward_jump')
@@ -80,9 +82,16 @@ def test_takeoff_follows_plan_and_flight_holds_posture(controller, model):
     controller.set_phase(pm.FLIGHT, 1.0, 'forward_jump')
     command = controller.compute(state, 1.0)
     assert command.mode == MODE_TRACK and np.all(command.tau_ff == 0.0)
-    assert np.allclose(command.q_des, np.clip(pose_joint_positions('crouch'),
-                                              model.lowerPositionLimit[7:],
-                                              model.upperPositionLimit[7:]))
+    # The plan's joints at the re-based plan time (past its end: its last knot), torso on plan.
+    plan_joints = np.clip(state.joint_position, model.lowerPositionLimit[7:],
+                          model.upperPositionLimit[7:])
+    assert np.allclose(command.q_des, plan_joints)
+    # A torso pitched 0.1 rad nose-down: the hips take it out so the legs stay put in the world.
+    pitched = dataclasses.replace(state, base_quat=np.array([0.0, np.sin(0.05), 0.0,
+                                                             np.cos(0.05)]))
+    command = controller.compute(pitched, 1.0)
+    hips = [JOINT_NAMES.index('left_hip_pitch'), JOINT_NAMES.index('right_hip_pitch')]
+    assert np.allclose(command.q_des[hips], plan_joints[hips] - 0.1, atol=1e-6)
 
 
 def test_landing_tracks_mpc_forces(controller, model):

@@ -180,6 +180,8 @@ class Bag:
         """The messages (serialized), in log-time order (ties: file order), optionally only
         some topics and from ``start_ns`` on."""
         wanted = set(topics) if topics is not None else None
+        if wanted is not None and not wanted:
+            return
         for raw, schema, channel in self._iter_raw(wanted, start_ns, log_time_order):
             yield BagMessage(channel.topic, schema.name if schema else
                              self._type_of(channel.topic), raw.log_time, raw.publish_time,
@@ -190,6 +192,8 @@ class Bag:
         factory = Ros2DecoderFactory()
         decoders: dict[int, Any] = {}
         wanted = set(topics) if topics is not None else None
+        if wanted is not None and not wanted:
+            return
         for raw, schema, channel in self._iter_raw(wanted, None, True):
             decoder = decoders.get(channel.id)
             if decoder is None:

@@ -35,7 +35,6 @@ from rosgraph_msgs.msg import Clock
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, BagError
 from humanoid_recording.playback import PlaybackClock
-from humanoid_recording.recorder_node import _str_list, run_until_finished
 
 NODE_NAME = 'player_node'
 CLOCK_TOPIC = '/clock'
@@ -93,7 +92,7 @@ class PlayerNode(Node):
     def param(self, name: str):
         """The value of a parameter (string lists normalised)."""
         value = self.get_parameter(name).value
-        return _str_list(value) if name == 'topics' else value
+        return ros_types.str_list(value) if name == 'topics' else value
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Check values; a new ``rate`` takes effect at once."""
@@ -112,7 +111,7 @@ class PlayerNode(Node):
                                                 and v > 0):
                 return SetParametersResult(successful=False,
                                            reason='queue_depth must be an integer > 0')
-            if p.name == 'topics' and _str_list(v) is None:
+            if p.name == 'topics' and ros_types.str_list(v) is None:
                 return SetParametersResult(successful=False,
                                            reason='topics must be a list of topic names')
             if p.name in ('loop', 'publish_clock', 'exit_when_done') and not isinstance(v, bool):
@@ -160,7 +159,7 @@ class PlayerNode(Node):
     # -- playback (its own thread; rclpy publishers are thread-safe) ----------------------
 
     def _playback_loop(self) -> None:
-        """Wait for discovery, then play once or in a loop; set ``finished`` when done."""
+        """Wait for discovery, then play once or in a loop; then ``finish()`` the node."""
         try:
             if self._stop.wait(self.param('start_delay_s')):
                 return
@@ -259,7 +258,7 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 2
     from rclpy.experimental import EventsExecutor
-    code = run_until_finished(node, EventsExecutor())
+    code = ros_types.run_until_finished(node, EventsExecutor())
     node.destroy_node()
     return code
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -37,9 +36,8 @@ import rclpy.logging
 import rclpy.signals
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.task import Future
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_writer import (COMPRESSIONS, BagWriteError, BagWriter,
@@ -48,17 +46,6 @@ from humanoid_recording.message_definitions import DefinitionError
 
 NODE_NAME = 'recorder_node'
 _STOP = object()  # queue sentinel: everything before it is written, then the bag is closed
-
-
-def _str_list(value) -> list[str] | None:
-    """A string-list parameter value ([] and unset are the empty list); None if invalid."""
-    if value is None:
-        return []
-    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
-        return [v for v in value if v]
-    if isinstance(value, (list, tuple, bytes)) and len(value) == 0:
-        return []
-    return None
 
 
 def _hidden(topic: str) -> bool:
@@ -119,15 +106,17 @@ class RecorderNode(Node):
     # -- parameters -----------------------------------------------------------------------
 
     def param(self, name: str):
-        """The value of a parameter (string lists normalised)."""
+        """The value of a parameter (topic lists normalised to absolute names)."""
         value = self.get_parameter(name).value
-        return _str_list(value) if name in ('topics', 'exclude_topics') else value
+        if name in ('topics', 'exclude_topics'):
+            return [t if t.startswith('/') else '/' + t for t in ros_types.str_list(value)]
+        return value
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Check every parameter value (they are read-only after start)."""
         for p in parameters:
             v = p.value
-            if p.name in ('topics', 'exclude_topics') and _str_list(v) is None:
+            if p.name in ('topics', 'exclude_topics') and ros_types.str_list(v) is None:
                 return SetParametersResult(successful=False,
                                            reason=f'{p.name} must be a list of topic names')
             if p.name == 'output' and not isinstance(v, str):
@@ -249,41 +238,37 @@ class RecorderNode(Node):
                                 'messages are not recorded')
 
     def _writer_loop(self) -> None:
-        """Writer thread: topics and messages from the queue into the bag; periodic flush."""
+        """Writer thread: write until stopped and close the bag; on an error, fail once."""
+        stopped = False
+        try:
+            self._write_until_stopped()
+            stopped = True
+            self._writer.close()
+            return
+        except BagWriteError as exc:
+            self._fail(exc)
+        except Exception as exc:  # noqa: BLE001 - a bug must not end the recording silently
+            self._fail(BagWriteError(f'internal error of the bag writer: {exc!r}'))
+        self._writer.abort()
+        while not stopped and self._queue.get() is not _STOP:
+            pass  # drop what is still queued until stop() asks the thread to end
+
+    def _write_until_stopped(self) -> None:
+        """Queue items into the bag until the stop sentinel; flush every flush_period_s."""
         period = self.param('flush_period_s')
         next_flush = time.monotonic() + period
-        writer = self._writer
-        failed = False
         while True:
             try:
                 item = self._queue.get(timeout=max(0.0, next_flush - time.monotonic()))
             except queue.Empty:
                 item = None
             if item is _STOP:
-                break
-            if item is not None and not failed:
-                try:
-                    self._write_item(writer, item)
-                    if time.monotonic() >= next_flush:
-                        writer.flush()
-                        next_flush = time.monotonic() + period
-                except BagWriteError as exc:
-                    failed = True
-                    self._fail(exc)
-            elif item is None and not failed:
-                try:
-                    writer.flush()
-                except BagWriteError as exc:
-                    failed = True
-                    self._fail(exc)
+                return
+            if item is not None:
+                self._write_item(self._writer, item)
+            if item is None or time.monotonic() >= next_flush:
+                self._writer.flush()
                 next_flush = time.monotonic() + period
-        if not failed:
-            try:
-                writer.close()
-            except BagWriteError as exc:
-                self._fail(exc)
-        else:
-            writer.abort()
 
     def _write_item(self, writer: BagWriter, item) -> None:
         topic, payload = item[0], item[1:]
@@ -363,33 +348,10 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 2
     executor = _make_executor(node.param('executor'))
-    code = run_until_finished(node, executor)
+    code = ros_types.run_until_finished(node, executor)
     node.destroy_node()
     return code
 
-
-def run_until_finished(node, executor) -> int:
-    """Spin ``node`` until SIGINT/SIGTERM or ``node.finish()``, then ``node.stop()``.
-
-    The signals only set a flag (rclpy's own handlers are off, see ``main``), so the context
-    is still valid while the node stops and its last log lines reach /rosout. The spin is cut
-    into 0.1 s slices so the flag is seen soon; slices use spin_until_future_complete because
-    rclpy 7.1's EventsExecutor.spin() does not dispatch anything here.
-    """
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: node.finish())
-    executor.add_node(node)
-    never = Future()  # never completed: the slices just time out
-    try:
-        while rclpy.ok(context=node.context) and not node.stopping.is_set():
-            executor.spin_until_future_complete(never, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        code = node.stop()
-        executor.remove_node(node)
-        rclpy.try_shutdown()
-    return code
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,4 @@
-"""The small ROS-side helpers the recorder and the player share: message classes and QoS.
+"""The ROS-side helpers the recorder and the player share: message classes, QoS, main loop.
 
 No rosidl_runtime_py here (it is not on PyPI): message classes are imported by name, and QoS
 profiles are converted to and from the dicts rosbag2 stores in ``offered_qos_profiles``.
@@ -7,11 +7,16 @@ profiles are converted to and from the dicts rosbag2 stores in ``offered_qos_pro
 from __future__ import annotations
 
 import importlib
+import signal
 from typing import Any
 
+import rclpy
+
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
+from rclpy.task import Future
 
 from humanoid_recording.bag_writer import DURATION_INFINITE_NS, duration_to_dict
 from humanoid_recording.message_definitions import split_type_name
@@ -153,3 +158,38 @@ def offer_qos_for_recorded(profiles: list[dict[str, Any]], depth: int) -> QoSPro
         if value is not None:
             setattr(qos, key, value)
     return qos
+
+
+def str_list(value) -> list[str] | None:
+    """A string-list parameter value ([] and unset are the empty list); None if invalid."""
+    if value is None:
+        return []
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return [v for v in value if v]
+    if isinstance(value, (list, tuple, bytes)) and len(value) == 0:
+        return []
+    return None
+
+
+def run_until_finished(node, executor) -> int:
+    """Spin ``node`` until SIGINT/SIGTERM or ``node.finish()``, then ``node.stop()``.
+
+    The signals only set a flag (the nodes' main() turns rclpy's handlers off), so the context
+    is still valid while the node stops and its last log lines reach /rosout. The spin is cut
+    into 0.1 s slices so the flag is seen soon; slices use spin_until_future_complete because
+    rclpy 7.1's EventsExecutor.spin() does not dispatch anything here.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: node.finish())
+    executor.add_node(node)
+    never = Future()  # never completed: the slices just time out
+    try:
+        while rclpy.ok(context=node.context) and not node.stopping.is_set():
+            executor.spin_until_future_complete(never, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = node.stop()
+        executor.remove_node(node)
+        rclpy.try_shutdown()
+    return code

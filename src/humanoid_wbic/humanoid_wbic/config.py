@@ -48,6 +48,7 @@ DEFAULTS = {
     'damping_kd': [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0] * 2,
     'flight.joint_kp': [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0] * 2,
     'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
+    'flight.attitude_correction_limit': 0.5,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
     'stand.com_offset_x': 0.0,
@@ -88,6 +89,7 @@ class ControllerConfig:
     damping_kd: np.ndarray
     flight_kp: np.ndarray
     flight_kd: np.ndarray
+    flight_attitude_correction_limit: float
     stand_com_height: float
     stand_com_height_rate: float
     stand_com_offset_x: float
@@ -154,6 +156,7 @@ def controller_config(params):
         damping_kd=_vector(merged, 'damping_kd', NUM_JOINTS),
         flight_kp=_vector(merged, 'flight.joint_kp', NUM_JOINTS),
         flight_kd=_vector(merged, 'flight.joint_kd', NUM_JOINTS),
+        flight_attitude_correction_limit=_scalar(merged, 'flight.attitude_correction_limit'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
         stand_com_offset_x=float(merged['stand.com_offset_x']))

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS
+from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS, SIDES, joint_index
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
-from humanoid_wbic.references import euler_zyx_to_matrix
+from humanoid_wbic.references import euler_zyx_to_matrix, quat_xyzw_to_matrix
 from humanoid_wbic.robot_dynamics import RobotDynamics, state_from_world_twist
 from humanoid_wbic.task_body_orientation import BodyOrientationTask
 from humanoid_wbic.task_centroidal import CentroidalMomentumTask
@@ -81,6 +81,10 @@ class WbicController:
         self.lower = model.lowerPositionLimit[7:].copy()
         self.upper = model.upperPositionLimit[7:].copy()
         self.stand_joints = pose_joint_positions('stand')
+        self._hip_pitch = [joint_index(f'{side}_hip_pitch') for side in SIDES]
+        self._hip_abad = [joint_index(f'{side}_hip_abad') for side in SIDES]
+        # The right ab/ad axis is the left's negated (the URDF mirrors it).
+        self._abad_sign = np.array([1.0, -1.0])
         self._nominal_com_height = self._stand_com_height(model)
         self.plan = None
         self.mpc = None
@@ -160,7 +164,7 @@ class WbicController:
         if phase in (pm.FALLEN, pm.DAMPING):
             return self.damping(f'phase {pm.PHASE_NAMES[phase]}', state)
         if phase == pm.FLIGHT:
-            return self._flight(state)
+            return self._flight(state, q, now)
         self.dyn.update(q, v)
         contacts = tuple(i for i in range(NUM_CONTACTS) if state.foot_contact[i])
         if phase == pm.STAND:
@@ -169,14 +173,34 @@ class WbicController:
             return self._takeoff(state, contacts, now)
         return self._landing(state, contacts, now)
 
-    def _flight(self, state):
+    def _flight(self, state, q, now):
+        """Joint PD along the plan's flight joint trajectory, ending in its landing posture.
+
+        The plan's time is re-based on the actual lift-off (the start of this phase), so the
+        legs reach the landing posture at the planned time after lift-off. The legs are kept
+        where the plan puts them relative to the WORLD, not the torso: a body attitude error
+        of e (rad, body axes) is taken out at the hips (hip pitch by -e_y, hip ab/ad by -e_x),
+        so a take-off that leaves the torso pitched does not land the feet off the CoM.
+        """
         cfg = self.config
-        target = (self.plan.flight_joint_position if self.plan is not None
-                  else self.stand_joints)
         zeros = np.zeros(NUM_JOINTS)
-        return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), zeros,
-                       zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
-                       'wbic/FLIGHT')
+        if self.plan is None:
+            return Command(MODE_TRACK, np.clip(self.stand_joints, self.lower, self.upper),
+                           zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
+                           'wbic/FLIGHT (no plan: stand posture)')
+        plan_time = self.plan.liftoff_time + (now - self.phase_start)
+        sample = self.plan.sample(plan_time)
+        target = sample.joint_position.copy()
+        velocity = sample.joint_velocity.copy()
+        rotation = quat_xyzw_to_matrix(np.asarray(q[3:7], dtype=float))
+        error = pin.log3(sample.rotation.T @ rotation)
+        limit = cfg.flight_attitude_correction_limit
+        pitch_error = float(np.clip(error[1], -limit, limit))
+        roll_error = float(np.clip(error[0], -limit, limit))
+        target[self._hip_pitch] -= pitch_error
+        target[self._hip_abad] -= roll_error * self._abad_sign
+        return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, zeros,
+                       cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
     def _entry(self, contacts):
         if self._phase_entry is None:

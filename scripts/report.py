@@ -1,0 +1,62 @@
+#!/usr/bin/env python3
+"""See a run: plots, pictures and a video of a motion run from its bag alone.
+
+usage: scripts/report.py DIR [--bag BAG] [--out OUT] [--no-video] [--frame-size WxH]
+                         [--video-size WxH] [--fps N]
+Reads DIR/bag/ (or BAG), writes DIR/report/ (or OUT): index.html, torque.png,
+tracking_joints.png, tracking_centroidal.png, timeline.png, keyframes.png, landing.png, run.mp4;
+shows DIR/report.json (scripts/evaluate.py) when present. Missing topics: the plots that can be
+made are, one line on stderr names the rest. Exit 0; 2 when the bag is not a bag.
+"""
+import argparse
+import os
+import sys
+
+from humanoid_recording.bag_reader import BagError
+from humanoid_recording.run_report import write_report
+
+
+def size(text):
+    """'WxH' -> (W, H)."""
+    try:
+        width, height = (int(v) for v in text.lower().split('x'))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not WIDTHxHEIGHT') from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise argparse.ArgumentTypeError(f'{text!r}: sizes must be 16..4096 pixels')
+    return width, height
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('run_dir', help='run folder holding bag/ (and report.json)')
+    parser.add_argument('--bag', help='bag folder or .mcap file (default DIR/bag)')
+    parser.add_argument('--out', help='output folder (default DIR/report)')
+    parser.add_argument('--no-video', action='store_true', help='skip run.mp4 (faster)')
+    parser.add_argument('--frame-size', type=size, default=(320, 400),
+                        help='one keyframe render, WxH (default 320x400)')
+    parser.add_argument('--video-size', type=size, default=(480, 360),
+                        help='video frames, WxH (default 480x360)')
+    parser.add_argument('--fps', type=float, default=30.0, help='video frame rate (default 30)')
+    args = parser.parse_args(argv)
+    bag = args.bag or os.path.join(args.run_dir, 'bag')
+    out = args.out or os.path.join(args.run_dir, 'report')
+    if not 1.0 <= args.fps <= 120.0:
+        parser.error('--fps must be in 1..120')
+    try:
+        report = write_report(bag, out, report_json=os.path.join(args.run_dir, 'report.json'),
+                              frame_size=args.frame_size, video_size=args.video_size,
+                              fps=args.fps, video=not args.no_video)
+    except BagError as error:
+        print(f'report: {error}', file=sys.stderr)
+        return 2
+    line = report.missing_line()
+    if line:
+        print(line, file=sys.stderr)
+    made = [n for n in report.files if n != 'index.html']
+    print(f'report: {os.path.join(out, "index.html")} ({len(made)} files: {", ".join(made)})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
