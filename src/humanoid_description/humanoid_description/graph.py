@@ -62,7 +62,6 @@ def spin_node(node, executor_kind='single'):
     cheaper per message, but with the Jazzy 7.1.6 wheel its timers never fired here and the
     process ignored SIGTERM, so no node uses it (kept selectable for later wheels).
     """
-    import rclpy
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     if executor_kind == 'events':
         from rclpy.experimental import EventsExecutor
