@@ -32,7 +32,9 @@ dt: 0.025
 terminal:
   rotation_tolerance: 0.05        # rad, main angle at touchdown: target +- this
   secondary_angle_tolerance: 0.15  # rad, the two other angles at touchdown
-  feet_under_com: 0.06            # m, |mean contact xy - CoM xy| at touchdown
+  # m, |mean contact xy - CoM xy| at touchdown: the landing controller cannot recover a CoM
+  # outside the feet, and a 0.06 m box let the plans land the CoM over the toes.
+  feet_under_com: 0.02
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
 
 motions:

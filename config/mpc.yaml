@@ -36,12 +36,13 @@ mpc_node:
     #     the leg's stroke rather than fought with a force spike.
     #   omega 1 -> 1 rad/s and p_dot 1 -> 1 m/s: light damping terms.
     #   R 1e-5 per N^2 -> 316 N, about f_z_max.
-    # Orientation is weighted over position because the WBIC's first task is the body
-    # orientation the MPC plans. The CoM-first set [400, 400, 200, 2500, 2500, 1000, 1, 1, 1, 4,
-    # 4, 4] settles exactly the same closed-loop cases (test_mpc.py) with a shallower crouch
-    # (CoM 0.39 m instead of 0.35 m at 4 m/s) and larger orientation excursions. Larger R
-    # (1e-3, 3e-3) settles fewer of the hard cases; 1e-4 the same.
-    q_diag: [2000.0, 2000.0, 400.0, 1000.0, 1000.0, 300.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    # CoM first: in the full graph the orientation-first set [2000, 2000, 400, 1000, 1000, 300,
+    # 1, ...] traded the CoM for the torso's pitch after a landing with the CoM near the toes
+    # (it pushed the feet forward to pitch the torso up, and the robot fell over the toes).
+    # This CoM-first set settles exactly the same closed-loop cases (test_mpc.py) with a
+    # shallower crouch (CoM 0.39 m instead of 0.35 m at 4 m/s) and larger orientation
+    # excursions. Larger R (1e-3, 3e-3) settles fewer of the hard cases; 1e-4 the same.
+    q_diag: [400.0, 400.0, 200.0, 2500.0, 2500.0, 1000.0, 1.0, 1.0, 1.0, 4.0, 4.0, 4.0]
     r_weight: 1.0e-5
 
     # Reference: CoM 0.05 m above its touchdown height, |pitch| clipped to 0.8 rad.

@@ -53,6 +53,8 @@ def main(argv=None):
     line = report.missing_line()
     if line:
         print(line, file=sys.stderr)
+    for note in report.notes:
+        print(f'report: note: {note}')
     made = [n for n in report.files if n != 'index.html']
     print(f'report: {os.path.join(out, "index.html")} ({len(made)} files: {", ".join(made)})')
     return 0

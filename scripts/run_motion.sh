@@ -24,7 +24,7 @@ perturb=0
 report=1
 declare -a goal_params=()
 declare -a node_params=()
-nodes="sim,planner,mpc,wbic,phase_manager,recorder"
+nodes="recorder,sim,planner,mpc,wbic,phase_manager"
 while [ $# -gt 0 ]; do
     case "$1" in
         --out) out="$2"; shift 2 ;;

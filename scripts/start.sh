@@ -4,7 +4,7 @@
 #
 # usage: scripts/start.sh [--run-dir DIR] [--nodes sim,wbic,...] [--domain-id N]
 #                         [--no-record] [--open-network] [--param NODE:NAME:=VALUE]...
-#   nodes: sim planner mpc wbic phase_manager recorder (default: all of them); pd_stand
+#   nodes: recorder sim planner mpc wbic phase_manager (default: all of them); pd_stand
 #          (a minimal joint-PD controller for tests, instead of wbic)
 #   --domain-id: default $ROS_DOMAIN_ID, else the first free id in 1..100 (one graph per id)
 #   --open-network: discover nodes on other hosts (default: localhost only)
@@ -14,7 +14,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 . "$root/scripts/env.sh"
 
 run_dir=""
-nodes="sim,planner,mpc,wbic,phase_manager,recorder"
+nodes="recorder,sim,planner,mpc,wbic,phase_manager"
 record=1
 domain_id="${ROS_DOMAIN_ID:-}"
 declare -a extra_params=()
@@ -86,7 +86,8 @@ stop_all() {
     for i in "${!pids[@]}"; do
         [ "${names[$i]}" = recorder ] || kill -INT "${pids[$i]}" 2>/dev/null || true
     done
-    for _ in $(seq 1 30); do
+    # Up to 2 s for the nodes, then up to 2.5 s for the recorder to close its bag: 5 s in all.
+    for _ in $(seq 1 20); do
         alive=0
         for i in "${!pids[@]}"; do
             [ "${names[$i]}" = recorder ] && continue
@@ -98,7 +99,7 @@ stop_all() {
     for i in "${!pids[@]}"; do
         [ "${names[$i]}" = recorder ] && kill -INT "${pids[$i]}" 2>/dev/null || true
     done
-    for _ in $(seq 1 10); do
+    for _ in $(seq 1 25); do
         alive=0
         for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
         [ "$alive" = 0 ] && break

@@ -69,6 +69,10 @@ PAPER_TABLE_III = {
     'spin180': (4.09, 4.67), 'forward_jump': (2.43, 3.10), 'lateral_jump': (2.98, 3.24),
     'frontflip': (3.35, 5.29), 'backflip': (6.51, 8.77),
 }
+# Periodic topics: a message stamped earlier than one logged before it is dropped (see
+# _drop_out_of_order); the event topics (/motion_plan, /control_phase) are kept as they are.
+PERIODIC_TOPICS = ('/robot_state', '/joint_states', '/actuator_state', '/joint_command',
+                   '/mpc_solution')
 # Margin of the motion window before the take-off starts, s.
 WINDOW_LEAD_S = 0.3
 # How long after touchdown the landing strip looks, s.
@@ -104,6 +108,7 @@ class RunData:
     series: dict[str, TopicSeries]
     missing_topics: list[str]
     unreadable: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
     plan: object = None
     phases: list[PhaseSpan] = field(default_factory=list)
     start_time: float = 0.0
@@ -151,8 +156,38 @@ def load_run(bag_path: str | os.PathLike) -> RunData:
                 unreadable[topic] = str(error)
     missing = [t for t in REPORT_TOPICS if t not in series]
     run = RunData(Path(bag_path), series, missing, unreadable)
+    for topic in PERIODIC_TOPICS:
+        if topic in series:
+            series[topic], dropped = _drop_out_of_order(series[topic])
+            if dropped:
+                examples = ', '.join(f'{t:.3f} s' for t in dropped[:3])
+                run.notes.append(f'{topic}: {len(dropped)} message(s) stamped earlier than a '
+                                 f'message logged before them, left out (stamps {examples}'
+                                 f'{", ..." if len(dropped) > 3 else ""})')
     _find_key_times(run)
     return run
+
+
+def _drop_out_of_order(series: TopicSeries) -> tuple[TopicSeries, list[float]]:
+    """The series without messages whose stamp is not later than every stamp logged before.
+
+    A periodic publisher's stamps only grow; one that goes back (e.g. a state of sim time
+    14.000 stamped 13.000 by a rounding slip) would be drawn at the wrong time. Returns the
+    kept series and the stamps (s) left out.
+    """
+    stamps = series.publish_time_ns
+    if stamps.size < 2:
+        return series, []
+    previous_max = np.maximum.accumulate(np.concatenate([[np.iinfo(np.int64).min],
+                                                         stamps[:-1]]))
+    keep = stamps > previous_max
+    if keep.all():
+        return series, []
+    index = np.flatnonzero(keep)
+    kept = TopicSeries(series.topic, series.type, series.log_time_ns[index], stamps[index],
+                       [series.raw[i] for i in index],
+                       [series.messages[i] for i in index] if series.messages else [])
+    return kept, [float(t) * 1e-9 for t in stamps[~keep]]
 
 
 def _find_key_times(run: RunData) -> None:
@@ -469,10 +504,15 @@ def plot_torque(run: RunData, curves: TorqueCurves, path: Path) -> None:
     time = curves.time[keep]
     utilisation = curves.utilisation()[keep]
     excess = curves.excess()[keep]
-    fig, axes = plt.subplots(4, 4, figsize=(16, 11), sharex=True)
-    for j, ax in enumerate(axes.T.ravel()):
-        ax.fill_between(time, curves.tau_min[keep, j], curves.tau_max[keep, j], color='#c44e52',
-                        alpha=0.08, lw=0, step='mid')
+    # One column per limb (left leg, right leg, left arm, right arm), hip to ankle downwards.
+    fig, axes = plt.subplots(5, 4, figsize=(17, 14), sharex=True)
+    for ax in axes.ravel():
+        ax.set_visible(False)
+    for j in range(NUM_JOINTS):
+        side, limb_row = divmod(j, len(JOINT_NAMES) // 2)
+        leg = limb_row < len(LEG_JOINTS)
+        ax = axes[limb_row if leg else limb_row - len(LEG_JOINTS), side + (0 if leg else 2)]
+        ax.set_visible(True)
         ax.plot(time, curves.tau_max[keep, j], color='#c44e52', lw=0.9, label='limit')
         ax.plot(time, curves.tau_min[keep, j], color='#c44e52', lw=0.9)
         ax.plot(time, curves.applied[keep, j], color='#4c72b0', lw=0.8, label='applied')
@@ -483,11 +523,10 @@ def plot_torque(run: RunData, curves: TorqueCurves, path: Path) -> None:
         if over > 1e-6:
             title += f', {over:.2g} N m over'
         ax.set_title(title, fontsize=9, color='#c44e52' if worst >= 0.999 else 'k')
-        ax.tick_params(labelsize=7)
+        ax.tick_params(labelsize=7, labelbottom=True)
         ax.grid(alpha=0.3)
-        if j % 4 == 0:
-            ax.set_ylabel('N m', fontsize=8)
-    for ax in axes[-1]:
+        ax.set_ylabel('N m', fontsize=8)
+    for ax in list(axes[-1, :2]) + list(axes[2, 2:]):
         ax.set_xlabel('sim time, s', fontsize=8)
     axes[0, 0].legend(fontsize=7, loc='upper right')
     fig.suptitle('Joint torque against the actuator model limit at the recorded speed and bus '
@@ -555,10 +594,10 @@ def plot_centroidal(run: RunData, tracking: CentroidalTracking, path: Path) -> N
                   min(run.end_time, max(window[1], tracking.plan_time[-1] + 0.1)))
     keep = _mask(tracking.time, window)
     fig, axes = plt.subplots(2, 3, figsize=(15, 7), sharex=True)
-    rows = ((tracking.com, tracking.plan_com, 'CoM', 'm'),
+    rows = ((tracking.com, tracking.plan_com, 'CoM', 'm', 0.05),
             (tracking.angular_momentum, tracking.plan_angular_momentum,
-             'centroidal angular momentum', 'kg m$^2$/s'))
-    for r, (actual, planned, name, unit) in enumerate(rows):
+             'centroidal angular momentum', 'kg m$^2$/s', 0.2))
+    for r, (actual, planned, name, unit, min_span) in enumerate(rows):
         for a, axis in enumerate('xyz'):
             ax = axes[r, a]
             ax.plot(tracking.plan_time, planned[:, a], 'o--', color='#dd8452', ms=3, lw=1.2,
@@ -567,6 +606,7 @@ def plot_centroidal(run: RunData, tracking: CentroidalTracking, path: Path) -> N
                     label='actual (Pinocchio, /robot_state)')
             _shade_phases(ax, run, window)
             ax.set_title(f'{name} {axis}', fontsize=10)
+            _at_least(ax, min_span)
             ax.set_ylabel(unit, fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
@@ -578,6 +618,14 @@ def plot_centroidal(run: RunData, tracking: CentroidalTracking, path: Path) -> N
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _at_least(ax, span: float) -> None:
+    """Widen the y range to at least ``span`` (noise is not magnified into a curve)."""
+    low, high = ax.get_ylim()
+    if high - low < span:
+        middle = 0.5 * (low + high)
+        ax.set_ylim(middle - span / 2, middle + span / 2)
 
 
 def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
@@ -598,11 +646,12 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
                 continue
             ax.barh(0, max(end - start, 1e-3), left=start, height=0.6,
                     color=PHASE_COLOURS.get(span.name, '#dddddd'))
-            ax.text(max(span.start, window[0]) + 0.005, 0.42, f'{span.name} @ {span.start:.3f}',
-                    fontsize=8, va='bottom')
-            ax.text(max(span.start, window[0]) + 0.005, -0.1, span.cause, fontsize=7,
-                    va='center', rotation=0, clip_on=True, color='k')
-        ax.set_ylim(-0.6, 0.9)
+        for k, span in enumerate(s for s in run.phases if s.end >= window[0]):
+            left = max(span.start, window[0]) + 0.005
+            ax.text(left, 0.42, f'{span.name} @ {span.start:.3f} s', fontsize=8, va='bottom')
+            ax.text(left, -0.42 - 0.28 * (k % 2), span.cause, fontsize=7, va='top',
+                    clip_on=True, color='#333333')
+        ax.set_ylim(-1.1, 0.9)
     else:
         notes.append('no /control_phase: no phases')
         _no_data(ax, 'no /control_phase in the bag')
@@ -661,7 +710,7 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
     axes[-1].set_xlabel('sim time, s', fontsize=8)
     axes[0].set_xlim(*window)
     fig.suptitle('Timeline: phases, battery, contact forces', fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.985))
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return notes
@@ -738,7 +787,7 @@ class RunRenderer:
     the base. Use as a context manager (frees the GL context)."""
 
     def __init__(self, scene: str = 'flat', scene_height: float | None = None,
-                 width: int = 480, height: int = 360, distance: float = 2.0,
+                 width: int = 480, height: int = 360, distance: float = 1.8,
                  elevation: float = -8.0, fast: bool = False) -> None:
         import mujoco
         self._mujoco = mujoco
@@ -946,6 +995,7 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
     report = Report(out, missing_topics=list(run.missing_topics), run=run)
     for topic, error in run.unreadable.items():
         report.notes.append(f'{topic} did not decode: {error}')
+    report.notes += run.notes
     if actuator_model is None:
         from humanoid_actuators import load_default_model
         actuator_model = load_default_model()
@@ -1068,16 +1118,18 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
             + (f', lift-off {run.liftoff:.3f} s' if run.liftoff is not None else '')
             + (f', touchdown {run.touchdown:.3f} s' if run.touchdown is not None else '')
             + '</p>']
-    if report.missing_topics or report.skipped or report.notes:
+    if report.missing_topics or report.skipped:
         items = []
         if report.missing_topics:
             items.append('missing topics: ' + ', '.join(
                 f'<code>{html.escape(t)}</code>' for t in report.missing_topics))
         items += [f'not made: <b>{html.escape(name)}</b> ({html.escape(why)})'
                   for name, why in sorted(report.skipped.items())]
-        items += [html.escape(note) for note in report.notes]
-        body.append('<div class="warn"><b>Incomplete bag</b><ul>' + ''.join(
+        body.append('<div class="warn" id="missing"><b>Incomplete bag</b><ul>' + ''.join(
             f'<li>{item}</li>' for item in items) + '</ul></div>')
+    if report.notes:
+        body.append('<div class="warn" id="notes"><b>Notes on the recording</b><ul>' + ''.join(
+            f'<li>{html.escape(note)}</li>' for note in report.notes) + '</ul></div>')
     body.append('<h2>Numbers</h2>')
     body.append(_numbers_html(numbers) if numbers else
                 '<p>no report.json (run scripts/evaluate.py DIR for the verdict)</p>')
