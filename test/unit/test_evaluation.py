@@ -19,8 +19,8 @@ STAND_Z = 0.61
 
 
 def stamp(msg, t):
-    msg.header.stamp.sec = int(t)
-    msg.header.stamp.nanosec = int(round((t - int(t)) * 1e9))
+    nanoseconds = int(round(t * 1e9))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
 
 
 def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0):

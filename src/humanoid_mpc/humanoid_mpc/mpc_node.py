@@ -8,6 +8,7 @@ contact points by forward kinematics of the one robot description); the lumped i
 composite (centroidal) inertia of the robot at its touchdown posture.
 """
 import dataclasses
+import math
 import os
 
 import numpy as np
@@ -179,8 +180,13 @@ class MpcNode(Node):
             if self.get_parameter('full_contact_landing').value:
                 mask[:] = True
         period = 1.0 / self.config.rate_hz
-        self.next_solve_time = (now if self.next_solve_time is None
-                                else self.next_solve_time) + period
+        if self.next_solve_time is None:
+            self.next_solve_time = now + period
+        else:
+            # The next boundary after now (a boundary missed for lack of states is skipped,
+            # not caught up with a burst of solves).
+            self.next_solve_time += period * max(1.0, math.floor(
+                (now - self.next_solve_time) / period + 1e-9) + 1.0)
         try:
             # The paper's set-point: the CoM over the centre of all four contact points.
             reference = self.reference.trajectory(contacts, self.config.horizon)

@@ -195,16 +195,27 @@ def _torque_figures(data, actuator_model, liftoff, figures, checks):
     figures['min_bus_voltage_v'] = float(bus.min())
     figures['bus_floor_active_samples'] = int(np.sum(actuator.field('bus_floor_active')))
     checks['bus_voltage'] = figures['min_bus_voltage_v'] >= BUS_FLOOR - 1e-9
-    if '/joint_states' in data and len(data['/joint_states']) == len(actuator):
+    if '/joint_states' in data and len(data['/joint_states']):
         # The limit the applied torque had to respect at that step: the speed and bus voltage
-        # the clip saw (the state before the step), recomputed with the actuator library.
-        speed = np.asarray(data['/joint_states'].field('velocity'))
-        tau_min, tau_max = actuator_model.torque_limits(speed[:-1], bus[:-1, None])
-        excess = np.maximum(applied[1:] - tau_max, tau_min - applied[1:])
-        figures['max_applied_torque_excess_nm'] = float(max(0.0, excess.max()))
-        figures['torque_samples_checked'] = int(excess.shape[0])
-        checks['applied_torque_inside_model'] = (figures['max_applied_torque_excess_nm']
-                                                 <= TORQUE_TOLERANCE)
+        # the clip saw (those of the state published before), recomputed with the actuator
+        # library. Samples are paired by their sim-time stamps.
+        joints = data['/joint_states']
+        stamps = {int(ns): i for i, ns in enumerate(joints.publish_time_ns)}
+        speed = np.asarray(joints.field('velocity'))
+        pairs = [(k, stamps[int(ns)]) for k, ns in enumerate(actuator.publish_time_ns)
+                 if int(ns) in stamps]
+        # (actuator row k, joint-state row of the sample before k), consecutive samples only.
+        before = [(k, j_prev) for (k, _), (k_prev, j_prev) in zip(pairs[1:], pairs[:-1])
+                  if k_prev == k - 1]
+        if before:
+            rows = np.array([k for k, _ in before])
+            tau_min, tau_max = actuator_model.torque_limits(speed[[j for _, j in before]],
+                                                            bus[rows - 1, None])
+            excess = np.maximum(applied[rows] - tau_max, tau_min - applied[rows])
+            figures['max_applied_torque_excess_nm'] = float(max(0.0, excess.max()))
+            figures['torque_samples_checked'] = int(rows.size)
+            checks['applied_torque_inside_model'] = (figures['max_applied_torque_excess_nm']
+                                                     <= TORQUE_TOLERANCE)
     steps = np.asarray(actuator.field('physics_steps'), dtype=float)
     clipped = np.asarray(actuator.field('steps_any_saturated'), dtype=float)
     takeoff = _phase_mask(data, time, 'TAKEOFF')

@@ -517,8 +517,7 @@ def plot_torque(run: RunData, curves: TorqueCurves, path: Path) -> None:
         ax.plot(time, curves.tau_min[keep, j], color='#c44e52', lw=0.9)
         ax.plot(time, curves.applied[keep, j], color='#4c72b0', lw=0.8, label='applied')
         _shade_phases(ax, run, window)
-        worst = np.nanmax(utilisation[:, j]) if time.size else float('nan')
-        over = np.nanmax(excess[:, j]) if time.size else float('nan')
+        worst, over = _nanmax(utilisation[:, j]), _nanmax(excess[:, j])
         title = f'{JOINT_NAMES[j]}  max {100 * worst:.0f} % of limit'
         if over > 1e-6:
             title += f', {over:.2g} N m over'
@@ -531,9 +530,16 @@ def plot_torque(run: RunData, curves: TorqueCurves, path: Path) -> None:
     axes[0, 0].legend(fontsize=7, loc='upper right')
     fig.suptitle('Joint torque against the actuator model limit at the recorded speed and bus '
                  'voltage (dotted: lift-off, touchdown)', fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.04, top=0.945, hspace=0.38,
+                        wspace=0.22)
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _nanmax(values: np.ndarray) -> float:
+    """Largest finite value (NaN when there is none), without numpy's all-NaN warning."""
+    finite = values[np.isfinite(values)]
+    return float(finite.max()) if finite.size else float('nan')
 
 
 def _takeoff_window(run: RunData, lead: float = 0.1) -> tuple[float, float]:
@@ -562,6 +568,7 @@ def plot_joint_tracking(run: RunData, tracking: JointTracking, path: Path) -> No
         _shade_phases(ax, run, window)
         error = _tracking_error(tracking, j, window)
         ax.set_title(f'{JOINT_NAMES[j]}  rms err {error:.1f} deg', fontsize=9)
+        _at_least(ax, 5.0)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -571,7 +578,8 @@ def plot_joint_tracking(run: RunData, tracking: JointTracking, path: Path) -> No
     axes[0, 0].legend(fontsize=7)
     fig.suptitle('Take-off tracking of the leg joints (shaded: TAKEOFF, FLIGHT, LANDING; '
                  'dotted: lift-off, touchdown)', fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.09, top=0.89, hspace=0.3,
+                        wspace=0.22)
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
@@ -615,7 +623,8 @@ def plot_centroidal(run: RunData, tracking: CentroidalTracking, path: Path) -> N
     axes[0, 0].legend(fontsize=7)
     fig.suptitle('Take-off tracking: CoM and centroidal angular momentum (world frame)',
                  fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.9, hspace=0.25,
+                        wspace=0.25)
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
@@ -656,7 +665,7 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
         notes.append('no /control_phase: no phases')
         _no_data(ax, 'no /control_phase in the bag')
     ax.set_yticks([])
-    ax.set_title('phases (/control_phase: name @ start, cause)', fontsize=10)
+    ax.set_title('Timeline. Phases (/control_phase: name @ start, cause below)', fontsize=10)
     if run.has('/actuator_state'):
         actuator = run.series['/actuator_state']
         order = _sorted(actuator)
@@ -709,8 +718,7 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
         ax.tick_params(labelsize=7)
     axes[-1].set_xlabel('sim time, s', fontsize=8)
     axes[0].set_xlim(*window)
-    fig.suptitle('Timeline: phases, battery, contact forces', fontsize=11)
-    fig.tight_layout(rect=(0, 0, 1, 0.985))
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.035, top=0.975, hspace=0.2)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return notes
@@ -850,19 +858,23 @@ def _lookat_height(states: StateArrays) -> float:
     return float(np.clip(0.8 * np.median(states.position[:, 2]), 0.3, 1.2))
 
 
-def render_states(run: RunData, states: StateArrays, times, width: int, height: int,
-                  fast: bool = False) -> list[np.ndarray]:
-    """Frames of the recorded state nearest each sim time (camera tracks the base x, y)."""
+def iter_renders(run: RunData, states: StateArrays, times, width: int, height: int,
+                 fast: bool = False):
+    """Frames of the recorded state nearest each sim time, one at a time (one GL context);
+    the camera tracks the base x, y at one height for the whole run."""
     scene, scene_height = _scene_of(run)
     index = _nearest(states.time, np.asarray(times, dtype=float))
     z = _lookat_height(states)
-    frames = []
     with RunRenderer(scene, scene_height, width, height, fast=fast) as renderer:
         for i in index:
             lookat = [states.position[i, 0], states.position[i, 1], z]
-            frames.append(renderer.render(states.position[i], states.quat_wxyz[i], states.q[i],
-                                          lookat))
-    return frames
+            yield renderer.render(states.position[i], states.quat_wxyz[i], states.q[i], lookat)
+
+
+def render_states(run: RunData, states: StateArrays, times, width: int, height: int,
+                  fast: bool = False) -> list[np.ndarray]:
+    """All frames of :func:`iter_renders` as a list (for a few keyframes)."""
+    return list(iter_renders(run, states, times, width, height, fast))
 
 
 def keyframe_times(run: RunData, count: int = 8) -> np.ndarray:
@@ -918,33 +930,40 @@ def _phase_bar(run: RunData, width: int, rows: int = 6) -> np.ndarray:
 
 def write_video(run: RunData, states: StateArrays, path: Path, width: int = 480,
                 height: int = 360, fps: float = 30.0) -> Path:
-    """The whole run at real time (state nearest each frame time), MP4; GIF without ffmpeg.
+    """The whole run at real time (state nearest each frame time) as MP4 (imageio-ffmpeg);
+    a 10 fps GIF when ffmpeg is not there. Frames are streamed, never all in memory.
 
     Each frame has a bar at the bottom: the phases over the run and a white mark at now.
     Returns the path written (``.mp4`` or ``.gif``).
     """
     width, height = _even(width), _even(height)
+    writer, written, fps = _video_writer(Path(path), fps)
     times = np.arange(states.time[0], states.time[-1] + 1e-9, 1.0 / fps)
-    frames = render_states(run, states, times, width, height, fast=True)
     bar = _phase_bar(run, width)
     span = max(run.end_time - run.start_time, 1e-9)
-    for frame, time in zip(frames, times):
-        mark = int(np.clip((time - run.start_time) / span * (width - 1), 0, width - 1))
-        frame[-bar.shape[0]:] = bar
-        frame[-bar.shape[0]:, max(mark - 1, 0):mark + 2] = 255
+    with writer:
+        for frame, time in zip(iter_renders(run, states, times, width, height, fast=True),
+                               times):
+            mark = int(np.clip((time - run.start_time) / span * (width - 1), 0, width - 1))
+            frame[-bar.shape[0]:] = bar
+            frame[-bar.shape[0]:, max(mark - 1, 0):mark + 2] = 255
+            writer.append_data(frame)
+    return written
+
+
+def _video_writer(path: Path, fps: float):
+    """(imageio writer, path, fps): MP4 through imageio-ffmpeg, else a GIF."""
+    import imageio.v2 as imageio
     try:
-        import imageio.v2 as imageio
-        writer = imageio.get_writer(str(path), fps=fps, codec='libx264', macro_block_size=2,
-                                    pixelformat='yuv420p', ffmpeg_log_level='error')
-        with writer:
-            for frame in frames:
-                writer.append_data(frame)
-        return Path(path)
-    except (ImportError, RuntimeError, OSError):
-        import imageio.v2 as imageio
-        gif = Path(path).with_suffix('.gif')
-        imageio.mimsave(str(gif), frames, duration=1.0 / fps, loop=0)
-        return gif
+        import imageio_ffmpeg
+        imageio_ffmpeg.get_ffmpeg_exe()
+        writer = imageio.get_writer(str(path), format='FFMPEG', fps=fps, codec='libx264',
+                                    macro_block_size=2, pixelformat='yuv420p',
+                                    ffmpeg_log_level='error')
+        return writer, path, fps
+    except (ImportError, RuntimeError, OSError, ValueError):
+        gif = path.with_suffix('.gif')
+        return imageio.get_writer(str(gif), mode='I', duration=100, loop=0), gif, 10.0
 
 
 def _even(value: int) -> int:
@@ -1216,7 +1235,8 @@ def planner_table(records: list[dict]) -> list[TableRow]:
 
 
 _TABLE_HEAD = ('motion', 'KD s', 'AAKD s', 'AAKD overhead %', 'KD iter', 'AAKD iter',
-               'KD max τ/limit', 'AAKD max τ/limit', 'paper KD s', 'paper AAKD s')
+               'KD max τ/limit', 'AAKD max τ/limit', 'paper KD s', 'paper AAKD s',
+               'paper overhead %')
 
 
 def _table_cells(row: TableRow) -> list[str]:
@@ -1231,7 +1251,7 @@ def _table_cells(row: TableRow) -> list[str]:
             cell(row.kd, 'iterations', 'd'), cell(row.aakd, 'iterations', 'd'),
             cell(row.kd, 'max_torque_ratio', '.2f'), cell(row.aakd, 'max_torque_ratio', '.2f'),
             f'{row.paper[0]:.2f}' if row.paper else '-', f'{row.paper[1]:.2f}' if row.paper
-            else '-']
+            else '-', f'{100.0 * (row.paper[1] / row.paper[0] - 1.0):+.0f}' if row.paper else '-']
 
 
 _TABLE_NOTE = ('Solve time: IPOPT wall time of one solve of the compiled problem '
@@ -1288,5 +1308,5 @@ __all__ = ['BagError', 'CentroidalTracking', 'ForceCurves', 'JointTracking', 'OU
            'PAPER_TABLE_III', 'REPORT_TOPICS', 'Report', 'RunData', 'RunRenderer',
            'StateArrays', 'TorqueCurves', 'build_render_model', 'centroidal_momentum',
            'centroidal_tracking', 'force_curves', 'joint_tracking', 'load_run',
-           'planner_table', 'render_states', 'state_arrays', 'torque_curves', 'write_index',
+           'iter_renders', 'planner_table', 'render_states', 'state_arrays', 'torque_curves', 'write_index',
            'write_planner_table', 'write_report', 'write_video']

@@ -29,9 +29,10 @@ from humanoid_sim.simulator import (HumanoidSimulator, JointCommandArrays, Pertu
 
 
 def stamp_of(seconds):
-    """builtin_interfaces/Time of a time in seconds."""
-    sec = int(math.floor(seconds))
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+    """builtin_interfaces/Time of a time in seconds (rounded to the nanosecond first, so that
+    1.9999999999997 s of accumulated float time reads 2.0 s, not 1.0 s)."""
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 class SimNode(Node):

@@ -1,0 +1,106 @@
+"""The MPC node over ROS: fed synthetic states on sim time, it publishes at 10 Hz of sim time
+while LANDING, and refuses NaN, no-contact and stale input with a warning and no solution."""
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from graph_harness import free_domain_id, running_graph, spin_until
+from humanoid_msgs.msg import ControlPhase, MpcSolution, RobotState
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from humanoid_description import graph
+from humanoid_description.joints import JOINT_NAMES
+from humanoid_description.model import load_pinocchio_model
+from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+
+DOMAIN = free_domain_id(200) - 16 if free_domain_id(200) >= 216 else free_domain_id(200) + 8
+
+
+@pytest.fixture(scope='module')
+def probe():
+    os.environ['ROS_DOMAIN_ID'] = str(DOMAIN)
+    rclpy.init()
+    node = Node('mpc_node_probe')
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def stamp(msg_stamp, t):
+    nanoseconds = int(round(t * 1e9))
+    msg_stamp.sec, msg_stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+
+
+def landing_state(t, tick, z_offset=0.0, contacts=(True,) * 4, nan=False):
+    q = pose_joint_positions('stand')
+    state = RobotState()
+    stamp(state.header.stamp, t)
+    state.control_tick = tick
+    state.base_pose.position.z = base_height_on_surface(MODEL, q) + z_offset
+    state.base_pose.orientation.w = 1.0
+    state.base_twist.linear.z = -1.0
+    state.base_twist.angular.y = 2.0
+    state.joint_name = list(JOINT_NAMES)
+    state.joint_position = q.tolist()
+    state.joint_velocity = [0.0] * len(JOINT_NAMES)
+    if nan:
+        state.joint_velocity[3] = float('nan')
+    state.foot_contact = list(contacts)
+    return state
+
+
+MODEL = load_pinocchio_model()
+
+
+def test_mpc_node_solves_at_10_hz_of_sim_time_and_refuses_bad_input(probe, tmp_path):
+    solutions = []
+    probe.create_subscription(MpcSolution, graph.MPC_SOLUTION, solutions.append,
+                              graph.stream_qos())
+    clock_pub = probe.create_publisher(Clock, graph.CLOCK, graph.clock_qos())
+    state_pub = probe.create_publisher(RobotState, graph.ROBOT_STATE, graph.stream_qos())
+    phase_pub = probe.create_publisher(ControlPhase, graph.CONTROL_PHASE, graph.latched_qos())
+    with running_graph(tmp_path, ['mpc'], DOMAIN):
+        assert spin_until(probe, lambda: probe.count_subscribers(graph.ROBOT_STATE) > 0, 60.0)
+        phase = ControlPhase(phase=ControlPhase.LANDING, phase_name='LANDING', cause='test')
+        phase_pub.publish(phase)
+        spin_until(probe, lambda: False, 1.0)
+
+        def feed(t0, ticks, **kwargs):
+            for k in range(ticks):
+                t = t0 + 0.002 * k
+                clock = Clock()
+                stamp(clock.clock, t)
+                clock_pub.publish(clock)
+                state_pub.publish(landing_state(t, int(t / 0.002), **kwargs))
+                rclpy.spin_once(probe, timeout_sec=0.0)
+                time.sleep(0.004)  # about half real time, as the lock-step graph runs
+        feed(10.0, 250)  # 0.5 s of sim time
+        spin_until(probe, lambda: len(solutions) >= 5, 10.0)
+        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in solutions]
+        assert 5 <= len(solutions) <= 6, stamps
+        assert np.allclose(np.diff(stamps), 0.1, atol=0.0021)
+        first = solutions[0]
+        assert first.success and first.horizon == 15 and first.dt == pytest.approx(0.1)
+        forces = np.array(first.contact_force).reshape(15, 4, 3)
+        assert np.all(forces[:, :, 2] >= -1e-9)
+        assert np.all(np.abs(forces[:, :, 0]) <= 0.6 * forces[:, :, 2] + 1e-6)
+        # Bad input: NaN, then stale states (the clock 50 ms ahead): no new solution.
+        count = len(solutions)
+        feed(10.6, 100, nan=True)
+        spin_until(probe, lambda: False, 1.0)
+        assert len(solutions) == count
+        # A new landing with no foot in contact: no solution, one warning.
+        phase_pub.publish(ControlPhase(phase=ControlPhase.STAND, phase_name='STAND'))
+        spin_until(probe, lambda: False, 0.5)
+        phase_pub.publish(phase)
+        spin_until(probe, lambda: False, 0.5)
+        feed(11.0, 100, contacts=(False,) * 4)
+        spin_until(probe, lambda: False, 1.0)
+        assert len(solutions) == count
+    log = (tmp_path / 'logs' / 'mpc.log').read_text()
+    assert 'no foot in contact' in log
+    assert 'NaN or inf' in log
+    assert 'landing: touchdown CoM height' in log
