@@ -2,13 +2,10 @@
 a 5 N s sideways push at the torso, and a slow crouch-and-rise with a CoM error bound.
 
 Own ROS domain (50 + pid % 50); the graph's process groups are killed in finally.
-The loop is kicked with /sim/reset (the sim's first state goes out before anyone listens).
+Each test starts from /sim/reset.
 
-Workaround (2026-12, rclpy 7.1.6): the sim node spins rclpy's EventsExecutor, whose spin()
-services no timer and no service here (spin_once does), so under start.sh the lock-step never
-starts. Unless HUMANOID_TEST_SIM=start.sh, the sim node is run from this test with a
-SingleThreadedExecutor (same SimNode class and parameter file); WBIC and phase manager always
-come from scripts/start.sh.
+HUMANOID_TEST_SIM=test runs the sim node inside this test's process tree instead of from
+scripts/start.sh (same SimNode class and parameter file), for debugging the sim alone.
 """
 import os
 import signal
@@ -27,7 +24,7 @@ COM_ERROR_BOUND = 0.02     # m, |CoM z - ramp reference| during the crouch and t
 def graph(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp('wbic_graph')
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN))
-    own_sim = os.environ.get('HUMANOID_TEST_SIM', 'test') != 'start.sh'
+    own_sim = os.environ.get('HUMANOID_TEST_SIM', 'start.sh') != 'start.sh'
     nodes = 'wbic,phase_manager' if own_sim else 'sim,wbic,phase_manager'
     procs = [subprocess.Popen(
         [os.path.join(ROOT, 'scripts', 'start.sh'), '--nodes', nodes,

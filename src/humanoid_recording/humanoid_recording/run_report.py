@@ -655,12 +655,18 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
                 continue
             ax.barh(0, max(end - start, 1e-3), left=start, height=0.6,
                     color=PHASE_COLOURS.get(span.name, '#dddddd'))
-        for k, span in enumerate(s for s in run.phases if s.end >= window[0]):
-            left = max(span.start, window[0]) + 0.005
-            ax.text(left, 0.42, f'{span.name} @ {span.start:.3f} s', fontsize=8, va='bottom')
-            ax.text(left, -0.42 - 0.28 * (k % 2), span.cause, fontsize=7, va='top',
+        # Labels of phases that start close together go on the next of three rows.
+        width = max(window[1] - window[0], 1e-9)
+        previous, row = -np.inf, 0
+        for span in (s for s in run.phases if s.end >= window[0]):
+            left = max(span.start, window[0])
+            row = 0 if (left - previous) / width > 0.2 else (row + 1) % 3
+            previous = left
+            ax.text(left + 0.002 * width, 0.42 + 0.3 * row, f'{span.name} @ {span.start:.3f} s',
+                    fontsize=8, va='bottom')
+            ax.text(left + 0.002 * width, -0.42 - 0.3 * row, span.cause, fontsize=7, va='top',
                     clip_on=True, color='#333333')
-        ax.set_ylim(-1.1, 0.9)
+        ax.set_ylim(-1.5, 1.4)
     else:
         notes.append('no /control_phase: no phases')
         _no_data(ax, 'no /control_phase in the bag')
@@ -1307,6 +1313,6 @@ def write_planner_table(json_path, out_dir) -> dict[str, Path]:
 __all__ = ['BagError', 'CentroidalTracking', 'ForceCurves', 'JointTracking', 'OUTPUT_NEEDS',
            'PAPER_TABLE_III', 'REPORT_TOPICS', 'Report', 'RunData', 'RunRenderer',
            'StateArrays', 'TorqueCurves', 'build_render_model', 'centroidal_momentum',
-           'centroidal_tracking', 'force_curves', 'joint_tracking', 'load_run',
-           'iter_renders', 'planner_table', 'render_states', 'state_arrays', 'torque_curves', 'write_index',
+           'centroidal_tracking', 'force_curves', 'iter_renders', 'joint_tracking', 'load_run',
+           'planner_table', 'render_states', 'state_arrays', 'torque_curves', 'write_index',
            'write_planner_table', 'write_report', 'write_video']
