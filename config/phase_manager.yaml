@@ -40,3 +40,5 @@ phase_manager_node:
     # Wall time without any state before the watchdog judges staleness on sim time: this node
     # is outside the lock-step and can lag a loaded machine by a few ticks without a fault.
     state_silence_wall_s: 0.25
+    # Wall time to wait for /plan_motion to be discovered before a goal fails PLAN_FAILED.
+    planner_wait_s: 30.0

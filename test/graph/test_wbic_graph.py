@@ -89,10 +89,14 @@ class Client:
         self.model = load_pinocchio_model()
         self.data = self.model.createData()
         self.states, self.commands, self.phases = [], [], []
+        # A deep queue: this probe is not in the lock-step and must not lose states on a
+        # loaded machine (the graph's own depth is sized for its members).
+        probe_qos = topics.stream_qos()
+        probe_qos.depth = 5000
         self.node.create_subscription(RobotState, topics.ROBOT_STATE, self.states.append,
-                                      topics.stream_qos())
+                                      probe_qos)
         self.node.create_subscription(JointCommand, topics.JOINT_COMMAND,
-                                      self.commands.append, topics.stream_qos())
+                                      self.commands.append, probe_qos)
         self.node.create_subscription(ControlPhase, topics.CONTROL_PHASE, self.phases.append,
                                       topics.latched_qos())
         self.reset_client = self.node.create_client(ResetSim, topics.RESET_SERVICE)
@@ -178,7 +182,8 @@ def test_balances_10_s(graph):
     heights = np.array([s.base_pose.position.z for s in states])
     assert heights.min() > 0.55 and heights.max() < 0.66
     assert max(tilt(s) for s in states) < 0.05
-    assert all(all(s.foot_contact) for s in states[-100:])
+    assert all(all(s.foot_contact) for s in states[-100:]), \
+        [list(s.foot_normal_force) for s in states[-100::20]]
     assert all(c.mode == 0 for c in graph.commands[-100:])
     answered = {c.control_tick for c in graph.commands}
     assert all(s.control_tick in answered for s in states[:-5])   # one command per tick

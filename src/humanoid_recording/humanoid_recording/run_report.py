@@ -124,9 +124,10 @@ class RunData:
 
     def motion_window(self) -> tuple[float, float]:
         """From a little before the take-off starts to the end of the recording."""
-        if self.takeoff_start is None:
-            return self.start_time, self.end_time
-        return max(self.start_time, self.takeoff_start - WINDOW_LEAD_S), self.end_time
+        start = self.start_time
+        if self.takeoff_start is not None:
+            start = max(start, self.takeoff_start - WINDOW_LEAD_S)
+        return start, max(self.end_time, start + 1e-3)
 
     def phase_at(self, time: float) -> str:
         """Name of the phase at a sim time ('' when unknown)."""
@@ -590,7 +591,9 @@ def _tracking_error(tracking: JointTracking, joint: int, window: tuple[float, fl
     if not keep.any() or tracking.time.size == 0:
         return float('nan')
     measured = tracking.q[_nearest(tracking.time, tracking.command_time[keep]), joint]
-    return float(np.degrees(np.sqrt(np.nanmean((tracking.q_des[keep, joint] - measured) ** 2))))
+    error = tracking.q_des[keep, joint] - measured
+    error = error[np.isfinite(error)]
+    return float(np.degrees(np.sqrt(np.mean(error ** 2)))) if error.size else float('nan')
 
 
 def plot_centroidal(run: RunData, tracking: CentroidalTracking, path: Path) -> None:
@@ -717,7 +720,8 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
         if not forces.time.size and not forces.mpc_time.size:
             _no_data(ax, 'no /robot_state and no /mpc_solution in the bag')
         ax.set_ylabel(f'{CONTACT_NAMES[c]}, N', fontsize=8)
-    axes[3].legend(fontsize=7, loc='upper right')
+    if axes[3].get_legend_handles_labels()[0]:
+        axes[3].legend(fontsize=7, loc='upper right')
     for ax in axes[1:]:
         _shade_phases(ax, run, window)
         ax.grid(alpha=0.3)
@@ -1048,7 +1052,7 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
         else:
             report.skipped['tracking_centroidal.png'] = 'the /motion_plan has no knots'
     report.forces = force_curves(run, states)
-    report.notes += plot_timeline(run, report.forces, out / 'timeline.png')
+    plot_timeline(run, report.forces, out / 'timeline.png')  # its panels name what they lack
     report.files['timeline.png'] = out / 'timeline.png'
     if states is not None:
         width, height = frame_size

@@ -13,6 +13,7 @@
 MultiThreadedExecutor: the state/watchdog callbacks are in one mutually exclusive group, the
 action and service clients in a reentrant one.
 """
+import functools
 import threading
 import time
 
@@ -21,7 +22,9 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from std_srvs.srv import Trigger
@@ -36,7 +39,7 @@ from humanoid_wbic.messages import stamp_seconds
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
                  'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
-                 'state_silence_wall_s': 0.25}
+                 'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0}
 
 
 def plan_matches(plan, goal):
@@ -69,6 +72,7 @@ class PhaseManagerNode(Node):
         self._last_feedback = -np.inf
         state_group = MutuallyExclusiveCallbackGroup()
         action_group = ReentrantCallbackGroup()
+        self._action_group = action_group
         stream, latched = graph.stream_qos(), graph.latched_qos()
         self.phase_pub = self.create_publisher(ControlPhase, graph.CONTROL_PHASE, latched)
         self.plan_pub = self.create_publisher(MotionPlan, graph.MOTION_PLAN, latched)
@@ -243,10 +247,25 @@ class PhaseManagerNode(Node):
             result.settle_time = float(motion.settle_at or 0.0)
         return result
 
+    async def _wait_for_planner(self, timeout):
+        # Discovery is per participant: the planner may be up for others but not yet seen
+        # here. Wait on a wall-clock timer (the sim clock may not be running), never blocking.
+        deadline = time.monotonic() + timeout
+        while not self.plan_client.service_is_ready():
+            if time.monotonic() > deadline:
+                return False
+            tick = Future()
+            timer = self.create_timer(0.1, functools.partial(_complete, tick),
+                                      callback_group=self._action_group,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+            await tick
+            self.destroy_timer(timer)
+        return True
+
     async def _get_plan(self, request):
         if plan_matches(self._plan, request):
             return self._plan, ''
-        if not self.plan_client.service_is_ready():
+        if not await self._wait_for_planner(self.get_parameter('planner_wait_s').value):
             return None, f'the planner ({graph.PLAN_MOTION_SERVICE}) is not available'
         call = PlanMotion.Request()
         call.motion, call.mode = request.motion, request.mode
@@ -296,6 +315,11 @@ class PhaseManagerNode(Node):
             self._done = None
 
 
+def _complete(future):
+    if not future.done():
+        future.set_result(True)
+
+
 def main(args=None):
     rclpy.init(args=args)
     node = None
@@ -306,6 +330,11 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError as error:
+        # SIGINT/SIGTERM shut the context down under a spinning executor.
+        if rclpy.ok():
+            raise
+        del error
     finally:
         executor.shutdown()
         if node is not None:
