@@ -1166,7 +1166,8 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
         ('keyframes.png', 'Take-off to landing', 'Renders of the recorded states, side view '
          '(x to the right), the camera follows the base. Orange: left leg, teal: right leg, '
          'light: arms, blue: torso. Checker squares are 0.25 m.'),
-        ('landing.png', 'After touchdown', 'The same camera over the second after touchdown.'),
+        ('landing.png', 'After touchdown',
+         f'The same camera over the {LANDING_STRIP_S:.1f} s after touchdown.'),
         ('torque.png', 'Torque against the actuator limit (Fig. 9)', 'Applied torque '
          '(/joint_states effort) and the interval of the actuator model at the recorded joint '
          'speed and bus voltage of the same sample.'),

@@ -238,6 +238,7 @@ class HumanoidSimulator:
 
     def non_foot_contacts(self):
         """Names of robot bodies other than the feet touching the world or the other leg."""
+        # (Collision filtering already keeps the torso and arms off the legs.)
         bodies = set()
         for i in range(self.data.ncon):
             contact = self.data.contact[i]
@@ -245,10 +246,11 @@ class HumanoidSimulator:
             b2 = int(self.model.geom_bodyid[contact.geom2])
             leg_to_leg = (b1 in self._leg_side and b2 in self._leg_side
                           and self._leg_side[b1] != self._leg_side[b2])
+            if not leg_to_leg and 0 not in (b1, b2):
+                continue    # the torso box touching its own hips, say: not a contact here
             for body in (b1, b2):
-                if body == 0:
-                    continue
-                if body not in self._foot_bodies or leg_to_leg:
+                # A foot on the ground, or on the other foot, is a foot contact.
+                if body != 0 and body not in self._foot_bodies:
                     bodies.add(self.model.body(body).name)
         return sorted(bodies)
 
