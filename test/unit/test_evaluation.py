@@ -1,4 +1,5 @@
 """The bag-only evaluation: a synthetic good back flip passes, bad landings fail each check."""
+import json
 import math
 
 import numpy as np
@@ -29,7 +30,7 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
     fall=True tips the torso over after landing. The numbers are made up; the point is that
     each criterion reads what the bag says.
     """
-    actuators = load_default_model()
+    tau_min, tau_max = load_default_model().torque_limits(np.zeros(NUM_JOINTS), 55.0)
     writer = BagWriter(path, compression='none')
     for topic, kind in (('/robot_state', 'humanoid_msgs/msg/RobotState'),
                         ('/actuator_state', 'humanoid_msgs/msg/ActuatorState'),
@@ -70,6 +71,7 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
         stamp(actuator, t)
         actuator.bus_voltage = 55.0
         actuator.tau_applied = [10.0 + torque_excess] * NUM_JOINTS
+        actuator.tau_min, actuator.tau_max = tau_min.tolist(), tau_max.tolist()
         actuator.physics_steps = 2
         actuator.steps_any_saturated = 0
         joints = JointState(name=list(JOINT_NAMES))
@@ -80,7 +82,6 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
         writer.write('/actuator_state', wall, serialize_message(actuator))
         writer.write('/joint_states', wall, serialize_message(joints))
     writer.close()
-    del actuators
 
 
 @pytest.fixture(scope='module')
@@ -109,6 +110,7 @@ def test_fall_after_landing_fails(tmp_path, actuators):
 def test_under_rotation_fails(tmp_path, actuators):
     synthetic_backflip(tmp_path / 'bag', rotation=-1.6 * math.pi)
     evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    json.dumps(evaluation.as_dict())  # report.json must be writable whatever failed
     assert {'rotation', 'tilt'} == set(evaluation.failed_checks())  # lands 72 deg short
 
 

@@ -5,8 +5,8 @@ std_msgs/Header header
 float64 bus_voltage          # V, eq. (5)
 float64 battery_power        # W drawn from the battery, eq. (4)
 bool bus_floor_active        # the bus is held at the 50 % floor (30 V)
-float64[] tau_min            # N m, torque interval available now (speed and bus voltage)
-float64[] tau_max
+float64[] tau_min            # N m, the torque interval of the last physics step's clip (at
+float64[] tau_max            # the joint speed and bus voltage that step saw)
 float64[] tau_requested      # N m, PD + feed-forward before the clip (last physics step)
 float64[] tau_applied        # N m, after the clip
 bool[] saturated             # the clip engaged on the last physics step

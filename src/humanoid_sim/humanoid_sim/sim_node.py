@@ -295,7 +295,8 @@ class SimNode(Node):
         actuator.bus_voltage = float(sim.bus_voltage)
         actuator.battery_power = float(sim.battery_power)
         actuator.bus_floor_active = bool(sim.bus_floor_active)
-        tau_min, tau_max = sim.actuators.torque_limits(qd, sim.bus_voltage)
+        # The interval the last physics step's clip used (its joint speed and bus voltage).
+        tau_min, tau_max = sim.actuators.torque_limits(sim.clip_velocity, sim.clip_bus_voltage)
         actuator.tau_min = tau_min.tolist()
         actuator.tau_max = tau_max.tolist()
         actuator.tau_requested = sim.tau_requested.tolist()

@@ -169,6 +169,8 @@ class HumanoidSimulator:
         self.bus_floor_active = False
         self.tau_requested = np.zeros(NUM_JOINTS)
         self.tau_applied = np.zeros(NUM_JOINTS)
+        self.clip_velocity = np.zeros(NUM_JOINTS)
+        self.clip_bus_voltage = self.bus_voltage
         self.saturated = np.zeros(NUM_JOINTS, dtype=bool)
         self.saturated_steps = np.zeros(NUM_JOINTS, dtype=np.int64)
         self.physics_steps = 0
@@ -291,6 +293,10 @@ class HumanoidSimulator:
         """
         q = self.data.qpos[self._joint_qpos]
         qd = self.data.qvel[self._joint_dof]
+        # What the clip sees this step (published with the state, so that a bag can check the
+        # applied torque against the interval it had to respect).
+        self.clip_velocity = qd
+        self.clip_bus_voltage = self.bus_voltage
         if self.actuator_plugin:
             # PD law, clip at the present bus voltage, eq. (4) power, eq. (5) next bus voltage.
             c = self.command
