@@ -9,6 +9,9 @@ planner_node:
     bus_droop_margin: 12.0           # V: AAKD torque-speed lines at 60 - 12 = 48 V
     torque_margin: 0.85              # AAKD constraint uses 85 % of the linear limits (eq. 14 error)
     max_contact_force: 600.0         # N per point contact
+    # N, floor of each stance contact's normal force (0: the paper's f_z >= 0). A floor keeps a
+    # take-off from planning a near free-fall crouch on unloaded feet, which the WBIC cannot track.
+    min_contact_force: 0.0
     max_joint_acceleration: 150.0    # rad/s^2 per joint (bounds the inertia eq. 14 neglects)
     terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
     acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term

@@ -52,6 +52,7 @@ class PlannerSettings:
     bus_droop_margin: float = 12.0         # V planned below nominal for the AAKD lines
     torque_margin: float = 0.85            # AAKD uses this share of the linear limits
     max_contact_force: float = 600.0       # N, f_z bound per point contact
+    min_contact_force: float = 0.0         # N, f_z floor per point contact in stance
     max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
     terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
     acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
@@ -65,7 +66,8 @@ class PlannerSettings:
     RANGES = {
         'friction_coefficient': (0.1, 1.5), 'nominal_bus_voltage': (30.0, 60.0),
         'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
-        'max_contact_force': (50.0, 5000.0), 'max_joint_acceleration': (1.0, 1e4),
+        'max_contact_force': (50.0, 5000.0), 'min_contact_force': (0.0, 100.0),
+        'max_joint_acceleration': (1.0, 1e4),
         'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
@@ -239,7 +241,7 @@ class Planner:
                 lbx[row, lay.C] = c0
                 ubx[row, lay.C] = c0
                 for i in range(NC):
-                    lbx[row, lay.F.start + 3 * i + 2] = 0.0
+                    lbx[row, lay.F.start + 3 * i + 2] = self.settings.min_contact_force
                     ubx[row, lay.F.start + 3 * i + 2] = fz_max
             else:
                 lbx[row, lay.F] = 0.0
