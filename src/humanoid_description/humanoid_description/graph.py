@@ -77,3 +77,21 @@ def spin_node(node, executor_kind='single'):
         executor.spin()
     finally:
         executor.remove_node(node)
+
+
+def run_node(node_class, args=None, executor_kind='single'):
+    """The console-script main of a node: init, spin until Ctrl-C/SIGTERM, clean shutdown."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        spin_node(node, executor_kind)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

@@ -13,7 +13,6 @@ import os
 
 import numpy as np
 import pinocchio as pin
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
@@ -245,18 +244,7 @@ def _config_defaults():
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MpcNode()
-        graph.spin_node(node, 'single')
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    graph.run_node(MpcNode, args)
 
 
 if __name__ == '__main__':

@@ -5,7 +5,6 @@ sim benchmark, and as the smallest example of the lock-step contract: answer eac
 with one JointCommand carrying the same control_tick.
 """
 import numpy as np
-import rclpy
 from humanoid_msgs.msg import JointCommand, RobotState
 from rclpy.node import Node
 
@@ -62,16 +61,7 @@ class PdStandNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = PdStandNode()
-    try:
-        graph.spin_node(node, 'single')
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    graph.run_node(PdStandNode, args)
 
 
 if __name__ == '__main__':

@@ -10,7 +10,6 @@ import math
 import time
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from humanoid_msgs.msg import ActuatorState, JointCommand, RobotState
 from humanoid_msgs.srv import ApplyPush, ResetSim
@@ -321,18 +320,7 @@ def _fill_vector(vector, values):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        graph.spin_node(node, 'single')
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    graph.run_node(SimNode, args)
 
 
 if __name__ == '__main__':
