@@ -82,6 +82,7 @@ def spin_node(node, executor_kind='single'):
 def run_node(node_class, args=None, executor_kind='single'):
     """The console-script main of a node: init, spin until Ctrl-C/SIGTERM, clean shutdown."""
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
     rclpy.init(args=args)
     node = None
@@ -90,6 +91,10 @@ def run_node(node_class, args=None, executor_kind='single'):
         spin_node(node, executor_kind)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # A callback that was running when SIGINT/SIGTERM shut the context down.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

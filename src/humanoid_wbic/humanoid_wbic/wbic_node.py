@@ -11,9 +11,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # small matrices: threads o
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
@@ -112,18 +110,7 @@ class WbicNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = WbicNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    graph.run_node(WbicNode, args)
 
 
 if __name__ == '__main__':
