@@ -39,7 +39,7 @@ def main():
           f'{fig.get("landing_position_error_m", float("nan")):.3f} m, max tilt '
           f'{fig.get("max_tilt_after_touchdown_rad", float("nan")):.2f} rad, plan '
           f'{fig.get("plan_solve_time_s", float("nan")):.2f} s, RTF '
-          f'{fig.get("real_time_factor") or float("nan"):.2f}')
+          f'{fig.get("real_time_factor") or float("nan"):.2f}; {args.run_dir}')
     return 0 if evaluation.success else 1
 
 
