@@ -49,10 +49,11 @@ mpc_node:
     height_offset: 0.05
     pitch_limit: 0.8
 
-    # Lumped mass. The robot is 21 kg. body_inertia [ixx, iyy, izz] (or [ixx, iyy, izz, ixy,
-    # ixz, iyz]) about the CoM in the base frame: diag(0.6, 0.55, 0.2) kg m^2 is a PLACEHOLDER;
-    # it must come from the robot description's composite (centroidal) inertia at the standing
-    # pose, once the URDF exists.
+    # Lumped mass. body_inertia [ixx, iyy, izz] (or [ixx, iyy, izz, ixy, ixz, iyz]) about the
+    # CoM in the base frame. mpc_node does not use these two: at each touchdown it takes the
+    # mass and the composite (centroidal) inertia of the robot at its touchdown posture from
+    # the URDF through Pinocchio (about diag(1.19, 0.96, 0.37) kg m^2 after a vertical jump).
+    # The values here are the library tests' and the benchmark's round numbers.
     mass: 21.0
     body_inertia: [0.6, 0.55, 0.2]
     gravity: 9.81
