@@ -72,7 +72,8 @@ mpc_node:
     osqp_eps_rel: 1.0e-5
     osqp_max_iter: 4000
     osqp_polishing: false
-    osqp_time_limit_s: 0.05
+    # 80 % of the 0.1 s period (50 ms ran out on a loaded machine in the full graph).
+    osqp_time_limit_s: 0.08
 
     # Node: plan on all four contact points once LANDING began (the paper lands on full
     # contact); solve in STAND too (off: the WBIC balances alone there).

@@ -73,12 +73,13 @@ def plan_from_msg(msg):
 
 
 def mpc_from_msg(msg):
-    """MpcData of an MpcSolution."""
+    """MpcData of an MpcSolution. Usable (success) when solved now or when it is the MPC's own
+    fallback, its last good solution shifted in time (a late or inaccurate QP)."""
     return MpcData(stamp=stamp_seconds(msg.header.stamp), dt=float(msg.dt),
                    contact_mask=list(msg.contact_mask),
                    contact_force=np.array(msg.contact_force, dtype=float),
                    predicted_state=np.array(msg.predicted_state, dtype=float),
-                   success=bool(msg.success))
+                   success=bool(msg.success or msg.from_fallback))
 
 
 def command_to_msg(command, control_tick, stamp):

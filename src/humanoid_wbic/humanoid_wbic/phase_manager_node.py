@@ -170,7 +170,8 @@ class PhaseManagerNode(Node):
             self._done.set_result(motion)
 
     def _on_mpc(self, msg):
-        if msg.success:
+        # Alive: a solution now, or the MPC's own fallback (its last good one, shifted).
+        if msg.success or msg.from_fallback:
             self._mpc_time = stamp_seconds(msg.header.stamp)
 
     def _on_plan(self, msg):
