@@ -12,6 +12,8 @@
 # Uses ROS_DOMAIN_ID from the environment. Exit status: the recorder's (0 after a clean close).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+# shellcheck disable=SC1091
+. "$root/scripts/topic_list.sh"
 
 usage() { sed -n 2,12p "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "record.sh: $*" >&2; echo "(see scripts/record.sh --help)" >&2; exit 2; }
@@ -44,16 +46,8 @@ esac
 declare -a args=(--ros-args --params-file "$root/config/recording.yaml" -p "output:=$out")
 [ -z "$compression" ] || args+=(-p "compression:=$compression")
 if [ -n "$topics" ]; then
-    list=""
-    IFS=',' read -r -a names <<< "$topics"
-    for t in "${names[@]}"; do
-        t="${t// /}"
-        [ -n "$t" ] || continue
-        [[ "$t" =~ ^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$ ]] || die "not a topic name: '$t'"
-        list="${list:+$list,}'$t'"
-    done
-    [ -n "$list" ] || die "--topics has no topic names"
-    args+=(-p "topics:=[$list]")
+    list="$(topic_list_parameter "$topics")" || die "$list"
+    args+=(-p "topics:=$list")
 fi
 
 # shellcheck disable=SC1091

@@ -14,6 +14,8 @@
 # Uses ROS_DOMAIN_ID from the environment. Exit status: 0 when played to the end.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+# shellcheck disable=SC1091
+. "$root/scripts/topic_list.sh"
 
 usage() { sed -n 2,13p "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "replay.sh: $*" >&2; echo "(see scripts/replay.sh --help)" >&2; exit 2; }
@@ -35,16 +37,8 @@ while [ $# -gt 0 ]; do
             args+=(-p "start_offset:=$(as_float "$2")"); shift 2 ;;
         --topics)
             need_value "$@"
-            list=""
-            IFS=',' read -r -a names <<< "$2"
-            for t in "${names[@]}"; do
-                t="${t// /}"
-                [ -n "$t" ] || continue
-                [[ "$t" =~ ^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$ ]] || die "not a topic name: '$t'"
-                list="${list:+$list,}'$t'"
-            done
-            [ -n "$list" ] || die "--topics has no topic names"
-            args+=(-p "topics:=[$list]"); shift 2 ;;
+            list="$(topic_list_parameter "$2")" || die "$list"
+            args+=(-p "topics:=$list"); shift 2 ;;
         --loop) args+=(-p loop:=true); shift ;;
         --clock)
             args+=(-p publish_clock:=true); shift
