@@ -32,9 +32,17 @@ dt: 0.025
 terminal:
   rotation_tolerance: 0.05        # rad, main angle at touchdown: target +- this
   secondary_angle_tolerance: 0.15  # rad, the two other angles at touchdown
-  # m, |mean contact xy - CoM xy| at touchdown: the landing controller cannot recover a CoM
-  # outside the feet, and a 0.06 m box let the plans land the CoM over the toes.
-  feet_under_com: 0.02
+  # m, |mean contact xy - capture point xy| at touchdown, the capture point r + rd sqrt(h/g)
+  # of the linear inverted pendulum at the touchdown CoM height h: the CoM may arrive moving
+  # (a forward jump lands at ~0.7 m/s) only if the feet are ahead of it by rd sqrt(h/g), the
+  # distance over which the landing can stop it; 0.02 m = a seventh of the 0.14 m foot.
+  capture_point_over_feet: 0.02
+  # Share of the LIP capture time sqrt(h/g) used above. 1.0 (the LIP's own) put the feet so far
+  # ahead that the landing (which also crouches, and brakes harder than the LIP) stopped the
+  # CoM 7 cm behind the heels of a 0.4 m forward jump and it fell back; 0 (CoM over the feet)
+  # let a 0.3 m lateral jump and the forward jump topple over the leading edge. 0.5 lands the
+  # lateral jump; the forward jump still topples forward at 0.5 (README: results).
+  capture_time_scale: 0.5
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
 
 motions:
@@ -47,6 +55,7 @@ motions:
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06
+    stance_rotation_range: [-0.8, 0.3]
     crouch_flexion: 0.95
     liftoff_flexion: 0.3
     tuck_flexion: 1.3

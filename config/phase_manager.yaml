@@ -14,6 +14,7 @@ phase_manager_node:
     liftoff_early_s: 0.1
     # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
     flight_timeout_s: 0.5
+    touchdown_earliest_fraction: 0.5   # of the planned flight: earlier contacts are a dragging foot
     # Touchdown: the paper waits for full contact; we also start LANDING after >= 2 contacts
     # have been closed for 20 ms (10 ticks), so a late heel does not leave the robot landing
     # on joint PD alone.

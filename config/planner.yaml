@@ -13,6 +13,9 @@ planner_node:
     # take-off from planning a near free-fall crouch on unloaded feet, which the WBIC cannot track.
     min_contact_force: 0.0
     max_joint_acceleration: 150.0    # rad/s^2 per joint (bounds the inertia eq. 14 neglects)
+    # rad, most hip adduction in flight (both legs; the model has no self-collision): hips are
+    # 0.158 m apart, each 0.1 rad moves an ankle 4.6 cm inward; 0.15 rad makes the shanks touch.
+    max_flight_hip_adduction: 0.05
     terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
     acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term
     time_limit_s: 120.0              # default and maximum IPOPT max_wall_time per solve, s

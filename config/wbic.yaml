@@ -24,6 +24,10 @@ wbic_node:
     # 50 ms of landing (the MPC's first solve after touchdown) weight-split forces are used.
     mpc_max_age_s: 0.25
     mpc_grace_s: 0.05
+    # Landing: a contact point of the MPC's set is held as a contact while its sensor is
+    # closed or was within this time (s): 30 ms bridges a heel's impact rebound (a few ms);
+    # a foot up for longer is driven back down to the ground by the foot position task.
+    landing_contact_hold_s: 0.03
     # |q_des - q| per joint is clipped to this (rad): a bad task cannot slam a joint.
     max_delta_q: 0.5
     # Damping mode (FALLEN, DAMPING, every failure): tau = -kd qd. About 5 % of the joint's
@@ -41,6 +45,10 @@ wbic_node:
       # them in the world (rad, largest correction): a 0.1 rad pitch error at take-off would
       # otherwise put the feet 5 cm off the CoM at touchdown.
       attitude_correction_limit: 0.5
+      # rad, most hip adduction (ab/ad < 0 on both sides: the foot toward the other leg) in
+      # flight. Hips are 0.158 m apart; each 0.1 rad brings an ankle 4.6 cm inward, and the
+      # shanks are 0.05 m thick: 0.05 rad keeps the ankles 0.11 m apart, 0.15 rad touches.
+      max_hip_adduction: 0.05
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on
@@ -85,10 +93,12 @@ wbic_node:
       com_offset_x: 0.0
 
     takeoff:
-      # The paper's order: body orientation, centroidal momentum (ω_G tracking only), CoM,
-      # posture. Arm motion against the body rotation comes from the posture being projected
-      # into the CM task's null space.
-      tasks: [body_orientation, centroidal_momentum, com_position, joint_posture]
+      # Body orientation, CoM, posture: NOT the paper's centroidal momentum task here. With
+      # both feet held, the CM task's only free directions are the 0.2 kg arms: it whipped them
+      # to their torque limits (spin: elbows 2 rad off the plan, 16 % of take-off steps
+      # clipped) and the plan's arm motion was lost. The plan's momentum is still tracked
+      # through its joint trajectory (posture) and body rate; the landing keeps the CM task.
+      tasks: [body_orientation, com_position, joint_posture]
       body_orientation:
         kp: [150.0, 150.0, 100.0]
         kd: [25.0, 25.0, 20.0]
@@ -114,7 +124,9 @@ wbic_node:
       floating_base_weight: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
 
     landing:
-      tasks: [body_orientation, centroidal_momentum, com_position, joint_posture]
+      # foot_position: only for contact points not down yet (one foot first): driven to the
+      # ground where they are, first, so the body tasks cannot hold them in the air.
+      tasks: [foot_position, body_orientation, centroidal_momentum, com_position, joint_posture]
       body_orientation:
         kp: [100.0, 100.0, 50.0]
         kd: [20.0, 20.0, 14.0]

@@ -305,7 +305,7 @@ def test_reference_follows_the_paper(config):
     setpoint = reference.setpoint(CONTACTS)
     assert np.allclose(setpoint[POSITION][:2], CONTACTS.mean(axis=0)[:2])
     assert setpoint[POSITION][2] == pytest.approx(TOUCHDOWN_COM_HEIGHT + 0.05)
-    assert setpoint[ROLL] == pytest.approx(0.05)
+    assert setpoint[ROLL] == 0.0      # the landing posture is upright in roll
     assert setpoint[PITCH] == pytest.approx(0.8)
     assert setpoint[YAW] == pytest.approx(2.0)
     assert np.all(setpoint[ANGULAR_VELOCITY] == 0.0)

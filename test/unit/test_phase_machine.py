@@ -89,10 +89,22 @@ def test_flight_when_liftoff_time_passes_without_contact_force():
     assert 'lift-off time passed' in script.machine.cause
 
 
+def test_contacts_early_in_the_flight_are_not_a_touchdown():
+    script = Script()
+    script.execute(liftoff=0.05, touchdown=0.45)          # 0.4 s of planned flight
+    script.tick(1, contacts=OPEN)
+    assert script.machine.phase == pm.FLIGHT
+    script.tick(20, contacts=(True,) * 4)                 # a foot dragging off the ground
+    assert script.machine.phase == pm.FLIGHT
+    script.tick(80, contacts=OPEN)                        # past half the planned flight
+    script.tick(1, contacts=(True,) * 4)
+    assert script.machine.phase == pm.LANDING
+
+
 def test_partial_touchdown_after_timeout():
     script = Script()
     script.execute(liftoff=0.05)
-    script.tick(1, contacts=OPEN)
+    script.tick(200, contacts=OPEN)                       # past half the planned flight
     two = (True, False, True, False)                      # toes down, heels late
     script.tick(10, contacts=two)                         # 10 samples span 18 ms
     assert script.machine.phase == pm.FLIGHT
@@ -188,6 +200,7 @@ def test_cancel_in_takeoff_and_in_flight():
     script.execute(liftoff=0.05)
     script.tick(1, contacts=OPEN)
     assert script.machine.cancel(script.t) is None            # in the air: land first
+    script.tick(200, contacts=OPEN)
     script.tick(1, contacts=FULL)
     script.tick(260, mpc=True, contacts=FULL)
     assert script.machine.phase == pm.STAND

@@ -159,7 +159,7 @@ def check_plan(planner, plan, task):
     assert stats.success, stats.solver_status
     assert stats.max_dynamics_residual < RESIDUAL_TOL
     for group in ('dynamics', 'kinematics', 'continuity', 'friction', 'joint_acceleration',
-                  'feet_under_com'):
+                  'capture_point_over_feet'):
         assert stats.residuals[group] < RESIDUAL_TOL, group
     model = planner.pin_model
     assert np.all(plan.joint_position >= model.lowerPositionLimit[7:] - BOUND_TOL)

@@ -52,7 +52,8 @@ def static_plan(controller, state):
 
 def test_config_file_and_checks():
     config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
-    assert config.phases['landing'].tasks[:2] == ('body_orientation', 'centroidal_momentum')
+    assert config.phases['landing'].tasks[:3] == ('foot_position', 'body_orientation',
+                                                  'centroidal_momentum')
     with pytest.raises(ValueError, match='unknown task'):
         controller_config({'stand.tasks': ['dance']})
     with pytest.raises(ValueError, match='stand.joint_kp'):

@@ -24,7 +24,7 @@ from humanoid_mpc.lumped_mass import (
     as_contacts,
     as_state,
 )
-from humanoid_mpc.rotation import PITCH
+from humanoid_mpc.rotation import PITCH, ROLL
 
 Z_AXIS = 2
 
@@ -78,6 +78,11 @@ class LandingReference:
             raise ValueError(f'pitch_limit must be in (0, pi/2), not {pitch_limit}')
         self._height = state[POSITION][Z_AXIS] + height_offset
         orientation = state[ORIENTATION].copy()
+        # The paper: the orientation of the landing posture, pitch kept under 0.8 rad. Every
+        # plan lands upright in roll (terminal set), so roll is 0: a roll error at touchdown
+        # kept as the set-point would leave one foot in the air. Yaw stays as landed (turning
+        # on the ground to the planned yaw is not what the landing controller is for).
+        orientation[ROLL] = 0.0
         orientation[PITCH] = np.clip(orientation[PITCH], -pitch_limit, pitch_limit)
         self._orientation = orientation
 

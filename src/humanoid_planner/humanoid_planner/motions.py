@@ -24,7 +24,9 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
-_TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'feet_under_com',
+_OPTIONAL_MOTION_KEYS = ('stance_rotation_range',)
+_TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
+                  'capture_time_scale',
                   'edge_margin')
 
 
@@ -71,6 +73,8 @@ class MotionSpec:
     tuck_flexion: float
     landing_flexion: float
     parameters: dict
+    # rad, bounds of the main angle over the stance knots (optional; see motions.yaml)
+    stance_rotation_range: tuple = (-math.inf, math.inf)
 
 
 @dataclass(frozen=True)
@@ -97,7 +101,8 @@ class MotionTask:
     displacement_tolerance: tuple
     rotation_tolerance: float
     secondary_angle_tolerance: float
-    feet_under_com: float
+    capture_point_over_feet: float
+    capture_time_scale: float
     liftoff_rotation_fraction: float
     flexion: dict
     box_edge: float = 0.0          # x of the box edge the flight must clear (0 if none)
@@ -105,6 +110,7 @@ class MotionTask:
     landing_x_min: float = -math.inf
     landing_x_max: float = math.inf
     parameters: dict = field(default_factory=dict)
+    stance_rotation_range: tuple = (-math.inf, math.inf)
 
     @property
     def n_knots(self):
@@ -145,6 +151,16 @@ def _pair(raw, key, where):
     return (float(value[0]), float(value[1]))
 
 
+def _range(raw, key, where):
+    """Optional [low, high] (rad) with low < high; (-inf, inf) when absent."""
+    if key not in raw:
+        return (-math.inf, math.inf)
+    low, high = _pair(raw, key, where)
+    if not low < high:
+        raise ValueError(f'{where}.{key} must be [low, high] with low < high, got {raw[key]}')
+    return (low, high)
+
+
 def _parse_parameter(name, raw, where):
     if not isinstance(raw, dict):
         raise ValueError(f'{where} must be a mapping')
@@ -163,7 +179,7 @@ def _parse_motion(name, raw):
     if not isinstance(raw, dict):
         raise ValueError(f'{where} must be a mapping')
     missing = [k for k in _MOTION_KEYS if k not in raw]
-    unknown = [k for k in raw if k not in _MOTION_KEYS]
+    unknown = [k for k in raw if k not in _MOTION_KEYS + _OPTIONAL_MOTION_KEYS]
     if missing or unknown:
         raise ValueError(f'{where}: missing keys {missing}, unknown keys {unknown}')
     if raw['scene'] not in SCENES:
@@ -187,6 +203,7 @@ def _parse_motion(name, raw):
         landing_flexion=_number(raw, 'landing_flexion', where, 0.1, 1.5),
         parameters={p: _parse_parameter(p, spec, f'{where}.parameters.{p}')
                     for p, spec in params.items()},
+        stance_rotation_range=_range(raw, 'stance_rotation_range', where),
     )
 
 
@@ -276,8 +293,9 @@ class MotionLibrary:
             displacement_tolerance=spec.displacement_tolerance,
             rotation_tolerance=self.terminal['rotation_tolerance'],
             secondary_angle_tolerance=self.terminal['secondary_angle_tolerance'],
-            feet_under_com=self.terminal['feet_under_com'],
+            capture_point_over_feet=self.terminal['capture_point_over_feet'],
+            capture_time_scale=self.terminal['capture_time_scale'],
             liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
                      'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},
-            parameters=params, **extra)
+            parameters=params, stance_rotation_range=spec.stance_rotation_range, **extra)

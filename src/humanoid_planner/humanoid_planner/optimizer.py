@@ -20,7 +20,8 @@ Constraints (every knot unless stated):
                       paper) |qdd_j| <= a_max, a linear bound on the backward difference that
                       keeps the inertial torques eq. (14) neglects within the torque margin
   terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
-                      landing surface (past the box edge), mean contact xy under the CoM
+                      landing surface (past the box edge), mean contact xy under the capture
+                      point r + rd sqrt(h / g) (h: the reference's touchdown CoM height)
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
                       intercept, tau the partially linearised -S J_c^T f (kinematics.py)
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
@@ -245,9 +246,10 @@ class KinoDynamicProblem:
         p_x0 = cs.MX.sym('x0', lay.NX)
         p_ref = cs.MX.sym('x_ref', lay.NX, n)
         p_w = cs.MX.sym('w', lay.NX, n)
-        p_scalars = cs.MX.sym('scalars', 5)  # dt, mu, box edge, box height, w_smooth
+        # dt, mu, box edge, box height, w_smooth, capture time sqrt(h / g) of the landing
+        p_scalars = cs.MX.sym('scalars', 6)
         p_slope = cs.MX.sym('slope', 10)
-        dt, mu, edge, height, w_smooth = (p_scalars[i] for i in range(5))
+        dt, mu, edge, height, w_smooth, capture_time = (p_scalars[i] for i in range(6))
         x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
@@ -264,10 +266,12 @@ class KinoDynamicProblem:
         if self.aakd:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))
+        # Touchdown: the capture point r + rd sqrt(h / g) (linear inverted pendulum) over the
+        # centre of the feet, so the landing can stop the CoM's horizontal speed over them.
         last = x[:, -1]
-        feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC - last[lay.R][a]
-                            for a in (0, 1)])
-        groups.append(('feet_under_com', feet))
+        feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC
+                            - last[lay.R][a] - capture_time * last[lay.RD][a] for a in (0, 1)])
+        groups.append(('capture_point_over_feet', feet))
         self.groups = []
         offset = 0
         for name, expr in groups:
@@ -310,6 +314,8 @@ class KinoDynamicProblem:
         refs = self._scale_knots(ref)
         w = np.array(weights, dtype=float)
         w[:, lay.F] *= self.force_scale ** 2
-        scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth]
+        height = max(ref[-1, lay.R][2] - task.landing_surface, 0.0)
+        capture_time = task.capture_time_scale * np.sqrt(height / lay.GRAVITY)
+        scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time]
         return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                                w.T.ravel(order='F'), scalars, slope])

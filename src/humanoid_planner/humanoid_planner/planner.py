@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS
+from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS, SIDES, joint_index
 
 from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
@@ -54,6 +54,7 @@ class PlannerSettings:
     max_contact_force: float = 600.0       # N, f_z bound per point contact
     min_contact_force: float = 0.0         # N, f_z floor per point contact in stance
     max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
+    max_flight_hip_adduction: float = 0.05  # rad, legs apart in flight (no self-collision)
     terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
     acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
     time_limit_s: float = 30.0             # default IPOPT max_wall_time per solve
@@ -67,7 +68,7 @@ class PlannerSettings:
         'friction_coefficient': (0.1, 1.5), 'nominal_bus_voltage': (30.0, 60.0),
         'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
         'max_contact_force': (50.0, 5000.0), 'min_contact_force': (0.0, 100.0),
-        'max_joint_acceleration': (1.0, 1e4),
+        'max_joint_acceleration': (1.0, 1e4), 'max_flight_hip_adduction': (0.0, 0.6),
         'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
@@ -122,6 +123,7 @@ class Planner:
         self.battery = battery or humanoid_actuators.load_default_battery()
         self.pin_model = load_pinocchio_model(armature=self.actuators.reflected_inertia)
         self._pin_data = self.pin_model.createData()
+        self._hip_abad_joints = [joint_index(f'{side}_hip_abad') for side in SIDES]
         self._kinematics = {}
         self._problems = {}
         self._plans = {}
@@ -240,12 +242,20 @@ class Planner:
             if k <= task.n_stance:
                 lbx[row, lay.C] = c0
                 ubx[row, lay.C] = c0
+                low, high = task.stance_rotation_range
+                lbx[row, orient.start] = max(-big, low)
+                ubx[row, orient.start] = min(big, high)
                 for i in range(NC):
                     lbx[row, lay.F.start + 3 * i + 2] = self.settings.min_contact_force
                     ubx[row, lay.F.start + 3 * i + 2] = fz_max
             else:
                 lbx[row, lay.F] = 0.0
                 ubx[row, lay.F] = 0.0
+                # Ab/ad < 0 brings each foot toward the other (mirrored axes); the model has
+                # no self-collision, so a floor keeps the legs from crossing in flight.
+                for joint in self._hip_abad_joints:
+                    lbx[row, joint_pos.start + joint] = max(
+                        lbx[row, joint_pos.start + joint], -self.settings.max_flight_hip_adduction)
                 for i in range(NC):
                     lbx[row, lay.C.start + 3 * i + 2] = min(0.0, task.landing_surface)
         # Terminal set X_term at the touchdown knot.
@@ -287,9 +297,9 @@ class Planner:
                 per_knot_hi = np.concatenate([peak, intercept])
                 hi = np.tile(per_knot_hi, size // 20)
                 lo = -hi
-            elif name == 'feet_under_com':
-                lo = np.full(size, -task.feet_under_com)
-                hi = np.full(size, task.feet_under_com)
+            elif name == 'capture_point_over_feet':
+                lo = np.full(size, -task.capture_point_over_feet)
+                hi = np.full(size, task.capture_point_over_feet)
             else:
                 raise AssertionError(name)
             lbg.append(lo)

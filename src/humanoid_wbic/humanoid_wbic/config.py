@@ -49,6 +49,8 @@ DEFAULTS = {
     'flight.joint_kp': [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0] * 2,
     'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
     'flight.attitude_correction_limit': 0.5,
+    'flight.max_hip_adduction': 0.05,
+    'landing_contact_hold_s': 0.03,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
     'stand.com_offset_x': 0.0,
@@ -60,9 +62,9 @@ for _phase in WBIC_PHASES:
 DEFAULTS.update({'stand.force_weight': 0.01, 'stand.floating_base_weight': [1000.0] * 6,
                  'takeoff.force_weight': 0.1, 'takeoff.floating_base_weight': [100.0] * 6,
                  'landing.force_weight': 1.0, 'landing.floating_base_weight': [10.0] * 6})
-for _phase in ('takeoff', 'landing'):
-    DEFAULTS[f'{_phase}.tasks'] = ['body_orientation', 'centroidal_momentum', 'com_position',
-                                   'joint_posture']
+DEFAULTS['takeoff.tasks'] = ['body_orientation', 'com_position', 'joint_posture']
+DEFAULTS['landing.tasks'] = ['foot_position', 'body_orientation', 'centroidal_momentum',
+                             'com_position', 'joint_posture']
 
 
 @dataclass
@@ -90,6 +92,8 @@ class ControllerConfig:
     flight_kp: np.ndarray
     flight_kd: np.ndarray
     flight_attitude_correction_limit: float
+    flight_max_hip_adduction: float
+    landing_contact_hold_s: float
     stand_com_height: float
     stand_com_height_rate: float
     stand_com_offset_x: float
@@ -157,6 +161,8 @@ def controller_config(params):
         flight_kp=_vector(merged, 'flight.joint_kp', NUM_JOINTS),
         flight_kd=_vector(merged, 'flight.joint_kd', NUM_JOINTS),
         flight_attitude_correction_limit=_scalar(merged, 'flight.attitude_correction_limit'),
+        flight_max_hip_adduction=_scalar(merged, 'flight.max_hip_adduction'),
+        landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
         stand_com_offset_x=float(merged['stand.com_offset_x']))

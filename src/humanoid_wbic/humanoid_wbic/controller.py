@@ -95,6 +95,7 @@ class WbicController:
         self._phase_entry = None       # (yaw rotation, support centre) at the phase entry
         self._com_height_ref = None
         self._last_time = None
+        self._last_closed = {}         # contact -> last sim time its sensor was closed
         self.configure(config)
 
     def configure(self, config):
@@ -125,6 +126,7 @@ class WbicController:
         if phase != self.phase or start_time != self.phase_start:
             self.phase, self.phase_start = int(phase), float(start_time)
             self._phase_entry = None
+            self._last_closed = {}
 
     def set_plan(self, plan):
         self.plan = plan
@@ -199,6 +201,9 @@ class WbicController:
         roll_error = float(np.clip(error[0], -limit, limit))
         target[self._hip_pitch] -= pitch_error
         target[self._hip_abad] -= roll_error * self._abad_sign
+        # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
+        # must not cross (neither the plan nor this correction knows about self-collision).
+        target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, zeros,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
@@ -272,9 +277,16 @@ class WbicController:
                         h=dyn.centroidal_inertia @ x[6:9], com=x[3:6], com_vel=x[9:12],
                         com_acc=np.zeros(3), joints=posture, joint_vel=np.zeros(NUM_JOINTS))
             step = min(int(max(age, 0.0) / mpc.dt), mpc.contact_force.shape[0] - 1)
-            # The MPC's contact set (the paper lands on full contact: all four points), not
-            # the sensors: a heel that rebounds for a few ms must still be held flat.
-            active = tuple(i for i in range(NUM_CONTACTS) if mpc.contact_mask[i])
+            # The MPC's contact set (the paper lands on full contact: all four points) for the
+            # points down now or a moment ago: a heel that rebounds for a few ms is still held
+            # flat. A point that is not down (one foot first, after a roll error) is not held
+            # in the air as if in contact: it is driven down to the ground.
+            for index in contacts:
+                self._last_closed[index] = now
+            hold = cfg.landing_contact_hold_s
+            active = tuple(i for i in range(NUM_CONTACTS) if mpc.contact_mask[i]
+                           and now - self._last_closed.get(i, -np.inf) <= hold)
+            refs['swing'] = self._touchdown_targets(active, ground)
             # The step of the latest solution we are in now: its first step while the
             # solution is younger than one MPC dt (always, at 10 Hz with dt = 0.1 s).
             f_ref = mpc.contact_force[step][list(active)]
@@ -288,6 +300,15 @@ class WbicController:
                               note=' (no MPC solution yet: weight split)')
         return self.damping('LANDING with no MPC solution' if mpc is None else
                             f'LANDING: MPC solution {age:.3f} s old', state)
+
+    def _touchdown_targets(self, active, ground):
+        """Contact points not yet down: where they are in x, y, on the ground in z."""
+        points = self.dyn.contact_positions()
+        targets = {}
+        for index in range(NUM_CONTACTS):
+            if index not in active:
+                targets[index] = np.array([points[index, 0], points[index, 1], ground])
+        return targets
 
     def _wbic(self, phase, state, contacts, refs, f_ref, note=''):
         cfg, dyn = self.config, self.dyn

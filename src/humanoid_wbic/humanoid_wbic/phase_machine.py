@@ -12,6 +12,8 @@ Choices where the paper is silent (all parameters of ``PhaseMachineConfig``):
   robot in FLIGHT (joint PD only) while it is already on the ground, so LANDING also starts
   when at least ``landing_min_contacts`` (2) sensors have been closed for
   ``landing_partial_s`` (20 ms, 10 ticks).
+* Touchdown is not accepted in the first ``touchdown_earliest_fraction`` (0.5) of the planned
+  flight: a foot dragging off the ground last touches again for a few ms after lift-off.
 * Lift-off that does not happen (still in contact ``liftoff_late_s`` after the plan's lift-off
   time): back to STAND, the motion is ABORTED.
 * Cancel: in STAND or TAKEOFF (feet on the ground) straight to STAND; in FLIGHT or LANDING the
@@ -46,6 +48,7 @@ class PhaseMachineConfig:
     liftoff_early_s: float = 0.1
     liftoff_force_n: float = 5.0
     flight_timeout_s: float = 0.5
+    touchdown_earliest_fraction: float = 0.5
     landing_min_contacts: int = 2
     landing_partial_s: float = 0.02
     mpc_timeout_s: float = 0.25
@@ -207,7 +210,13 @@ class PhaseMachine:
 
     def _step_flight(self, contacts, t):
         cfg, motion = self.config, self.motion
-        count = sum(contacts)
+        planned_flight = motion.touchdown_time - motion.liftoff_time
+        if t - motion.liftoff_at < cfg.touchdown_earliest_fraction * planned_flight:
+            # A foot that drags off the ground last (lateral jump) closes its sensor again
+            # for a few ms right after lift-off: that is not a touchdown.
+            count = 0
+        else:
+            count = sum(contacts)
         if count == 4:
             return self._touchdown(t, 'full contact')
         if count >= cfg.landing_min_contacts:

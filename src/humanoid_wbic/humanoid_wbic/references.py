@@ -94,8 +94,15 @@ class PlanData:
             raise ValueError(f'plan lift-off time {self.liftoff_time} invalid')
 
     def sample(self, t):
-        """The plan at time t (s from its start), linearly interpolated, clamped at the ends;
-        orientation by normalised quaternion interpolation; contact flags of the knot below."""
+        """The plan at time t (s from its start), clamped at the ends.
+
+        The plan is a backward-Euler discretisation: knot k's velocities, accelerations and
+        forces act over (t_{k-1}, t_k] (q_k = q_{k-1} + dt qd_k). So positions (and the
+        orientation, by normalised quaternion interpolation, and the momentum) are linear
+        between knots, while velocities, accelerations, forces and contact flags are those of
+        the knot that ends the interval. Interpolating the forces too would push on for half
+        a knot after the planned lift-off (12.5 ms at 2 g: +0.25 m/s).
+        """
         times = self.times
         if t <= times[0]:
             i, a = 0, 0.0
@@ -107,6 +114,7 @@ class PlanData:
             i = int(np.searchsorted(times, t, side='right') - 1)
             a = (t - times[i]) / (times[i + 1] - times[i])
         j = min(i + 1, len(times) - 1)
+        end = j if a > 0.0 else i      # the knot whose interval holds t
 
         def lerp(x):
             return (1.0 - a) * x[i] + a * x[j]
@@ -114,12 +122,12 @@ class PlanData:
         if np.dot(q0, q1) < 0.0:
             q1 = -q1
         quat = (1.0 - a) * q0 + a * q1
-        flags = self.in_contact[j if a >= 1.0 else i]
-        return PlanSample(quat_xyzw_to_matrix(quat), lerp(self.base_angular_velocity),
-                          lerp(self.joint_position), lerp(self.joint_velocity),
-                          lerp(self.com_position), lerp(self.com_velocity),
-                          lerp(self.com_acceleration), lerp(self.angular_momentum),
-                          lerp(self.contact_position), lerp(self.contact_force), flags.copy())
+        return PlanSample(quat_xyzw_to_matrix(quat), self.base_angular_velocity[end].copy(),
+                          lerp(self.joint_position), self.joint_velocity[end].copy(),
+                          lerp(self.com_position), self.com_velocity[end].copy(),
+                          self.com_acceleration[end].copy(), lerp(self.angular_momentum),
+                          lerp(self.contact_position), self.contact_force[end].copy(),
+                          self.in_contact[end].copy())
 
 
 @dataclass
