@@ -16,6 +16,9 @@
 #   displacement:       [dx, dy] m, terminal CoM offset from the start (horizontal)
 #   displacement_tolerance: [tx, ty] m, half-width of the terminal CoM box
 #   liftoff_rotation_fraction: share of the rotation the reference makes in stance
+#   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
+#                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
+#                       forward bow, was infeasible within the torque limits)
 #   crouch_flexion, liftoff_flexion, tuck_flexion, landing_flexion: leg flexion a (rad) of the
 #                       reference (hip pitch -a, knee 2a, ankle -a) at mid-stance, lift-off,
 #                       mid-flight and touchdown; the stance pose of every motion is a = 0.55
@@ -55,7 +58,6 @@ motions:
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06
-    stance_rotation_range: [-0.8, 0.3]
     crouch_flexion: 0.95
     liftoff_flexion: 0.3
     tuck_flexion: 1.3
