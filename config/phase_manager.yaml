@@ -5,9 +5,10 @@ phase_manager_node:
     # A RobotState older than 20 ms of sim time (10 control ticks) is stale -> DAMPING.
     stale_state_s: 0.02
     # Lift-off: FLIGHT when all four sensors open, or once the plan's lift-off time has passed
-    # and every touch sensor reads below liftoff_force_n (a sensor stuck closed). Still loaded
+    # and the four touch sensors together read below liftoff_force_n (a sensor stuck closed, or
+    # a foot dragging off last: 20 N, 10 % of the weight, is no support). Still loaded
     # liftoff_late_s after the planned lift-off: the jump failed -> STAND, ABORTED.
-    liftoff_force_n: 5.0
+    liftoff_force_n: 20.0
     liftoff_late_s: 0.15
     # Sensors all open earlier than this before the planned lift-off are the crouch unloading
     # the feet (the plan drops the body at nearly 1 g), not a lift-off.

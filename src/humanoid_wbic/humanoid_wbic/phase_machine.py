@@ -46,7 +46,7 @@ class PhaseMachineConfig:
     stale_state_s: float = 0.02
     liftoff_late_s: float = 0.15
     liftoff_early_s: float = 0.1
-    liftoff_force_n: float = 5.0
+    liftoff_force_n: float = 20.0
     flight_timeout_s: float = 0.5
     touchdown_earliest_fraction: float = 0.5
     landing_min_contacts: int = 2
@@ -193,10 +193,12 @@ class PhaseMachine:
                 motion.liftoff_at = t
                 return self._switch(FLIGHT, 'all four contact sensors open', t)
             if (in_phase >= motion.liftoff_time
-                    and max(inputs.normal_forces) < cfg.liftoff_force_n):
+                    and sum(inputs.normal_forces) < cfg.liftoff_force_n):
+                # A foot dragging off the ground last (lateral jump) keeps a sensor closed
+                # with a few newtons: that is not support.
                 motion.liftoff_at = t
-                return self._switch(FLIGHT, f'lift-off time passed, no contact force '
-                                            f'(< {cfg.liftoff_force_n:.0f} N)', t)
+                return self._switch(FLIGHT, f'lift-off time passed, total contact force '
+                                            f'< {cfg.liftoff_force_n:.0f} N', t)
             if in_phase >= motion.liftoff_time + cfg.liftoff_late_s:
                 self._finish(ABORTED, f'no lift-off {cfg.liftoff_late_s:.2f} s after the '
                                       f'planned {motion.liftoff_time:.3f} s')
