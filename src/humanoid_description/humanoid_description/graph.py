@@ -5,6 +5,10 @@ QoS choices (documented once, used everywhere):
   battery, mpc_solution): reliable, volatile, keep-last 50. Reliable because in lock-step a
   lost command or state stalls a tick; depth 50 so a recorder or a slow subscriber that falls
   a few ticks behind loses nothing.
+- latest_state_qos: the same, keep-last 1, for nodes outside the lock-step that act on the
+  newest state only (phase manager, landing MPC): a backlog there is lag, not data. At 500
+  states/s the phase manager fell a full 50-deep queue (0.1 s of sim time) behind, and the
+  WBIC got FLIGHT and LANDING 0.1 s late.
 - latched facts (motion_plan, control_phase): reliable, transient-local, keep-last 1, so a
   node that starts late still gets the latest plan and phase.
 - /clock: best-effort is rosgraph's default for /clock publishers in rclcpp; here it is
@@ -28,6 +32,14 @@ RESET_SERVICE = '/sim/reset'
 PUSH_SERVICE = '/sim/apply_push_disturbance'
 
 STREAM_DEPTH = 50
+
+
+def latest_state_qos():
+    """QoS of a state subscription that only wants the newest sample."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def stream_qos():

@@ -104,7 +104,7 @@ class MpcNode(Node):
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
-                                 graph.stream_qos())
+                                 graph.latest_state_qos())
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase,
                                  graph.latched_qos())
         self.get_logger().info(f'MPC ready: dt {self.config.dt} s, horizon '

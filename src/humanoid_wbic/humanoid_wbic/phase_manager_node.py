@@ -76,8 +76,8 @@ class PhaseManagerNode(Node):
         stream, latched = graph.stream_qos(), graph.latched_qos()
         self.phase_pub = self.create_publisher(ControlPhase, graph.CONTROL_PHASE, latched)
         self.plan_pub = self.create_publisher(MotionPlan, graph.MOTION_PLAN, latched)
-        self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state, stream,
-                                 callback_group=state_group)
+        self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
+                                 graph.latest_state_qos(), callback_group=state_group)
         self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream,
                                  callback_group=state_group)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched,
