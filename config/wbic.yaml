@@ -98,12 +98,12 @@ wbic_node:
       # to their torque limits (spin: elbows 2 rad off the plan, 16 % of take-off steps
       # clipped) and the plan's arm motion was lost. The plan's momentum is still tracked
       # through its joint trajectory (posture) and body rate; the landing keeps the CM task.
-      tasks: [body_orientation, centroidal_momentum, com_position, joint_posture]
+      tasks: [body_orientation, com_position, joint_posture]
       body_orientation:
         kp: [150.0, 150.0, 100.0]
         kd: [25.0, 25.0, 20.0]
       centroidal_momentum:
-        kd: [3.0, 3.0, 3.0]
+        kd: [10.0, 10.0, 10.0]
       com_position:
         kp: [100.0, 100.0, 100.0]
         kd: [20.0, 20.0, 20.0]

@@ -312,6 +312,11 @@ def test_reference_follows_the_paper(config):
     assert np.all(setpoint[LINEAR_VELOCITY] == 0.0)
     nose_up = LandingReference(touchdown_state(euler=(0.0, -1.3, 0.0)), 0.05, 0.8)
     assert nose_up.orientation[PITCH] == pytest.approx(-0.8)
+    # With the plan's landing posture known, its roll and pitch are the set-point's.
+    planned = LandingReference(state, 0.05, 0.8, landing_tilt=(0.02, -0.1))
+    assert np.allclose(planned.orientation, (0.02, -0.1, 2.0))
+    with pytest.raises(ValueError, match='landing_tilt'):
+        LandingReference(state, 0.05, 0.8, landing_tilt=(math.nan, 0.0))
     trajectory = reference.trajectory(CONTACTS, config.horizon)
     assert trajectory.shape == (config.horizon, STATE_DIM)
     assert np.all(trajectory == setpoint)

@@ -24,7 +24,7 @@ from humanoid_mpc.config import MpcConfig, load_mpc_config
 from humanoid_mpc.landing_qp import LandingMpc, NoContactError
 from humanoid_mpc.reference import LandingReference
 from humanoid_mpc.rotation import rotation_to_euler_zyx
-from humanoid_msgs.msg import ControlPhase, MpcSolution, RobotState
+from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
 
 # full_contact_landing: plan on all four contact points once LANDING began (the paper starts
 # the landing controller on full contact); the sensors' flags then only gate the start.
@@ -85,6 +85,18 @@ class LumpedMassEstimator:
         return rotation.T @ inertia_world @ rotation
 
 
+def landing_tilt_of(orientation):
+    """(roll, pitch) ZYX of a geometry_msgs Quaternion (ValueError if not a rotation)."""
+    quat = np.array([orientation.x, orientation.y, orientation.z, orientation.w], dtype=float)
+    norm = np.linalg.norm(quat)
+    if not (np.all(np.isfinite(quat)) and 0.5 < norm < 1.5):
+        raise ValueError(f'quaternion {quat} is not a rotation')
+    quat /= norm
+    rotation = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).matrix()
+    euler = rotation_to_euler_zyx(rotation)
+    return float(euler[0]), float(euler[1])
+
+
 class MpcNode(Node):
     """The landing MPC of Section III-B as a node."""
 
@@ -101,11 +113,14 @@ class MpcNode(Node):
         self.phase = None
         self.next_solve_time = None
         self.last_euler = None
+        self.landing_tilt = None       # (roll, pitch) of the latest plan's landing posture
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
                                  graph.latest_state_qos())
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase,
+                                 graph.latched_qos())
+        self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan,
                                  graph.latched_qos())
         self.get_logger().info(f'MPC ready: dt {self.config.dt} s, horizon '
                                f'{self.config.horizon}, {self.config.rate_hz} Hz of sim time')
@@ -143,6 +158,13 @@ class MpcNode(Node):
             self.next_solve_time = None
         if msg.phase not in (ControlPhase.LANDING, ControlPhase.STAND):
             self.reference = None
+
+    def _on_plan(self, msg):
+        try:
+            self.landing_tilt = landing_tilt_of(msg.landing_base_orientation)
+        except ValueError as error:
+            self.landing_tilt = None
+            self.get_logger().warn(f'plan landing orientation ignored: {error}')
 
     def _active(self):
         if self.phase == ControlPhase.LANDING:
@@ -210,7 +232,8 @@ class MpcNode(Node):
                                   inertia[0, 1], inertia[0, 2], inertia[1, 2])
         values['mass'] = float(sum(i.mass for i in self.estimator.model.inertias))
         self.mpc = LandingMpc(MpcConfig.from_parameters(values))
-        self.reference = LandingReference(x, config.height_offset, config.pitch_limit)
+        self.reference = LandingReference(x, config.height_offset, config.pitch_limit,
+                                          self.landing_tilt)
         self.get_logger().info(
             f'landing: touchdown CoM height {x[5]:.3f} m, reference height '
             f'{self.reference.height:.3f} m, orientation '

@@ -64,10 +64,18 @@ def contact_centre(contacts, contact_mask=None):
 class LandingReference:
     """The paper's landing set-point: touchdown values latched, contacts read at every solve."""
 
-    def __init__(self, touchdown_state, height_offset, pitch_limit):
+    def __init__(self, touchdown_state, height_offset, pitch_limit, landing_tilt=None):
         """Latch the touchdown CoM height and posture from ``touchdown_state`` (12,).
 
         height_offset: m above the touchdown CoM height, >= 0. pitch_limit: rad, in (0, pi/2).
+        landing_tilt: (roll, pitch) rad of the planned landing posture, when known.
+
+        The paper: the desired orientation is that of the landing posture, its pitch kept
+        under 0.8 rad. So roll and pitch come from the plan's landing posture (every plan lands
+        near upright: its terminal set), not from the touchdown: a pitch or roll error at
+        touchdown kept as the set-point holds the CoM over the toes or one foot in the air.
+        Without a plan: roll 0, the touchdown pitch. Yaw stays as landed (turning on the
+        ground to the planned yaw is not what the landing controller is for).
         """
         state = as_state(touchdown_state, 'touchdown_state')
         height_offset = float(height_offset)
@@ -78,11 +86,13 @@ class LandingReference:
             raise ValueError(f'pitch_limit must be in (0, pi/2), not {pitch_limit}')
         self._height = state[POSITION][Z_AXIS] + height_offset
         orientation = state[ORIENTATION].copy()
-        # The paper: the orientation of the landing posture, pitch kept under 0.8 rad. Every
-        # plan lands upright in roll (terminal set), so roll is 0: a roll error at touchdown
-        # kept as the set-point would leave one foot in the air. Yaw stays as landed (turning
-        # on the ground to the planned yaw is not what the landing controller is for).
-        orientation[ROLL] = 0.0
+        if landing_tilt is None:
+            orientation[ROLL] = 0.0
+        else:
+            tilt = np.asarray(landing_tilt, dtype=float)
+            if tilt.shape != (2,) or not np.all(np.isfinite(tilt)):
+                raise ValueError(f'landing_tilt must be two finite angles, not {landing_tilt}')
+            orientation[ROLL], orientation[PITCH] = tilt
         orientation[PITCH] = np.clip(orientation[PITCH], -pitch_limit, pitch_limit)
         self._orientation = orientation
 
