@@ -41,9 +41,9 @@ wbic_node:
                  40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0]
       joint_kd: [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8, 1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8]
       # The legs follow the plan's flight joint trajectory (to its landing posture), with the
-      # torso's attitude error taken out at the hips so the feet land where the plan puts
-      # them in the world (rad, largest correction): a 0.1 rad pitch error at take-off would
-      # otherwise put the feet 5 cm off the CoM at touchdown.
+      # feet kept at the plan's horizontal offset from the CoM (controller._flight: the offset
+      # error at the present base pose, taken out at the hips). A torso pitched 0.2 rad at
+      # touchdown would otherwise land the CoM ~5 cm ahead of the feet. Largest hip change (rad):
       attitude_correction_limit: 0.5
       # rad, most hip adduction (ab/ad < 0 on both sides: the foot toward the other leg) in
       # flight. Hips are 0.158 m apart; each 0.1 rad brings an ankle 4.6 cm inward, and the

@@ -87,12 +87,19 @@ def test_takeoff_follows_plan_and_flight_follows_the_plan_joints(controller, mod
     plan_joints = np.clip(state.joint_position, model.lowerPositionLimit[7:],
                           model.upperPositionLimit[7:])
     assert np.allclose(command.q_des, plan_joints)
-    # A torso pitched 0.1 rad nose-down: the hips take it out so the legs stay put in the world.
+    # A torso pitched 0.1 rad nose-down: the hips swing the feet forward, more than the 0.1 rad
+    # of the attitude alone (the torso's CoM leans ahead of the hips), so that at the commanded
+    # joints each foot is back at the plan's horizontal offset from the CoM.
     pitched = dataclasses.replace(state, base_quat=np.array([0.0, np.sin(0.05), 0.0,
                                                              np.cos(0.05)]))
     command = controller.compute(pitched, 1.0)
     hips = [JOINT_NAMES.index('left_hip_pitch'), JOINT_NAMES.index('right_hip_pitch')]
-    assert np.allclose(command.q_des[hips], plan_joints[hips] - 0.1, atol=1e-6)
+    assert np.all(command.q_des[hips] < plan_joints[hips] - 0.1)
+    q = np.concatenate([pitched.base_position, pitched.base_quat, command.q_des])
+    com, feet, _ = controller.dyn.placement_at(q, [])
+    q_plan = np.concatenate([state.base_position, state.base_quat, plan_joints])
+    com_plan, feet_plan, _ = controller.dyn.placement_at(q_plan, [])
+    assert np.allclose((feet - com)[:, :2], (feet_plan - com_plan)[:, :2], atol=0.01)
 
 
 def test_landing_tracks_mpc_forces(controller, model):

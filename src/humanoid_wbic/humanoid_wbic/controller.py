@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS, SIDES, joint_index
+from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS, SIDES,
+                                         joint_index)
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
@@ -83,6 +84,10 @@ class WbicController:
         self.stand_joints = pose_joint_positions('stand')
         self._hip_pitch = [joint_index(f'{side}_hip_pitch') for side in SIDES]
         self._hip_abad = [joint_index(f'{side}_hip_abad') for side in SIDES]
+        self._hip_pitch_names = [f'{side}_hip_pitch' for side in SIDES]
+        # The contact points of each leg, in SIDES order (left toe, heel; right toe, heel).
+        self._leg_contacts = [[i for i, name in enumerate(CONTACT_NAMES) if name.startswith(side)]
+                              for side in SIDES]
         # The right ab/ad axis is the left's negated (the URDF mirrors it).
         self._abad_sign = np.array([1.0, -1.0])
         self._nominal_com_height = self._stand_com_height(model)
@@ -179,10 +184,12 @@ class WbicController:
         """Joint PD along the plan's flight joint trajectory, ending in its landing posture.
 
         The plan's time is re-based on the actual lift-off (the start of this phase), so the
-        legs reach the landing posture at the planned time after lift-off. The legs are kept
-        where the plan puts them relative to the WORLD, not the torso: a body attitude error
-        of e (rad, body axes) is taken out at the hips (hip pitch by -e_y, hip ab/ad by -e_x),
-        so a take-off that leaves the torso pitched does not land the feet off the CoM.
+        legs reach the landing posture at the planned time after lift-off. The feet are kept
+        where the plan puts them relative to the CoM in the WORLD, not the torso: with the
+        plan's joint angles at the present base pose, each foot's horizontal offset from the
+        CoM is compared with the plan's, and the difference is taken out at the hip (pitch for
+        x, ab/ad for y, by offset / hip-to-foot length). This covers a torso pitched or rolled
+        at lift-off (its CoM leans ahead of the hips) as well as arms off their plan.
         """
         cfg = self.config
         zeros = np.zeros(NUM_JOINTS)
@@ -194,18 +201,33 @@ class WbicController:
         sample = self.plan.sample(plan_time)
         target = sample.joint_position.copy()
         velocity = sample.joint_velocity.copy()
-        rotation = quat_xyzw_to_matrix(np.asarray(q[3:7], dtype=float))
-        error = pin.log3(sample.rotation.T @ rotation)
-        limit = cfg.flight_attitude_correction_limit
-        pitch_error = float(np.clip(error[1], -limit, limit))
-        roll_error = float(np.clip(error[0], -limit, limit))
-        target[self._hip_pitch] -= pitch_error
-        target[self._hip_abad] -= roll_error * self._abad_sign
+        target += self._foot_placement_correction(q, sample)
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
         target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, zeros,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
+
+    def _foot_placement_correction(self, q, sample):
+        """Hip pitch / ab/ad changes (NUM_JOINTS,) that put the feet where the plan has them
+        relative to the CoM, at the present base pose (see _flight)."""
+        q_plan = np.asarray(q, dtype=float).copy()
+        q_plan[7:] = sample.joint_position
+        com, feet, hips = self.dyn.placement_at(q_plan, self._hip_pitch_names)
+        planned = sample.contact_position - sample.com_position
+        rotation = quat_xyzw_to_matrix(np.asarray(q[3:7], dtype=float))
+        heading = _yaw_only(rotation)
+        limit = self.config.flight_attitude_correction_limit
+        correction = np.zeros(NUM_JOINTS)
+        for leg, points in enumerate(self._leg_contacts):
+            error_world = (com + planned[points].mean(axis=0)) - feet[points].mean(axis=0)
+            error = heading.T @ error_world
+            length = max(np.linalg.norm(hips[leg] - feet[points].mean(axis=0)), 0.1)
+            # Hip pitch < 0 swings the foot forward; ab/ad > 0 moves it outward (mirrored).
+            correction[self._hip_pitch[leg]] = np.clip(-error[0] / length, -limit, limit)
+            correction[self._hip_abad[leg]] = np.clip(
+                self._abad_sign[leg] * error[1] / length, -limit, limit)
+        return correction
 
     def _entry(self, contacts):
         if self._phase_entry is None:

@@ -60,6 +60,7 @@ class RobotDynamics:
             raise ValueError(f'model has nv {model.nv}, expected {NUM_BASE_DOF + NUM_JOINTS}')
         self.model = model
         self.data = model.createData()
+        self._placement_data = model.createData()
         self.nv = model.nv
         self.contact_frames = tuple(contact_frames)
         self.contact_frame_ids = tuple(self.frame_id(name) for name in self.contact_frames)
@@ -154,6 +155,20 @@ class RobotDynamics:
             jac[3 * row:3 * row + 3] = self.frame_jacobian(frame_id)[:3]
             drift[3 * row:3 * row + 3] = self.frame_jacobian_drift(frame_id)[:3]
         return jac, drift
+
+    def placement_at(self, q, joint_names):
+        """CoM (3,), contact positions (n_contacts, 3) and the named joints' world positions
+        (len, 3) at configuration q, on a data of its own: the per-tick terms stay as they are.
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
+            raise ValueError(f'q must be {self.model.nq} finite values')
+        model, data = self.model, self._placement_data
+        pin.framesForwardKinematics(model, data, q)
+        com = pin.centerOfMass(model, data, q, False).copy()
+        contacts = np.array([data.oMf[fid].translation for fid in self.contact_frame_ids])
+        joints = np.array([data.oMi[model.getJointId(name)].translation for name in joint_names])
+        return com, contacts, joints
 
     def contact_positions(self):
         """(n_contacts, 3) world positions of every contact frame."""
