@@ -39,7 +39,7 @@ terminal:
   # of the linear inverted pendulum at the touchdown CoM height h: the CoM may arrive moving
   # (a forward jump lands at ~0.7 m/s) only if the feet are ahead of it by rd sqrt(h/g), the
   # distance over which the landing can stop it; 0.02 m = a seventh of the 0.14 m foot.
-  capture_point_over_feet: 0.02
+  capture_point_over_feet: 0.005
   # Share of the LIP capture time sqrt(h/g) used above. 1.0 (the LIP's own) put the feet so far
   # ahead that the landing (which also crouches, and brakes harder than the LIP) stopped the
   # CoM 7 cm behind the heels of a 0.4 m forward jump and it fell back; 0 (CoM over the feet)

@@ -318,8 +318,11 @@ class WbicController:
             refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
                         com_vel=np.zeros(3), com_acc=np.zeros(3), joints=posture,
                         joint_vel=np.zeros(NUM_JOINTS))
+            # The weight split is only a guess at the impact forces: trust it as little as the
+            # stand does, or its even heel/toe split tips a CoM landing over the toes.
             return self._wbic('landing', state, contacts, refs, self._weight_split(contacts),
-                              note=' (no MPC solution yet: weight split)')
+                              note=' (no MPC solution yet: weight split)',
+                              force_weight=cfg.phases['stand'].force_weight)
         return self.damping('LANDING with no MPC solution' if mpc is None else
                             f'LANDING: MPC solution {age:.3f} s old', state)
 
@@ -332,9 +335,10 @@ class WbicController:
                 targets[index] = np.array([points[index, 0], points[index, 1], ground])
         return targets
 
-    def _wbic(self, phase, state, contacts, refs, f_ref, note=''):
+    def _wbic(self, phase, state, contacts, refs, f_ref, note='', force_weight=None):
         cfg, dyn = self.config, self.dyn
         gains = cfg.phases[phase]
+        force_weight = gains.force_weight if force_weight is None else force_weight
         tasks = []
         for name in gains.tasks:
             if name == 'foot_position':
@@ -361,7 +365,7 @@ class WbicController:
             return Command(MODE_TRACK, np.clip(refs['joints'], self.lower, self.upper),
                            zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
                            f'wbic/{phase.upper()}: no contact, joint PD')
-        result = self.solver.solve(dyn, contacts, tasks, f_ref, gains.force_weight,
+        result = self.solver.solve(dyn, contacts, tasks, f_ref, force_weight,
                                    gains.floating_base_weight)
         if not (np.all(np.isfinite(result.tau_ff)) and np.all(np.isfinite(result.q_des))):
             return self.damping('WBIC produced a non-finite command', state)
