@@ -37,6 +37,10 @@ phase_manager_node:
     surface_height: 0.0
     plan_time_limit_s: 0.0       # 0 = the planner's default
     plan_publish_wait_s: 0.05    # sim time for the WBIC to receive a freshly published plan
+    # s of sim time: TAKEOFF is published to start this far ahead, so the WBIC (which receives
+    # it a few ticks late) starts the plan on time; 10 ms late made the vertical jump fall in
+    # the in-process loop.
+    takeoff_lead_s: 0.05
     feedback_period_s: 0.05
     watchdog_period_s: 0.01
     # Wall time without any state before the watchdog judges staleness on sim time: this node

@@ -38,6 +38,7 @@ from humanoid_wbic.messages import stamp_seconds
 
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
+                 'takeoff_lead_s': 0.05,
                  'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
                  'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0}
 
@@ -295,8 +296,11 @@ class PhaseManagerNode(Node):
                 goal_handle.canceled()
                 return self._result(pm.CANCELED, 'canceled before take-off')
             with self._lock:
+                # TAKEOFF starts takeoff_lead_s ahead: the WBIC gets the phase before its start
+                # (holding the plan's first knot until then) instead of a few ticks into it.
+                start = self._now() + self.get_parameter('takeoff_lead_s').value
                 transition, reason = self.machine.execute(request.motion, plan.liftoff_time,
-                                                          plan.touchdown_time, self._now())
+                                                          plan.touchdown_time, start)
                 self._done = Future()
                 self._publish(transition)
             if transition is None:
