@@ -13,8 +13,10 @@
 #   flight_duration:    s, lift-off to touchdown (default; may be a parameter)
 #   rotation:           rad, terminal main angle (first angle of the sequence): a back flip is
 #                       -2 pi about +y (torso rotates backward), a front flip +2 pi, spin +pi yaw
-#   displacement:       [dx, dy] m, terminal CoM offset from the start (horizontal)
-#   displacement_tolerance: [tx, ty] m, half-width of the terminal CoM box
+#   displacement:       [dx, dy] m, the landing spot: the mean contact point at touchdown from
+#                       its start (where the robot comes to rest: the touchdown capture point
+#                       is over it; the CoM itself lands behind it by the speed it carries)
+#   displacement_tolerance: [tx, ty] m, half-width of the landing spot's box
 #   liftoff_rotation_fraction: share of the rotation the reference makes in stance
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
@@ -112,7 +114,7 @@ motions:
     landing_flexion: 0.45
     parameters:
       distance: {default: 0.4, min: 0.2, max: 0.6, unit: m, sets: distance_x,
-                 doc: forward CoM displacement at touchdown}
+                 doc: forward displacement of the landing spot (feet)}
   lateral_jump:
     scene: flat
     sequence: zyx
@@ -128,7 +130,7 @@ motions:
     landing_flexion: 0.45
     parameters:
       distance: {default: 0.3, min: 0.1, max: 0.4, unit: m, sets: distance_y,
-                 doc: leftward (+y) CoM displacement at touchdown}
+                 doc: leftward (+y) displacement of the landing spot (feet)}
   platform_backflip:
     scene: platform
     sequence: yxz

@@ -39,10 +39,14 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
                         ('/control_phase', 'humanoid_msgs/msg/ControlPhase')):
         writer.add_topic(topic, kind)
     plan = MotionPlan(motion='backflip', mode='aakd', scene='flat')
-    knot = PlanKnot()
+    start, knot = PlanKnot(), PlanKnot()      # standing start, feet land 0.15 m behind
+    start.base_pose.position.z = STAND_Z
     knot.base_pose.position.x = -0.15
     knot.base_pose.position.z = STAND_Z
-    plan.knots = [knot]
+    for i, foot_x in enumerate((0.09, -0.05, 0.09, -0.05)):
+        start.contact_position[i].x = foot_x
+        knot.contact_position[i].x = foot_x - 0.15
+    plan.knots = [start, knot]
     plan.stats.solve_time_s = 0.9
     writer.write('/motion_plan', 1, serialize_message(plan))
     phases = [(0.0, 'STAND'), (0.01, 'TAKEOFF'), (0.5, 'FLIGHT'), (1.0, 'LANDING')]

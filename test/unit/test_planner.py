@@ -138,6 +138,28 @@ def test_library_refuses_unknown_motion(library):
         library.task('moonwalk')
 
 
+def test_stance_rotation_range_bounds_the_stance_knots(planner):
+    import yaml
+    from humanoid_planner.motions import default_motions_path
+    raw = yaml.safe_load(open(default_motions_path()))
+    raw['motions']['backflip']['stance_rotation_range'] = [-0.5, 0.2]
+    library = MotionLibrary(raw)
+    task = library.task('backflip')
+    assert task.stance_rotation_range == (-0.5, 0.2)
+    assert MotionLibrary.from_yaml().task('backflip').stance_rotation_range == (-math.inf,
+                                                                                 math.inf)
+    x0 = planner.reference(task)[0]
+    problem, _ = planner.problem(task, 'aakd', 60.0)     # the shape later tests solve
+    lbx, ubx, _, _ = planner.bounds(task, x0, problem)
+    lbx, ubx = lbx.reshape(task.n_knots - 1, lay.NX), ubx.reshape(task.n_knots - 1, lay.NX)
+    main = lay.SLICES['base_orientation'].start
+    assert np.all(lbx[:task.n_stance, main] == -0.5) and np.all(ubx[:task.n_stance, main] == 0.2)
+    assert np.all(lbx[task.n_stance:-1, main] < -6.0)     # flight: free
+    raw['motions']['backflip']['stance_rotation_range'] = [0.2, -0.5]
+    with pytest.raises(ValueError, match='low < high'):
+        MotionLibrary(raw)
+
+
 def test_reference_starts_standing_and_reaches_terminal_state(planner):
     task = planner.library.task('backflip')
     ref = planner.reference(task)

@@ -116,6 +116,45 @@ def test_landing_tracks_mpc_forces(controller, model):
     assert np.allclose(controller.last_result.reaction_force[:, 2], 60.0, atol=15.0)
 
 
+def test_plan_sample_is_backward_euler(controller, model):
+    """Positions interpolate; velocities, forces and contact flags are the knot ending the
+    interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off."""
+    plan = static_plan(controller, stand_state(model))
+    plan.contact_force[2:, :, 2] = np.arange(3)[:, None] * 10.0 + 100.0   # 100, 110, 120 N
+    plan.com_velocity[:, 2] = np.arange(5) * 1.0
+    plan.com_position[:, 2] = np.arange(5) * 0.1
+    plan.in_contact[4] = False
+    sample = plan.sample(0.25)                      # inside (0.2, 0.3]: knot 3
+    assert np.allclose(sample.contact_force[:, 2], 110.0)
+    assert sample.com_velocity[2] == pytest.approx(3.0)
+    assert sample.com_position[2] == pytest.approx(0.25)
+    assert sample.in_contact.all()
+    assert not plan.sample(0.31).in_contact.any()   # past the last stance knot: flight
+    assert plan.sample(0.2).com_velocity[2] == pytest.approx(2.0)   # on a knot: that knot
+
+
+def test_landing_holds_only_points_that_are_down(controller, model):
+    """The MPC's full contact set, minus points whose sensor has been open for longer than
+    landing_contact_hold_s: those get a foot task to the ground, and no force."""
+    state = stand_state(model)
+    controller.set_phase(pm.LANDING, 0.9, 'forward_jump')
+    x = np.zeros(12)
+    force = np.zeros((15, 4, 3))
+    force[:, :, 2] = 50.0
+    controller.dyn.update(np.r_[state.base_position, state.base_quat, state.joint_position],
+                          np.zeros(22))
+    x[3:6] = controller.dyn.com
+    controller.set_mpc(MpcData(0.95, 0.1, [True] * 4, force, np.tile(x, (16, 1))))
+    right_up = dataclasses.replace(state, foot_contact=(True, True, False, False))
+    controller.compute(dataclasses.replace(right_up, stamp=0.95), 0.95)
+    assert controller.last_result.contact_indices == (0, 1)
+    # A heel that opens for one tick is still held.
+    heel_bounce = dataclasses.replace(state, foot_contact=(True, False, True, True), stamp=1.0)
+    controller.compute(dataclasses.replace(state, stamp=0.99), 0.99)
+    controller.compute(heel_bounce, 1.0)
+    assert controller.last_result.contact_indices == (0, 1, 2, 3)
+
+
 @pytest.mark.parametrize('case,reason', [
     ('nan', 'bad robot state'),
     ('stale', 'stale robot state'),

@@ -20,8 +20,9 @@ Constraints (every knot unless stated):
                       paper) |qdd_j| <= a_max, a linear bound on the backward difference that
                       keeps the inertial torques eq. (14) neglects within the torque margin
   terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
-                      landing surface (past the box edge), mean contact xy under the capture
-                      point r + rd sqrt(h / g) (h: the reference's touchdown CoM height)
+                      landing surface (past the box edge), mean contact xy (the landing spot)
+                      in the motion's box and under the capture point r + s rd sqrt(h / g)
+                      (h: the reference's touchdown CoM height)
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
                       intercept, tau the partially linearised -S J_c^T f (kinematics.py)
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
@@ -272,6 +273,9 @@ class KinoDynamicProblem:
         feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC
                             - last[lay.R][a] - capture_time * last[lay.RD][a] for a in (0, 1)])
         groups.append(('capture_point_over_feet', feet))
+        # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
+        groups.append(('landing_spot', cs.vertcat(*[
+            sum(last[lay.C][3 * i + a] for i in range(NC)) / NC for a in (0, 1)])))
         self.groups = []
         offset = 0
         for name, expr in groups:

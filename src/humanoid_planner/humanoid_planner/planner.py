@@ -265,11 +265,6 @@ class Planner:
         tol2 = task.secondary_angle_tolerance
         lbx[last, orient.start + 1:orient.stop] = -tol2
         ubx[last, orient.start + 1:orient.stop] = tol2
-        r0 = x0[lay.R]
-        for axis in (0, 1):
-            centre = r0[axis] + task.displacement[axis]
-            lbx[last, lay.R.start + axis] = centre - task.displacement_tolerance[axis]
-            ubx[last, lay.R.start + axis] = centre + task.displacement_tolerance[axis]
         for i in range(NC):
             lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
             ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
@@ -297,6 +292,11 @@ class Planner:
                 per_knot_hi = np.concatenate([peak, intercept])
                 hi = np.tile(per_knot_hi, size // 20)
                 lo = -hi
+            elif name == 'landing_spot':
+                start = x0[lay.C].reshape(NC, 3)[:, :2].mean(axis=0)
+                centre = start + np.asarray(task.displacement)
+                tolerance = np.asarray(task.displacement_tolerance)
+                lo, hi = centre - tolerance, centre + tolerance
             elif name == 'capture_point_over_feet':
                 lo = np.full(size, -task.capture_point_over_feet)
                 hi = np.full(size, task.capture_point_over_feet)
@@ -431,13 +431,13 @@ class Planner:
     def terminal_error(task, plan):
         """Terminal-set errors of a plan at touchdown (0 inside the set)."""
         angles = plan.base_angles[-1]
-        com = plan.com_position[-1] - plan.com_position[0]
         contacts = plan.contact_position[-1]
+        spot = contacts[:, :2].mean(axis=0) - plan.contact_position[0][:, :2].mean(axis=0)
         return {
             'rotation': float(angles[0] - task.rotation),
             'secondary_angles': float(np.abs(angles[1:]).max()),
-            'displacement_x': float(com[0] - task.displacement[0]),
-            'displacement_y': float(com[1] - task.displacement[1]),
+            'displacement_x': float(spot[0] - task.displacement[0]),
+            'displacement_y': float(spot[1] - task.displacement[1]),
             'contact_height': float(np.abs(contacts[:, 2] - task.landing_surface).max()),
         }
 

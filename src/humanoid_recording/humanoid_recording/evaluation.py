@@ -113,6 +113,18 @@ def first_liftoff_and_touchdown(time, contacts):
     return float(time[liftoff]), float(time[liftoff + after[0]])
 
 
+def planned_landing_displacement(plan):
+    """(2,) horizontal displacement of the plan's landing spot: the mean contact point from
+    the first knot to the touchdown knot (the base's, if the knots carry no contacts)."""
+    first, last = plan.knots[0], plan.knots[-1]
+    if len(first.contact_position) and len(last.contact_position):
+        def centre(knot):
+            return np.mean([[p.x, p.y] for p in knot.contact_position], axis=0)
+        return centre(last) - centre(first)
+    return np.array([last.base_pose.position.x - first.base_pose.position.x,
+                     last.base_pose.position.y - first.base_pose.position.y])
+
+
 def evaluate_bag(bag_path, actuator_model, window_s=2.0):
     """Evaluate a run's bag; raises BagError if the path is not a bag."""
     available = read_bag(bag_path, decode=False)
@@ -173,10 +185,11 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
             figures['rotation_achieved_deg'] = math.degrees(rotation)
             checks['rotation'] = abs(rotation - target) < ROTATION_TOLERANCE
         if plan is not None and plan.knots:
-            # Target: where the plan puts the base at touchdown (its terminal knot).
-            goal = plan.knots[-1].base_pose.position
-            error = float(np.hypot(position[end, 0] - goal.x, position[end, 1] - goal.y))
-            figures['landing_target_xy'] = [goal.x, goal.y]
+            # Target: the start plus the plan's landing-spot displacement (its feet at
+            # touchdown, where the robot comes to rest), compared with where the base rests.
+            goal = position[0, :2] + planned_landing_displacement(plan)
+            error = float(np.hypot(position[end, 0] - goal[0], position[end, 1] - goal[1]))
+            figures['landing_target_xy'] = goal.tolist()
             figures['landing_position_xy'] = position[end, :2].tolist()
             figures['landing_position_error_m'] = error
             checks['landing_position'] = error < POSITION_TOLERANCE
