@@ -4,7 +4,10 @@ planner_node:
   ros__parameters:
     use_sim_time: true
     motions_file: ""                 # "" = config/motions.yaml of the repository
-    friction_coefficient: 0.7        # mu of the linearised friction pyramid, eq. (11)
+    # mu of the linearised friction pyramid, eq. (11). Below the WBIC's 0.6 (config/wbic.yaml),
+    # itself below the sim's 0.8: the spin's last stance knots used the full 0.7 for its yaw
+    # torque, which the WBIC could not give (take-off yaw rate 6.2 for a planned 7.75 rad/s).
+    friction_coefficient: 0.5
     nominal_bus_voltage: 60.0        # V, full battery
     bus_droop_margin: 12.0           # V: AAKD torque-speed lines at 60 - 12 = 48 V
     torque_margin: 0.85              # AAKD constraint uses 85 % of the linear limits (eq. 14 error)
