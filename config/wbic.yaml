@@ -90,6 +90,10 @@ wbic_node:
       # moves to at com_height_rate (m/s); com_offset_x shifts the CoM target forward (m).
       com_height: 0.0
       com_height_rate: 0.05
+      # rad/s: the posture reference moves from the joints at STAND's entry to the stand pose
+      # at this rate. After a landing (knees at 0.6, stand 1.1) a step change made the robot
+      # drop 4 cm at 0.3 m/s onto its heels.
+      posture_rate: 0.5
       com_offset_x: 0.0
 
     takeoff:

@@ -140,6 +140,7 @@ def test_rotation_and_contact_helpers():
     assert accumulated_rotation(yaw, 'yaw')[-1] == pytest.approx(math.pi)
     time = np.arange(100) * 0.01
     contacts = np.ones((100, 4), dtype=bool)
-    contacts[40:43] = False  # 30 ms: a lift-off
+    contacts[40:75] = False  # 0.35 s: the flight
     contacts[20] = False     # 10 ms blip: not a lift-off
-    assert first_liftoff_and_touchdown(time, contacts) == pytest.approx((0.40, 0.43))
+    contacts[25:28] = False  # 30 ms: the crouch unloading the feet, not a lift-off either
+    assert first_liftoff_and_touchdown(time, contacts) == pytest.approx((0.40, 0.75))

@@ -25,7 +25,10 @@ POSITION_TOLERANCE = 0.1
 TAKEOFF_SATURATION_LIMIT = 0.02
 BUS_FLOOR = 30.0
 # Contact must stay open this long to count as lift-off (debounces take-off chatter).
-LIFTOFF_DEBOUNCE_S = 0.02
+# s all four contacts open to count as the flight: the plans' shortest flight is 0.35 s, while
+# a take-off's crouch unloads the feet for up to ~30 ms (seen: a vertical jump's crouch read as
+# a 28 ms "flight" put the 2 s landing window on the wrong touchdown).
+MIN_FLIGHT_S = 0.1
 # Torque samples: |applied - interval| must be below this (N m): float round-off only.
 TORQUE_TOLERANCE = 1e-6
 
@@ -101,7 +104,7 @@ def first_liftoff_and_touchdown(time, contacts):
         return None, None
     liftoff = None
     for i in np.flatnonzero(airborne[stood[0]:]) + stood[0]:
-        j = np.searchsorted(time, time[i] + LIFTOFF_DEBOUNCE_S)
+        j = np.searchsorted(time, time[i] + MIN_FLIGHT_S)
         if j <= len(time) and airborne[i:j].all():
             liftoff = i
             break

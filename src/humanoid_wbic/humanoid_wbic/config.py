@@ -53,6 +53,7 @@ DEFAULTS = {
     'landing_contact_hold_s': 0.03,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
+    'stand.posture_rate': 0.5,
     'stand.com_offset_x': 0.0,
 }
 for _phase in WBIC_PHASES:
@@ -96,6 +97,7 @@ class ControllerConfig:
     landing_contact_hold_s: float
     stand_com_height: float
     stand_com_height_rate: float
+    stand_posture_rate: float
     stand_com_offset_x: float
 
 
@@ -165,6 +167,7 @@ def controller_config(params):
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
+        stand_posture_rate=_scalar(merged, 'stand.posture_rate', 0, True),
         stand_com_offset_x=float(merged['stand.com_offset_x']))
 
 

@@ -99,6 +99,7 @@ class WbicController:
         self.phase_start = 0.0
         self._phase_entry = None       # (yaw rotation, support centre) at the phase entry
         self._com_height_ref = None
+        self._posture_ref = None
         self._last_time = None
         self._last_closed = {}         # contact -> last sim time its sensor was closed
         self.configure(config)
@@ -132,6 +133,8 @@ class WbicController:
             self.phase, self.phase_start = int(phase), float(start_time)
             self._phase_entry = None
             self._last_closed = {}
+            self._posture_ref = None
+            self._last_time = None     # the rate limits' dt restarts with the phase
 
     def set_plan(self, plan):
         self.plan = plan
@@ -247,8 +250,9 @@ class WbicController:
     def _stand(self, state, contacts, now):
         cfg, dyn = self.config, self.dyn
         yaw_rotation, _, ground = self._entry(contacts)
-        points = dyn.contact_positions()
-        centre = points[list(contacts)].mean(axis=0) if contacts else dyn.com
+        # Both feet are down in STAND: the centre of all four points, not of the sensors that
+        # happen to be closed (a lightly loaded toe opens, and the target jumped 7 cm back).
+        centre = dyn.contact_positions().mean(axis=0)
         target_height = ground + self._nominal_com_height + cfg.stand_com_height
         dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time)
         self._last_time = now
@@ -259,13 +263,20 @@ class WbicController:
         self._com_height_ref += float(delta)
         velocity = np.array([0.0, 0.0, delta / dt if dt > 0.0 else 0.0])
         com = np.array([centre[0] + cfg.stand_com_offset_x, centre[1], self._com_height_ref])
+        if self._posture_ref is None:
+            self._posture_ref = np.clip(dyn.joint_positions, self.lower, self.upper)
+        posture_step = np.clip(self.stand_joints - self._posture_ref,
+                               -cfg.stand_posture_rate * dt, cfg.stand_posture_rate * dt)
+        self._posture_ref = self._posture_ref + posture_step
+        posture_velocity = posture_step / dt if dt > 0.0 else np.zeros(NUM_JOINTS)
         refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
-                    com_vel=velocity, com_acc=np.zeros(3), joints=self.stand_joints,
-                    joint_vel=np.zeros(NUM_JOINTS))
+                    com_vel=velocity, com_acc=np.zeros(3), joints=self._posture_ref,
+                    joint_vel=posture_velocity)
         return self._wbic('stand', state, contacts, refs, self._weight_split(contacts))
 
     def _takeoff(self, state, contacts, now):
         self._com_height_ref = None
+        self._posture_ref = None
         if self.plan is None:
             return self.damping('no plan in TAKEOFF', state)
         if self.phase_motion and self.plan.motion != self.phase_motion:
@@ -287,6 +298,7 @@ class WbicController:
     def _landing(self, state, contacts, now):
         cfg, dyn = self.config, self.dyn
         self._com_height_ref = None
+        self._posture_ref = None
         yaw_rotation, centre, ground = self._entry(contacts)
         posture = (self.plan.landing_joint_position if self.plan is not None
                    else self.stand_joints)
