@@ -12,6 +12,7 @@ import time
 
 import rclpy
 from rclpy.action import ActionClient
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -95,9 +96,12 @@ def main():
             while sim_time[0] < end and time.monotonic() < deadline:
                 rclpy.spin_once(node, timeout_sec=0.1)
         return finish(outcome, args.result, 0 if result.success else 1)
+    except ExternalShutdownException:
+        outcome['message'] = 'stopped from outside (SIGINT / SIGTERM) before the result'
+        return finish(outcome, args.result, 1)
     finally:
         node.destroy_node()
-        rclpy.shutdown()
+        rclpy.try_shutdown()
 
 
 def finish(outcome, path, code):
