@@ -250,9 +250,10 @@ class WbicController:
     def _stand(self, state, contacts, now):
         cfg, dyn = self.config, self.dyn
         yaw_rotation, _, ground = self._entry(contacts)
-        # Both feet are down in STAND: the centre of all four points, not of the sensors that
-        # happen to be closed (a lightly loaded toe opens, and the target jumped 7 cm back).
-        centre = dyn.contact_positions().mean(axis=0)
+        # The centre of the points in contact: a foot lifted by a push leaves the CoM target
+        # over the other one.
+        points = dyn.contact_positions()
+        centre = points[list(contacts)].mean(axis=0) if contacts else dyn.com
         target_height = ground + self._nominal_com_height + cfg.stand_com_height
         dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time)
         self._last_time = now
