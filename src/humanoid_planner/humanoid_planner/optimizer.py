@@ -247,7 +247,7 @@ class KinoDynamicProblem:
         p_x0 = cs.MX.sym('x0', lay.NX)
         p_ref = cs.MX.sym('x_ref', lay.NX, n)
         p_w = cs.MX.sym('w', lay.NX, n)
-        # dt, mu, box edge, box height, w_smooth, capture time sqrt(h / g) of the landing
+        # dt, mu, box edge, box height, w_smooth, capture time s sqrt(h / g) of the landing
         p_scalars = cs.MX.sym('scalars', 6)
         p_slope = cs.MX.sym('slope', 10)
         dt, mu, edge, height, w_smooth, capture_time = (p_scalars[i] for i in range(6))
@@ -267,8 +267,9 @@ class KinoDynamicProblem:
         if self.aakd:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))
-        # Touchdown: the capture point r + rd sqrt(h / g) (linear inverted pendulum) over the
-        # centre of the feet, so the landing can stop the CoM's horizontal speed over them.
+        # Touchdown: the capture point r + s rd sqrt(h / g) (linear inverted pendulum, scaled by
+        # capture_time_scale s) over the centre of the feet, so the landing can stop the CoM's
+        # horizontal speed over them.
         last = x[:, -1]
         feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC
                             - last[lay.R][a] - capture_time * last[lay.RD][a] for a in (0, 1)])
