@@ -84,7 +84,8 @@ class WbicController:
         self.stand_joints = pose_joint_positions('stand')
         self._hip_pitch = [joint_index(f'{side}_hip_pitch') for side in SIDES]
         self._hip_abad = [joint_index(f'{side}_hip_abad') for side in SIDES]
-        self._hip_pitch_names = [f'{side}_hip_pitch' for side in SIDES]
+        # Looked up once: the flight's foot placement needs the hips' positions every tick.
+        self._hip_pitch_joint_ids = [model.getJointId(f'{side}_hip_pitch') for side in SIDES]
         # The contact points of each leg, in SIDES order (left toe, heel; right toe, heel).
         self._leg_contacts = [[i for i, name in enumerate(CONTACT_NAMES) if name.startswith(side)]
                               for side in SIDES]
@@ -216,7 +217,7 @@ class WbicController:
         relative to the CoM, at the present base pose (see _flight)."""
         q_plan = np.asarray(q, dtype=float).copy()
         q_plan[7:] = sample.joint_position
-        com, feet, hips = self.dyn.placement_at(q_plan, self._hip_pitch_names)
+        com, feet, hips = self.dyn.placement_at(q_plan, self._hip_pitch_joint_ids)
         planned = sample.contact_position - sample.com_position
         rotation = quat_xyzw_to_matrix(np.asarray(q[3:7], dtype=float))
         heading = _yaw_only(rotation)

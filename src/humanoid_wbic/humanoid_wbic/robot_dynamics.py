@@ -156,9 +156,10 @@ class RobotDynamics:
             drift[3 * row:3 * row + 3] = self.frame_jacobian_drift(frame_id)[:3]
         return jac, drift
 
-    def placement_at(self, q, joint_names):
-        """CoM (3,), contact positions (n_contacts, 3) and the named joints' world positions
-        (len, 3) at configuration q, on a data of its own: the per-tick terms stay as they are.
+    def placement_at(self, q, joint_ids):
+        """CoM (3,), contact positions (n_contacts, 3) and the given Pinocchio joints' world
+        positions (len, 3) at configuration q, on a data of its own: the per-tick terms stay
+        as they are.
         """
         q = np.asarray(q, dtype=float)
         if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
@@ -167,7 +168,7 @@ class RobotDynamics:
         pin.framesForwardKinematics(model, data, q)
         com = pin.centerOfMass(model, data, q, False).copy()
         contacts = np.array([data.oMf[fid].translation for fid in self.contact_frame_ids])
-        joints = np.array([data.oMi[model.getJointId(name)].translation for name in joint_names])
+        joints = np.array([data.oMi[joint_id].translation for joint_id in joint_ids])
         return com, contacts, joints
 
     def contact_positions(self):
