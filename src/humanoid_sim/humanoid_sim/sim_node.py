@@ -227,30 +227,10 @@ class SimNode(Node):
         sim = self.sim
         stamp = stamp_of(sim.time)
         self.clock_pub.publish(Clock(clock=stamp))
-        q = sim.measured_joint_positions()
-        qd = sim.joint_velocities
-        position = sim.base_position
-        quat = sim.base_quaternion_wxyz
-        linear = sim.base_linear_velocity_world
-        angular = sim.base_angular_velocity_world
-        contacts = sim.measured_foot_contacts()
-        forces = sim.foot_normal_forces
-        others = sim.non_foot_contacts()
-
-        state = RobotState()
-        state.header.stamp = stamp
-        state.header.frame_id = 'world'
-        state.control_tick = sim.tick
-        _fill_pose(state.base_pose, position, quat)
-        _fill_vector(state.base_twist.linear, linear)
-        _fill_vector(state.base_twist.angular, angular)
-        state.joint_name = list(JOINT_NAMES)
-        state.joint_position = q.tolist()
-        state.joint_velocity = qd.tolist()
-        state.foot_contact = [bool(c) for c in contacts]
-        state.foot_normal_force = forces.tolist()
-        state.non_foot_contact = bool(others)
-        state.non_foot_contact_bodies = others
+        state = robot_state_message(sim, stamp)
+        q, qd = np.asarray(state.joint_position), sim.joint_velocities
+        position, quat = sim.base_position, sim.base_quaternion_wxyz
+        linear, angular = sim.base_linear_velocity_world, sim.base_angular_velocity_world
         self.state_pub.publish(state)
 
         joints = JointState()
@@ -289,24 +269,51 @@ class SimNode(Node):
         battery.present = True
         self.battery_pub.publish(battery)
 
-        actuator = ActuatorState()
-        actuator.header.stamp = stamp
-        actuator.bus_voltage = float(sim.bus_voltage)
-        actuator.battery_power = float(sim.battery_power)
-        actuator.bus_floor_active = bool(sim.bus_floor_active)
-        # The interval the last physics step's clip used (its joint speed and bus voltage).
-        tau_min, tau_max = sim.actuators.torque_limits(sim.clip_velocity, sim.clip_bus_voltage)
-        actuator.tau_min = tau_min.tolist()
-        actuator.tau_max = tau_max.tolist()
-        actuator.tau_requested = sim.tau_requested.tolist()
-        actuator.tau_applied = sim.tau_applied.tolist()
-        actuator.saturated = [bool(s) for s in sim.saturated]
-        actuator.saturated_steps = sim.saturated_steps.astype(int).tolist()
-        actuator.physics_steps = int(sim.physics_steps)
-        actuator.steps_any_saturated = int(sim.steps_any_saturated)
+        actuator = actuator_state_message(sim, stamp)
         self.actuator_pub.publish(actuator)
         if clear_counters:
             sim.clear_step_counters()
+
+
+def robot_state_message(sim, stamp=None):
+    """The RobotState of a HumanoidSimulator now: what the controllers see (measured joint
+    positions and contact flags, with the perturbation's noise and jitter when it is on)."""
+    state = RobotState()
+    state.header.stamp = stamp if stamp is not None else stamp_of(sim.time)
+    state.header.frame_id = 'world'
+    state.control_tick = sim.tick
+    _fill_pose(state.base_pose, sim.base_position, sim.base_quaternion_wxyz)
+    _fill_vector(state.base_twist.linear, sim.base_linear_velocity_world)
+    _fill_vector(state.base_twist.angular, sim.base_angular_velocity_world)
+    state.joint_name = list(JOINT_NAMES)
+    state.joint_position = sim.measured_joint_positions().tolist()
+    state.joint_velocity = sim.joint_velocities.tolist()
+    state.foot_contact = [bool(c) for c in sim.measured_foot_contacts()]
+    state.foot_normal_force = sim.foot_normal_forces.tolist()
+    others = sim.non_foot_contacts()
+    state.non_foot_contact = bool(others)
+    state.non_foot_contact_bodies = others
+    return state
+
+
+def actuator_state_message(sim, stamp=None):
+    """The ActuatorState of a HumanoidSimulator since its step counters were last cleared."""
+    actuator = ActuatorState()
+    actuator.header.stamp = stamp if stamp is not None else stamp_of(sim.time)
+    actuator.bus_voltage = float(sim.bus_voltage)
+    actuator.battery_power = float(sim.battery_power)
+    actuator.bus_floor_active = bool(sim.bus_floor_active)
+    # The interval the last physics step's clip used (its joint speed and bus voltage).
+    tau_min, tau_max = sim.actuators.torque_limits(sim.clip_velocity, sim.clip_bus_voltage)
+    actuator.tau_min = tau_min.tolist()
+    actuator.tau_max = tau_max.tolist()
+    actuator.tau_requested = sim.tau_requested.tolist()
+    actuator.tau_applied = sim.tau_applied.tolist()
+    actuator.saturated = [bool(s) for s in sim.saturated]
+    actuator.saturated_steps = sim.saturated_steps.astype(int).tolist()
+    actuator.physics_steps = int(sim.physics_steps)
+    actuator.steps_any_saturated = int(sim.steps_any_saturated)
+    return actuator
 
 
 def _fill_pose(pose, position, quat_wxyz):

@@ -34,7 +34,7 @@ from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
 from humanoid_msgs.srv import PlanMotion
 from humanoid_wbic import phase_machine as pm
-from humanoid_wbic.messages import stamp_seconds
+from humanoid_wbic.messages import phase_inputs_from_msg, stamp_seconds
 
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
@@ -117,22 +117,8 @@ class PhaseManagerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _inputs(self, now):
-        msg = self._state
-        if msg is None:
-            return pm.PhaseInputs(time=now, state_time=None)
-        o = msg.base_pose.orientation
-        return pm.PhaseInputs(
-            time=now, state_time=self._state_time, contacts=tuple(msg.foot_contact),
-            torso_up_z=1.0 - 2.0 * (o.x * o.x + o.y * o.y),
-            base_height=msg.base_pose.position.z - self.get_parameter('surface_height').value,
-            linear_speed=float(np.linalg.norm([msg.base_twist.linear.x, msg.base_twist.linear.y,
-                                               msg.base_twist.linear.z])),
-            angular_speed=float(np.linalg.norm([msg.base_twist.angular.x,
-                                                msg.base_twist.angular.y,
-                                                msg.base_twist.angular.z])),
-            non_foot_contact=bool(msg.non_foot_contact),
-            non_foot_bodies=tuple(msg.non_foot_contact_bodies), mpc_time=self._mpc_time,
-            normal_forces=tuple(float(f) for f in msg.foot_normal_force))
+        return phase_inputs_from_msg(self._state, now,
+                                     self.get_parameter('surface_height').value, self._mpc_time)
 
     def _on_state(self, msg):
         with self._lock:

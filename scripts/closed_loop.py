@@ -1,0 +1,268 @@
+#!/usr/bin/env python3
+"""One motion in closed loop in one process: the graph's libraries without the graph.
+
+The same HumanoidSimulator, PhaseMachine, WbicController and LandingController the nodes run,
+exchanging the same messages (RobotState, ControlPhase, MpcSolution, JointCommand) in the order
+of the lock-step graph, with the graph's latencies made explicit and repeatable: the WBIC gets
+a phase switch ``--phase-delay`` ticks after the state that caused it, and an MPC solution
+``--mpc-delay`` ticks after the state it was solved on. About 5x faster than the graph (no DDS,
+no recorder node): a test bed for tuning, not the system. The run is written as a rosbag2 bag
+(DIR/bag) and judged by the very evaluation of scripts/evaluate.py (DIR/report.json).
+
+usage: scripts/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=VALUE]...
+                              [--wbic NAME=VALUE]... [--mpc NAME=VALUE]... [--phase NAME=VALUE]...
+                              [--seed N] [--perturb] [--plan-cache DIR]
+"""
+import argparse
+import dataclasses
+import hashlib
+import json
+import os
+import pickle
+import sys
+import time
+
+import numpy as np
+import yaml
+from rclpy.serialization import serialize_message
+
+from humanoid_actuators import default_config_path, load_default_battery, load_default_model
+from humanoid_description.model import load_pinocchio_model, scene_surface_height
+from humanoid_mpc.config import load_mpc_config
+from humanoid_mpc.landing_controller import LandingController, landing_tilt_of
+from humanoid_mpc.mpc_node import solution_message
+from humanoid_msgs.msg import ControlPhase
+from humanoid_planner.conversion import plan_to_msg
+from humanoid_planner.motions import MotionLibrary
+from humanoid_planner.planner import DEFAULT_WEIGHTS, Planner, PlannerSettings
+from humanoid_recording.bag_writer import BagWriter
+from humanoid_recording.evaluation import evaluate_bag
+from humanoid_sim.sim_node import actuator_state_message, robot_state_message, stamp_of
+from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays, Perturbation
+from humanoid_wbic import phase_machine as pm
+from humanoid_wbic.config import controller_config, flatten_ros_parameters
+from humanoid_wbic.controller import WbicController
+from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, phase_inputs_from_msg,
+                                    plan_from_msg, state_from_msg)
+
+CONFIG = os.path.dirname(default_config_path())
+STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)
+AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
+AFTER_FALL_S = 0.3
+TOPICS = {'/robot_state': 'humanoid_msgs/msg/RobotState',
+          '/actuator_state': 'humanoid_msgs/msg/ActuatorState',
+          '/motion_plan': 'humanoid_msgs/msg/MotionPlan',
+          '/control_phase': 'humanoid_msgs/msg/ControlPhase',
+          '/mpc_solution': 'humanoid_msgs/msg/MpcSolution',
+          '/joint_command': 'humanoid_msgs/msg/JointCommand'}
+
+
+def ros_parameters(file_name):
+    with open(os.path.join(CONFIG, file_name)) as stream:
+        document = yaml.safe_load(stream)
+    return next(iter(document.values()))['ros__parameters']
+
+
+def parse_pairs(pairs):
+    values = {}
+    for pair in pairs:
+        name, sep, text = pair.partition('=')
+        if not sep:
+            sys.exit(f'closed_loop: {pair!r} is not NAME=VALUE')
+        values[name] = yaml.safe_load(text)
+    return values
+
+
+def planner_settings():
+    params = ros_parameters('planner.yaml')
+    values = {n: params[n] for n in PlannerSettings.scalar_names() if n in params}
+    values['weights'] = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
+    return PlannerSettings(**values)
+
+
+def make_plan(motion, mode, names, values, cache_dir):
+    settings = planner_settings()
+    key = hashlib.sha1(repr((motion, mode, names, values, dataclasses.asdict(settings),
+                             open(os.path.join(CONFIG, 'motions.yaml')).read())).encode())
+    path = os.path.join(cache_dir, f'{motion}_{mode}_{key.hexdigest()[:12]}.pkl') \
+        if cache_dir else None
+    if path and os.path.exists(path):
+        with open(path, 'rb') as stream:
+            return pickle.load(stream)
+    plan = Planner(settings).plan(motion, mode, names, values)
+    if not plan.stats.success:
+        sys.exit(f'closed_loop: {motion} ({mode}) did not solve: {plan.stats.solver_status}')
+    if path:
+        os.makedirs(cache_dir, exist_ok=True)
+        with open(path, 'wb') as stream:
+            pickle.dump(plan, stream)
+    return plan
+
+
+def phase_message(transition, machine, stamp):
+    msg = ControlPhase()
+    msg.header.stamp = stamp
+    msg.phase, msg.previous_phase = transition.phase, transition.previous
+    msg.phase_name, msg.cause = transition.name, transition.cause
+    msg.phase_start_time = float(transition.time)
+    motion = machine.motion
+    msg.motion = motion.name if motion is not None and transition.phase != pm.STAND else ''
+    return msg
+
+
+class Recorder:
+    """The run's messages into DIR/bag (log time = wall time, as the recorder node does)."""
+
+    def __init__(self, bag_dir):
+        self.writer = BagWriter(bag_dir)
+        for topic, type_name in TOPICS.items():
+            self.writer.add_topic(topic, type_name)
+
+    def write(self, topic, msg):
+        self.writer.write(topic, time.time_ns(), serialize_message(msg))
+
+    def close(self):
+        self.writer.close()
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('motion')
+    parser.add_argument('--out', required=True, help='run folder (DIR/bag, DIR/report.json)')
+    parser.add_argument('--mode', default='aakd', choices=('aakd', 'kd'))
+    parser.add_argument('--param', action='append', default=[], help='motion parameter')
+    parser.add_argument('--wbic', action='append', default=[], help='wbic_node parameter')
+    parser.add_argument('--mpc', action='append', default=[], help='mpc_node parameter')
+    parser.add_argument('--phase', action='append', default=[],
+                        help='phase_manager_node parameter')
+    parser.add_argument('--phase-delay', type=int, default=1, help='ticks')
+    parser.add_argument('--mpc-delay', type=int, default=2, help='ticks')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--perturb', action='store_true')
+    parser.add_argument('--plan-cache', default='', help='folder of pickled plans')
+    args = parser.parse_args()
+    if os.path.exists(os.path.join(args.out, 'bag')):
+        sys.exit(f'closed_loop: {args.out}/bag exists')
+    os.makedirs(args.out, exist_ok=True)
+
+    motion_params = parse_pairs(args.param)
+    library = MotionLibrary.from_yaml()
+    try:
+        checked = library.check_parameters(args.motion, list(motion_params),
+                                           [float(v) for v in motion_params.values()])
+        spec = library.spec(args.motion)
+    except ValueError as error:
+        sys.exit(f'closed_loop: {error}')
+    height = next((v for n, v in checked.items()
+                   if spec.parameters[n].sets == 'scene_height'), 0.0)
+    wall_plan = time.perf_counter()
+    plan = make_plan(args.motion, args.mode, list(motion_params),
+                     [float(v) for v in motion_params.values()], args.plan_cache)
+    print(f'plan: {time.perf_counter() - wall_plan:.1f} s wall, lift-off '
+          f'{plan.liftoff_time:.3f} s, touchdown {plan.touchdown_time:.3f} s')
+
+    actuators = load_default_model()
+    perturbation = Perturbation(0.05, (0.6, 1.0), 0.002, 0.004) if args.perturb else None
+    sim = HumanoidSimulator(actuators, load_default_battery(), spec.scene,
+                            scene_surface_height(spec.scene, height or None),
+                            rng=np.random.default_rng(args.seed), perturbation=perturbation)
+    sim.reset('stand')
+    model = load_pinocchio_model(armature=actuators.reflected_inertia)
+    with open(os.path.join(CONFIG, 'wbic.yaml')) as stream:
+        wbic_params = {**flatten_ros_parameters(yaml.safe_load(stream)),
+                       **parse_pairs(args.wbic)}
+    controller = WbicController(model, controller_config(wbic_params))
+    mpc_params = {**ros_parameters('mpc.yaml'), **parse_pairs(args.mpc)}
+    mpc_config = load_mpc_config(os.path.join(CONFIG, 'mpc.yaml'))
+    mpc_config = dataclasses.replace(mpc_config, **{k: v for k, v in mpc_params.items()
+                                                     if hasattr(mpc_config, k)})
+    landing = LandingController(mpc_config, model, mpc_params.get('full_contact_landing', True))
+    phase_params = {**ros_parameters('phase_manager.yaml'), **parse_pairs(args.phase)}
+    machine = pm.PhaseMachine(pm.PhaseMachineConfig(
+        **{k: v for k, v in phase_params.items() if k in pm.PhaseMachineConfig().__dict__}))
+    surface = phase_params.get('surface_height', 0.0)
+    lead = phase_params.get('takeoff_lead_s', 0.05)
+
+    plan_msg = plan_to_msg(plan, stamp_of(0.0))
+    controller.set_plan(plan_from_msg(plan_msg))
+    landing.landing_tilt = landing_tilt_of(plan_msg.landing_base_orientation)
+    recorder = Recorder(os.path.join(args.out, 'bag'))
+    recorder.write('/motion_plan', plan_msg)
+
+    pending = []          # (deliver at tick, kind, payload): the graph's latencies
+    mpc_time = None
+    executed = False
+    end_time = None
+    wall_start = time.perf_counter()
+    controller.set_phase(pm.STAND, 0.0, '')
+    while True:
+        state = robot_state_message(sim)
+        recorder.write('/robot_state', state)
+        recorder.write('/actuator_state', actuator_state_message(sim, state.header.stamp))
+        sim.clear_step_counters()
+        now = sim.time
+        if not executed and now >= STAND_BEFORE_S:
+            transition, reason = machine.execute(args.motion, plan.liftoff_time,
+                                                 plan.touchdown_time, now + lead)
+            if transition is None:
+                sys.exit(f'closed_loop: execute refused: {reason}')
+            executed = True
+            print(f'{now:7.3f} s  STAND -> {transition.name}: {transition.cause}')
+            pending.append((sim.tick + args.phase_delay, 'phase', transition))
+            recorder.write('/control_phase', phase_message(transition, machine, state.header.stamp))
+        transition = machine.step(phase_inputs_from_msg(state, now, surface, mpc_time))
+        if transition is not None:
+            print(f'{now:7.3f} s  {pm.PHASE_NAMES[transition.previous]} -> {transition.name}: '
+                  f'{transition.cause}')
+            recorder.write('/control_phase', phase_message(transition, machine, state.header.stamp))
+            pending.append((sim.tick + args.phase_delay, 'phase', transition))
+            if transition.phase == pm.LANDING:
+                landing.restart()
+                end_time = now + AFTER_TOUCHDOWN_S
+            if transition.phase in pm.TERMINAL:
+                end_time = min(end_time or np.inf, now + AFTER_FALL_S)
+        if machine.phase == pm.LANDING:
+            step = landing.on_state(state)
+            if step.started:
+                print(f'{now:7.3f} s  {step.started}')
+            if step.solution is not None:
+                msg = solution_message(state, step.mask, step.solution)
+                recorder.write('/mpc_solution', msg)
+                pending.append((sim.tick + args.mpc_delay, 'mpc', msg))
+                if msg.success or msg.from_fallback:
+                    mpc_time = now
+        for item in [p for p in pending if p[0] <= sim.tick]:
+            pending.remove(item)
+            if item[1] == 'phase':
+                controller.set_phase(item[2].phase, item[2].time, args.motion)
+            else:
+                controller.set_mpc(mpc_from_msg(item[2]))
+        command = controller.compute(state_from_msg(state), now)
+        recorder.write('/joint_command', command_to_msg(command, state.control_tick,
+                                                        state.header.stamp))
+        sim.set_command(JointCommandArrays(command.q_des, command.qd_des, command.tau_ff,
+                                           command.kp, command.kd))
+        sim.step_tick()
+        if (end_time is not None and sim.time >= end_time) or sim.time > 12.0:
+            break
+    wall = time.perf_counter() - wall_start
+    recorder.close()
+    evaluation = evaluate_bag(os.path.join(args.out, 'bag'), actuators)
+    report = evaluation.as_dict()
+    report['closed_loop'] = {'wall_s': wall, 'sim_s': sim.time, 'phase_delay': args.phase_delay,
+                             'mpc_delay': args.mpc_delay, 'outcome': machine.phase_name}
+    with open(os.path.join(args.out, 'report.json'), 'w') as stream:
+        json.dump(report, stream, indent=2, sort_keys=True)
+    fig = evaluation.figures
+    verdict = 'SUCCESS' if evaluation.success else \
+        'FAILED (' + ', '.join(evaluation.failed_checks()) + ')'
+    print(f'{args.motion}: {verdict}; rotation {fig.get("rotation_achieved_deg", np.nan):.0f} '
+          f'deg, landing error {fig.get("landing_position_error_m", np.nan):.3f} m, max tilt '
+          f'{fig.get("max_tilt_after_touchdown_rad", np.nan):.2f} rad, take-off clipped '
+          f'{100 * fig.get("takeoff_clipped_step_fraction", np.nan):.1f} %, '
+          f'{sim.time:.1f} s sim in {wall:.0f} s wall; {args.out}')
+    return 0 if evaluation.success else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
