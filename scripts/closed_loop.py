@@ -15,6 +15,7 @@ usage: scripts/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=
 """
 import argparse
 import dataclasses
+import glob
 import hashlib
 import json
 import os
@@ -33,6 +34,7 @@ from humanoid_mpc.landing_controller import LandingController, landing_tilt_of
 from humanoid_mpc.mpc_node import solution_message
 from humanoid_msgs.msg import ControlPhase
 from humanoid_planner.conversion import plan_to_msg
+from humanoid_planner import planner as planner_module
 from humanoid_planner.motions import MotionLibrary
 from humanoid_planner.planner import DEFAULT_WEIGHTS, Planner, PlannerSettings
 from humanoid_recording.bag_writer import BagWriter
@@ -82,8 +84,12 @@ def planner_settings():
 
 def make_plan(motion, mode, names, values, cache_dir):
     settings = planner_settings()
+    # The key: the request, the settings, the motion library and the planner's code.
+    sources = [os.path.join(CONFIG, 'motions.yaml')] + sorted(
+        glob.glob(os.path.join(os.path.dirname(planner_module.__file__), '*.py')))
+    text = ''.join(open(path).read() for path in sources)
     key = hashlib.sha1(repr((motion, mode, names, values, dataclasses.asdict(settings),
-                             open(os.path.join(CONFIG, 'motions.yaml')).read())).encode())
+                             text)).encode())
     path = os.path.join(cache_dir, f'{motion}_{mode}_{key.hexdigest()[:12]}.pkl') \
         if cache_dir else None
     if path and os.path.exists(path):

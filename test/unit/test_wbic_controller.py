@@ -118,16 +118,21 @@ def test_landing_tracks_mpc_forces(controller, model):
 
 def test_plan_sample_is_backward_euler(controller, model):
     """Positions interpolate; velocities, forces and contact flags are the knot ending the
-    interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off."""
+    interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off. In
+    flight the CoM follows the exact ballistic path (the planner's trapezoid on r)."""
     plan = static_plan(controller, stand_state(model))
     plan.contact_force[2:, :, 2] = np.arange(3)[:, None] * 10.0 + 100.0   # 100, 110, 120 N
     plan.com_velocity[:, 2] = np.arange(5) * 1.0
     plan.com_position[:, 2] = np.arange(5) * 0.1
+    plan.com_acceleration[4, 2] = -9.81
     plan.in_contact[4] = False
     sample = plan.sample(0.25)                      # inside (0.2, 0.3]: knot 3
     assert np.allclose(sample.contact_force[:, 2], 110.0)
     assert sample.com_velocity[2] == pytest.approx(3.0)
     assert sample.com_position[2] == pytest.approx(0.25)
+    flight = plan.sample(0.35)                      # inside (0.3, 0.4]: knot 4, no contact
+    assert flight.com_velocity[2] == pytest.approx(3.0 - 9.81 * 0.05)
+    assert flight.com_position[2] == pytest.approx(0.3 + 3.0 * 0.05 - 0.5 * 9.81 * 0.05 ** 2)
     assert sample.in_contact.all()
     assert not plan.sample(0.31).in_contact.any()   # past the last stance knot: flight
     assert plan.sample(0.2).com_velocity[2] == pytest.approx(2.0)   # on a knot: that knot

@@ -12,7 +12,12 @@ parameter (at rest, so its forces affect nothing under backward Euler).
 Constraints (every knot unless stated):
   dynamics   (eq. 9)  rdd - sum f / m - g = 0;  hd - sum (c_i - r) x f_i = 0;  h - A_CAM(q) qd = 0
   kinematics (eq. 10) r - CoM(q) = 0;  c_i - FK_i(q) = 0
-  continuity          backward Euler: q_k = q_{k-1} + dt qd_k, r, rd (with rdd), h (with hd)
+  continuity          backward Euler: q_k = q_{k-1} + dt qd_k, r, rd (with rdd), h (with hd); in
+                      flight the CoM position by the trapezoid r_k = r_{k-1} + dt (rd_{k-1} +
+                      rd_k) / 2, exact for the ballistic -g: backward Euler there asks for
+                      g dt / 2 = 0.12 m/s more lift-off speed than the flight needs (a 0.4 s
+                      spin flight became 0.44 s, its apex 6 cm higher). Not in stance: with
+                      forces the trapezoid's alternating-force mode is invisible at the knots
   friction   (eq. 11) |f_x|, |f_y| <= mu f_z (four-sided pyramid), f_z >= 0 (bounds)
   stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
   flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step)
@@ -150,15 +155,17 @@ class KinoDynamicProblem:
                            ['residual'])
 
     @staticmethod
-    def _continuity_function():
+    def _continuity_function(ballistic=False):
         x = cs.SX.sym('x', lay.NX)
         prev = cs.SX.sym('x_prev', lay.NX)
         dt = cs.SX.sym('dt')
+        com_step = 0.5 * dt * (prev[lay.RD] + x[lay.RD]) if ballistic else dt * x[lay.RD]
         res = cs.vertcat(x[lay.Q] - prev[lay.Q] - dt * x[lay.QD],
-                         x[lay.R] - prev[lay.R] - dt * x[lay.RD],
+                         x[lay.R] - prev[lay.R] - com_step,
                          x[lay.RD] - prev[lay.RD] - dt * x[lay.RDD],
                          x[lay.H] - prev[lay.H] - dt * x[lay.HD])
-        return cs.Function('backward_euler', [x, prev, dt], [res], ['x', 'x_prev', 'dt'],
+        name = 'ballistic_continuity' if ballistic else 'backward_euler'
+        return cs.Function(name, [x, prev, dt], [res], ['x', 'x_prev', 'dt'],
                            ['residual'])
 
     @staticmethod
@@ -234,6 +241,7 @@ class KinoDynamicProblem:
             'dynamics': self._dynamics_function().expand(),
             'kinematics': self._kinematics_function().expand(),
             'continuity': self._continuity_function(),
+            'ballistic_continuity': self._continuity_function(ballistic=True),
             'friction': self._friction_function(),
             'joint_acceleration': self._joint_acceleration_function(),
             'clearance': self._clearance_function(),
@@ -257,7 +265,9 @@ class KinoDynamicProblem:
         groups = [
             ('dynamics', fn['dynamics'].map(m)(x)),
             ('kinematics', fn['kinematics'].map(m)(x)),
-            ('continuity', fn['continuity'].map(m)(x, prev, dt)),
+            ('continuity', cs.horzcat(
+                fn['continuity'].map(ns)(x[:, :ns], prev[:, :ns], dt),
+                fn['ballistic_continuity'].map(m - ns)(x[:, ns:], prev[:, ns:], dt))),
             ('friction', fn['friction'].map(ns)(x[:, :ns], mu)),
             ('joint_acceleration', fn['joint_acceleration'].map(m)(x, prev, dt)),
         ]

@@ -101,7 +101,9 @@ class PlanData:
         orientation, by normalised quaternion interpolation, and the momentum) are linear
         between knots, while velocities, accelerations, forces and contact flags are those of
         the knot that ends the interval. Interpolating the forces too would push on for half
-        a knot after the planned lift-off (12.5 ms at 2 g: +0.25 m/s).
+        a knot after the planned lift-off (12.5 ms at 2 g: +0.25 m/s). In flight the planner
+        integrates the CoM exactly (trapezoid on r, ballistic): there its reference is that
+        path, r_{k-1} + rd_{k-1} s - g s^2 / 2 and rd_{k-1} - g s, s into the interval.
         """
         times = self.times
         if t <= times[0]:
@@ -122,9 +124,16 @@ class PlanData:
         if np.dot(q0, q1) < 0.0:
             q1 = -q1
         quat = (1.0 - a) * q0 + a * q1
+        if self.in_contact[end].any() or end == i:
+            com_position, com_velocity = lerp(self.com_position), self.com_velocity[end].copy()
+        else:
+            elapsed = a * (times[j] - times[i])
+            com_velocity = self.com_velocity[i] + self.com_acceleration[end] * elapsed
+            com_position = (self.com_position[i] + self.com_velocity[i] * elapsed
+                            + 0.5 * self.com_acceleration[end] * elapsed ** 2)
         return PlanSample(quat_xyzw_to_matrix(quat), self.base_angular_velocity[end].copy(),
                           lerp(self.joint_position), self.joint_velocity[end].copy(),
-                          lerp(self.com_position), self.com_velocity[end].copy(),
+                          com_position, com_velocity,
                           self.com_acceleration[end].copy(), lerp(self.angular_momentum),
                           lerp(self.contact_position), self.contact_force[end].copy(),
                           self.in_contact[end].copy())
