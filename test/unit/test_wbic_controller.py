@@ -118,8 +118,9 @@ def test_landing_tracks_mpc_forces(controller, model):
 
 def test_plan_sample_is_backward_euler(controller, model):
     """Positions interpolate; velocities, forces and contact flags are the knot ending the
-    interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off. In
-    flight the CoM follows the exact ballistic path (the planner's trapezoid on r)."""
+    interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off. The
+    CoM velocity ramps (v_{k-1} + a_k s: what those forces make); in flight the CoM follows
+    the exact ballistic path (the planner's trapezoid on r)."""
     plan = static_plan(controller, stand_state(model))
     plan.contact_force[2:, :, 2] = np.arange(3)[:, None] * 10.0 + 100.0   # 100, 110, 120 N
     plan.com_velocity[:, 2] = np.arange(5) * 1.0
@@ -128,7 +129,8 @@ def test_plan_sample_is_backward_euler(controller, model):
     plan.in_contact[4] = False
     sample = plan.sample(0.25)                      # inside (0.2, 0.3]: knot 3
     assert np.allclose(sample.contact_force[:, 2], 110.0)
-    assert sample.com_velocity[2] == pytest.approx(3.0)
+    assert sample.joint_velocity == pytest.approx(plan.joint_velocity[3])
+    assert sample.com_velocity[2] == pytest.approx(2.5)
     assert sample.com_position[2] == pytest.approx(0.25)
     flight = plan.sample(0.35)                      # inside (0.3, 0.4]: knot 4, no contact
     assert flight.com_velocity[2] == pytest.approx(3.0 - 9.81 * 0.05)
@@ -136,6 +138,18 @@ def test_plan_sample_is_backward_euler(controller, model):
     assert sample.in_contact.all()
     assert not plan.sample(0.31).in_contact.any()   # past the last stance knot: flight
     assert plan.sample(0.2).com_velocity[2] == pytest.approx(2.0)   # on a knot: that knot
+
+
+def test_plan_accelerations_are_backward_differences(controller, model):
+    """The take-off tasks' feed-forward: knot k's acceleration over (t_{k-1}, t_k]."""
+    plan = static_plan(controller, stand_state(model))
+    plan.base_angular_velocity[:, 2] = np.arange(5) * 2.0      # 20 rad/s^2 at dt 0.1
+    plan.joint_velocity[:, 3] = np.arange(5) ** 2 * 1.0
+    plan.__post_init__()
+    sample = plan.sample(0.25)                      # knot 3
+    assert sample.angular_acceleration[2] == pytest.approx(20.0)
+    assert sample.joint_acceleration[3] == pytest.approx((9.0 - 4.0) / 0.1)
+    assert np.allclose(plan.sample(0.0).joint_acceleration, 0.0)
 
 
 def test_landing_holds_only_points_that_are_down(controller, model):

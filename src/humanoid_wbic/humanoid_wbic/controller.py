@@ -289,9 +289,11 @@ class WbicController:
         # to a few newtons, below the touch sensors' threshold, while they are still down.
         active = tuple(i for i in range(NUM_CONTACTS) if sample.in_contact[i])
         refs = dict(rotation=sample.rotation, omega=sample.angular_velocity,
+                    omega_dot=sample.angular_acceleration,
                     h=sample.angular_momentum, com=sample.com_position,
                     com_vel=sample.com_velocity, com_acc=sample.com_acceleration,
                     joints=sample.joint_position, joint_vel=sample.joint_velocity,
+                    joint_acc=sample.joint_acceleration,
                     swing={i: sample.contact_position[i] for i in range(NUM_CONTACTS)
                            if i not in active})
         f_ref = sample.contact_force[list(active)] if active else np.zeros((0, 3))
@@ -365,13 +367,13 @@ class WbicController:
             task = self.tasks[name]
             task.set_gains(gains.task_kp.get(name), gains.task_kd[name])
             if name == 'body_orientation':
-                task.set_reference(refs['rotation'], refs['omega'])
+                task.set_reference(refs['rotation'], refs['omega'], refs.get('omega_dot'))
             elif name == 'centroidal_momentum':
                 task.set_reference(refs['h'])
             elif name == 'com_position':
                 task.set_reference(refs['com'], refs['com_vel'], refs['com_acc'])
             else:
-                task.set_reference(refs['joints'], refs['joint_vel'])
+                task.set_reference(refs['joints'], refs['joint_vel'], refs.get('joint_acc'))
             tasks.append(task)
         if not contacts:
             # No stance contact in a stance phase (e.g. bounced): joint PD on the posture.

@@ -44,6 +44,8 @@ class PlanSample:
     contact_position: np.ndarray    # (4, 3)
     contact_force: np.ndarray       # (4, 3)
     in_contact: np.ndarray          # (4,) bool
+    angular_acceleration: np.ndarray = None   # world, of the interval (backward difference)
+    joint_acceleration: np.ndarray = None
 
 
 @dataclass
@@ -92,6 +94,11 @@ class PlanData:
         self.in_contact = np.asarray(self.in_contact, dtype=bool).reshape(k, NUM_CONTACTS)
         if not (np.isfinite(self.liftoff_time) and self.liftoff_time > 0.0):
             raise ValueError(f'plan lift-off time {self.liftoff_time} invalid')
+        # The accelerations of the backward-Euler plan: knot k's over (t_{k-1}, t_k] (the
+        # tasks' feed-forward; without it the body's PD lagged the spin's yaw twist ~1 knot).
+        self.base_angular_acceleration = _backward_difference(self.base_angular_velocity,
+                                                              self.times)
+        self.joint_acceleration = _backward_difference(self.joint_velocity, self.times)
 
     def sample(self, t):
         """The plan at time t (s from its start), clamped at the ends.
@@ -100,8 +107,12 @@ class PlanData:
         forces act over (t_{k-1}, t_k] (q_k = q_{k-1} + dt qd_k). So positions (and the
         orientation, by normalised quaternion interpolation, and the momentum) are linear
         between knots, while velocities, accelerations, forces and contact flags are those of
-        the knot that ends the interval. Interpolating the forces too would push on for half
-        a knot after the planned lift-off (12.5 ms at 2 g: +0.25 m/s). In flight the planner
+        the knot that ends the interval. The CoM velocity is the exception: it ramps from
+        knot to knot, v_{k-1} + a_k s, what the interval's constant force makes (the end
+        knot's velocity led the physics by a_k (dt - s); the CoM task's damping turned that
+        lead into a push, a spin left the ground 0.14 m/s too fast and flew 30 ms long).
+        Interpolating the forces too would push on for half a knot after the planned lift-off
+        (12.5 ms at 2 g: +0.25 m/s). In flight the planner
         integrates the CoM exactly (trapezoid on r, ballistic): there its reference is that
         path, r_{k-1} + rd_{k-1} s - g s^2 / 2 and rd_{k-1} - g s, s into the interval.
         """
@@ -125,7 +136,7 @@ class PlanData:
             q1 = -q1
         quat = (1.0 - a) * q0 + a * q1
         if self.in_contact[end].any() or end == i:
-            com_position, com_velocity = lerp(self.com_position), self.com_velocity[end].copy()
+            com_position, com_velocity = lerp(self.com_position), lerp(self.com_velocity)
         else:
             elapsed = a * (times[j] - times[i])
             com_velocity = self.com_velocity[i] + self.com_acceleration[end] * elapsed
@@ -136,7 +147,17 @@ class PlanData:
                           com_position, com_velocity,
                           self.com_acceleration[end].copy(), lerp(self.angular_momentum),
                           lerp(self.contact_position), self.contact_force[end].copy(),
-                          self.in_contact[end].copy())
+                          self.in_contact[end].copy(),
+                          self.base_angular_acceleration[end].copy(),
+                          self.joint_acceleration[end].copy())
+
+
+def _backward_difference(values, times):
+    """(x_k - x_{k-1}) / (t_k - t_{k-1}) per knot; zero at knot 0 (the plan starts at rest)."""
+    out = np.zeros_like(values)
+    if len(times) > 1:
+        out[1:] = np.diff(values, axis=0) / np.diff(times)[:, None]
+    return out
 
 
 @dataclass
