@@ -30,7 +30,7 @@ from rclpy.serialization import serialize_message
 from humanoid_actuators import default_config_path, load_default_battery, load_default_model
 from humanoid_description.model import load_pinocchio_model, scene_surface_height
 from humanoid_mpc.config import load_mpc_config
-from humanoid_mpc.landing_controller import LandingController, landing_tilt_of
+from humanoid_mpc.landing_controller import LandingController
 from humanoid_mpc.mpc_node import solution_message
 from humanoid_msgs.msg import ControlPhase
 from humanoid_planner.conversion import plan_to_msg
@@ -191,7 +191,7 @@ def main():
 
     plan_msg = plan_to_msg(plan, stamp_of(0.0))
     controller.set_plan(plan_from_msg(plan_msg))
-    landing.landing_tilt = landing_tilt_of(plan_msg.landing_base_orientation)
+    landing.set_landing_orientation(plan_msg.landing_base_orientation)
     recorder = Recorder(os.path.join(args.out, 'bag'))
     recorder.write('/motion_plan', plan_msg)
 

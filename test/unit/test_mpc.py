@@ -317,6 +317,15 @@ def test_reference_follows_the_paper(config):
     assert np.allclose(planned.orientation, (0.02, -0.1, 2.0))
     with pytest.raises(ValueError, match='landing_tilt'):
         LandingReference(state, 0.05, 0.8, landing_tilt=(math.nan, 0.0))
+    # And its yaw, the turn nearest the touchdown yaw (a spin planned to pi, landed at 2.0
+    # rad, or one turn later at 2.0 + 2 pi).
+    spun = LandingReference(state, 0.05, 0.8, landing_yaw=math.pi)
+    assert spun.orientation[YAW] == pytest.approx(math.pi)
+    later = LandingReference(touchdown_state(euler=(0.0, 0.0, 2.0 + 2 * math.pi)), 0.05, 0.8,
+                             landing_yaw=-math.pi)
+    assert later.orientation[YAW] == pytest.approx(3 * math.pi)
+    with pytest.raises(ValueError, match='landing_yaw'):
+        LandingReference(state, 0.05, 0.8, landing_yaw=math.inf)
     trajectory = reference.trajectory(CONTACTS, config.horizon)
     assert trajectory.shape == (config.horizon, STATE_DIM)
     assert np.all(trajectory == setpoint)

@@ -101,10 +101,19 @@ class LandingController:
         self.estimator = LumpedMassEstimator(model)
         self.full_contact_landing = bool(full_contact_landing)
         self.landing_tilt = None       # (roll, pitch) of the plan's landing posture
+        self.landing_yaw = None        # and its yaw
         self.mpc = None
         self.reference = None
         self.next_solve_time = None
         self.last_euler = None
+
+    def set_landing_orientation(self, orientation):
+        """The plan's landing orientation (geometry_msgs Quaternion) for the set-point; None
+        forgets it. ValueError (and forgotten) if it is not a rotation."""
+        self.landing_tilt = self.landing_yaw = None
+        if orientation is not None:
+            roll, pitch, yaw = landing_euler_of(orientation)
+            self.landing_tilt, self.landing_yaw = (roll, pitch), yaw
 
     def restart(self):
         """Forget the touchdown set-point: the next state latches a new one."""
@@ -161,15 +170,15 @@ class LandingController:
         values['mass'] = self.estimator.mass
         self.mpc = LandingMpc(MpcConfig.from_parameters(values))
         self.reference = LandingReference(x, self.config.height_offset, self.config.pitch_limit,
-                                          self.landing_tilt)
+                                          self.landing_tilt, self.landing_yaw)
         return (f'landing: touchdown CoM height {x[5]:.3f} m, reference height '
                 f'{self.reference.height:.3f} m, orientation '
                 f'{np.round(self.reference.orientation, 3).tolist()}, lumped inertia diag '
                 f'{np.round(np.diag(inertia), 4).tolist()} kg m^2')
 
 
-def landing_tilt_of(orientation):
-    """(roll, pitch) ZYX of a geometry_msgs Quaternion (ValueError if not a rotation)."""
+def landing_euler_of(orientation):
+    """(roll, pitch, yaw) ZYX of a geometry_msgs Quaternion (ValueError if not a rotation)."""
     quat = np.array([orientation.x, orientation.y, orientation.z, orientation.w], dtype=float)
     norm = np.linalg.norm(quat)
     if not (np.all(np.isfinite(quat)) and 0.5 < norm < 1.5):
@@ -177,4 +186,4 @@ def landing_tilt_of(orientation):
     quat /= norm
     rotation = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).matrix()
     euler = rotation_to_euler_zyx(rotation)
-    return float(euler[0]), float(euler[1])
+    return float(euler[0]), float(euler[1]), float(euler[2])

@@ -18,7 +18,7 @@ from humanoid_actuators import default_config_path, load_default_model
 from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model
 from humanoid_mpc.config import MpcConfig, load_mpc_config
-from humanoid_mpc.landing_controller import LandingController, landing_tilt_of, stamp_seconds
+from humanoid_mpc.landing_controller import LandingController, stamp_seconds
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
 
 # full_contact_landing: see LandingController.
@@ -83,9 +83,8 @@ class MpcNode(Node):
 
     def _on_plan(self, msg):
         try:
-            self.landing.landing_tilt = landing_tilt_of(msg.landing_base_orientation)
+            self.landing.set_landing_orientation(msg.landing_base_orientation)
         except ValueError as error:
-            self.landing.landing_tilt = None
             self.get_logger().warn(f'plan landing orientation ignored: {error}')
 
     def _active(self):

@@ -24,7 +24,7 @@ from humanoid_mpc.lumped_mass import (
     as_contacts,
     as_state,
 )
-from humanoid_mpc.rotation import PITCH, ROLL
+from humanoid_mpc.rotation import PITCH, ROLL, YAW
 
 Z_AXIS = 2
 
@@ -64,18 +64,22 @@ def contact_centre(contacts, contact_mask=None):
 class LandingReference:
     """The paper's landing set-point: touchdown values latched, contacts read at every solve."""
 
-    def __init__(self, touchdown_state, height_offset, pitch_limit, landing_tilt=None):
+    def __init__(self, touchdown_state, height_offset, pitch_limit, landing_tilt=None,
+                 landing_yaw=None):
         """Latch the touchdown CoM height and posture from ``touchdown_state`` (12,).
 
         height_offset: m above the touchdown CoM height, >= 0. pitch_limit: rad, in (0, pi/2).
         landing_tilt: (roll, pitch) rad of the planned landing posture, when known.
+        landing_yaw: rad, the planned landing yaw, when known.
 
         The paper: the desired orientation is that of the landing posture, its pitch kept
         under 0.8 rad. So roll and pitch come from the plan's landing posture (every plan lands
         near upright: its terminal set), not from the touchdown: a pitch or roll error at
         touchdown kept as the set-point holds the CoM over the toes or one foot in the air.
-        Without a plan: roll 0, the touchdown pitch. Yaw stays as landed (turning on the
-        ground to the planned yaw is not what the landing controller is for).
+        Without a plan: roll 0, the touchdown pitch. Yaw: the plan's too (taken
+        within pi of the touchdown yaw), as landed without one: a spin lands still turning at
+        the flight's 6-7 rad/s, and a set-point at the touchdown yaw let that overshoot stay
+        (a 180 deg spin ended at 197 deg).
         """
         state = as_state(touchdown_state, 'touchdown_state')
         height_offset = float(height_offset)
@@ -93,6 +97,12 @@ class LandingReference:
             if tilt.shape != (2,) or not np.all(np.isfinite(tilt)):
                 raise ValueError(f'landing_tilt must be two finite angles, not {landing_tilt}')
             orientation[ROLL], orientation[PITCH] = tilt
+        if landing_yaw is not None:
+            landing_yaw = float(landing_yaw)
+            if not np.isfinite(landing_yaw):
+                raise ValueError(f'landing_yaw must be finite, not {landing_yaw}')
+            turns = np.round((orientation[YAW] - landing_yaw) / (2.0 * np.pi))
+            orientation[YAW] = landing_yaw + 2.0 * np.pi * turns
         orientation[PITCH] = np.clip(orientation[PITCH], -pitch_limit, pitch_limit)
         self._orientation = orientation
 

@@ -46,7 +46,13 @@ from humanoid_planner.kinematics import NC, leg_joint_order
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
 CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
-CLEARANCE_OFFSET = 0.02      # m, the box is treated as this much wider (conservative)
+# m, the box is treated as this much wider and higher, for the contact points (toe, heel): the
+# toe's collision box reaches 4 cm past the toe point (the heel's 3 cm behind the heel point),
+# clearance holds at the knots only, 25 ms apart (2.5 cm of foot travel at the table jump's
+# 1 m/s), and the flight PD lags the plan by ~10 ms. With 2 cm and no height margin the toe box
+# clipped the table's edge (a pitch impulse of 1.5 rad/s; it landed nose-down and toppled).
+CLEARANCE_OFFSET = 0.07
+CLEARANCE_HEIGHT_MARGIN = 0.02
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 
 
@@ -197,7 +203,8 @@ class KinoDynamicProblem:
         rows = []
         for i in range(NC):
             cx, cz = x[lay.C][3 * i], x[lay.C][3 * i + 2]
-            ground = height * _sigmoid((cx - edge + CLEARANCE_OFFSET) / CLEARANCE_WIDTH)
+            box_top = cs.if_else(height > 0.0, height + CLEARANCE_HEIGHT_MARGIN, 0.0)
+            ground = box_top * _sigmoid((cx - edge + CLEARANCE_OFFSET) / CLEARANCE_WIDTH)
             rows.append(cz - ground)
         return cs.Function('ground_clearance', [x, edge, height], [cs.vertcat(*rows)],
                            ['x', 'edge', 'height'], ['g_ge_0'])
