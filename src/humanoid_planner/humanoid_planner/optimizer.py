@@ -48,10 +48,11 @@ FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body
 CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
 # m, the box is treated as this much wider and higher, for the contact points (toe, heel): the
 # toe's collision box reaches 4 cm past the toe point (the heel's 3 cm behind the heel point),
-# clearance holds at the knots only, 25 ms apart (2.5 cm of foot travel at the table jump's
-# 1 m/s), and the flight PD lags the plan by ~10 ms. With 2 cm and no height margin the toe box
-# clipped the table's edge (a pitch impulse of 1.5 rad/s; it landed nose-down and toppled).
-CLEARANCE_OFFSET = 0.07
+# the smooth step reaches 95 % of the box height 3 CLEARANCE_WIDTH past its middle, clearance
+# holds at the knots only, 25 ms apart (2.5 cm of foot travel at the table jump's 1 m/s), and
+# the flight PD lags the plan by ~10 ms: 4 + 3 + 2.5 = 10 cm. With 2 cm and no height margin
+# the toe box clipped the table's edge (a pitch impulse of 1.5 rad/s, landed nose-down, fell).
+CLEARANCE_OFFSET = 0.10
 CLEARANCE_HEIGHT_MARGIN = 0.02
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 
