@@ -49,13 +49,18 @@ terminal:
   # lateral jump; the forward jump still topples forward at 0.5 (README: results).
   capture_time_scale: 0.5
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
+  # m, lowest CoM at touchdown above the landing surface. Unbounded, the back flip's plan
+  # bought its 0.5 s flight by landing in a full squat (knees at their 2.82 rad limit, CoM
+  # 0.28 m, the hands at the ground): the landing then has no stroke left and the arms touch.
+  # 0.45 m: the stand's CoM is 0.63 m; the jumps touch down at 0.60-0.64 m and crouch ~10 cm.
+  min_touchdown_com_height: 0.45
 
 motions:
   backflip:
     scene: flat
     sequence: yxz
     stance_duration: 0.45
-    flight_duration: 0.5
+    flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
@@ -65,13 +70,13 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      flight_duration: {default: 0.5, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
+      flight_duration: {default: 0.45, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   frontflip:
     scene: flat
     sequence: yxz
     stance_duration: 0.45
-    flight_duration: 0.5
+    flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: 6.283185307179586
     displacement: [0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
@@ -81,7 +86,7 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      flight_duration: {default: 0.5, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
+      flight_duration: {default: 0.45, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   spin180:
     scene: flat

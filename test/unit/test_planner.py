@@ -204,8 +204,11 @@ def check_plan(planner, plan, task):
         assert np.allclose(mass * plan.com_acceleration[k], total, atol=1e-4)
         moment = np.cross(plan.contact_position[k] - plan.com_position[k], forces[k]).sum(0)
         assert np.allclose(plan.cam_rate[k], moment, atol=1e-4)
-        assert np.allclose(plan.com_position[k] - plan.com_position[k - 1],
-                           task.dt * plan.com_velocity[k], atol=1e-7)
+        # Backward Euler in stance; in flight the exact ballistic trapezoid.
+        step = (plan.com_velocity[k] if k <= task.n_stance
+                else 0.5 * (plan.com_velocity[k] + plan.com_velocity[k - 1]))
+        assert np.allclose(plan.com_position[k] - plan.com_position[k - 1], task.dt * step,
+                           atol=1e-7)
     # Terminal set.
     err = stats.terminal_error
     assert abs(err['rotation']) <= task.rotation_tolerance + 1e-6
@@ -213,6 +216,7 @@ def check_plan(planner, plan, task):
     assert abs(err['displacement_x']) <= task.displacement_tolerance[0] + 1e-6
     assert abs(err['displacement_y']) <= task.displacement_tolerance[1] + 1e-6
     assert err['contact_height'] < 1e-6
+    assert plan.com_position[-1, 2] >= task.landing_surface + task.min_touchdown_com_height - 1e-6
     landing = plan.contact_position[-1]
     assert np.all(landing[:, 0] >= task.landing_x_min - 1e-6)
     assert np.all(landing[:, 0] <= task.landing_x_max + 1e-6)

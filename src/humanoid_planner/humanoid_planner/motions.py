@@ -26,7 +26,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range',)
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
-                  'capture_time_scale',
+                  'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
 
 
@@ -104,6 +104,7 @@ class MotionTask:
     capture_point_over_feet: float
     capture_time_scale: float
     liftoff_rotation_fraction: float
+    min_touchdown_com_height: float  # m above the landing surface
     flexion: dict
     box_edge: float = 0.0          # x of the box edge the flight must clear (0 if none)
     box_height: float = 0.0        # height of that box (0: flat ground everywhere)
@@ -295,6 +296,7 @@ class MotionLibrary:
             secondary_angle_tolerance=self.terminal['secondary_angle_tolerance'],
             capture_point_over_feet=self.terminal['capture_point_over_feet'],
             capture_time_scale=self.terminal['capture_time_scale'],
+            min_touchdown_com_height=self.terminal['min_touchdown_com_height'],
             liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
                      'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},

@@ -262,6 +262,7 @@ class Planner:
         last = m - 1
         lbx[last, orient.start] = task.rotation - task.rotation_tolerance
         ubx[last, orient.start] = task.rotation + task.rotation_tolerance
+        lbx[last, lay.R.start + 2] = task.landing_surface + task.min_touchdown_com_height
         tol2 = task.secondary_angle_tolerance
         lbx[last, orient.start + 1:orient.stop] = -tol2
         ubx[last, orient.start + 1:orient.stop] = tol2
