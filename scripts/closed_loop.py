@@ -51,6 +51,9 @@ CONFIG = os.path.dirname(default_config_path())
 STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)
 AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
 AFTER_FALL_S = 0.3
+# --perturb: as scripts/run_motion.sh --perturb (masses and friction from config/sim.yaml).
+PERTURB_JOINT_NOISE = 0.002       # rad std on the measured joint angles
+PERTURB_CONTACT_JITTER_S = 0.004  # s of contact-flag timing jitter
 TOPICS = {'/robot_state': 'humanoid_msgs/msg/RobotState',
           '/actuator_state': 'humanoid_msgs/msg/ActuatorState',
           '/motion_plan': 'humanoid_msgs/msg/MotionPlan',
@@ -168,10 +171,16 @@ def main():
           f'{plan.liftoff_time:.3f} s, touchdown {plan.touchdown_time:.3f} s')
 
     actuators = load_default_model()
-    perturbation = Perturbation(0.05, (0.6, 1.0), 0.002, 0.004) if args.perturb else None
+    sim_params = ros_parameters('sim.yaml')
+    perturbation = Perturbation(
+        sim_params['perturb_mass_scale'],
+        (sim_params['perturb_friction_min'], sim_params['perturb_friction_max']),
+        PERTURB_JOINT_NOISE, PERTURB_CONTACT_JITTER_S) if args.perturb else None
     sim = HumanoidSimulator(actuators, load_default_battery(), spec.scene,
                             scene_surface_height(spec.scene, height or None),
-                            rng=np.random.default_rng(args.seed), perturbation=perturbation)
+                            sim_params['physics_rate_hz'], sim_params['control_rate_hz'],
+                            sim_params['ground_friction'], rng=np.random.default_rng(args.seed),
+                            perturbation=perturbation)
     sim.reset('stand')
     model = load_pinocchio_model(armature=actuators.reflected_inertia)
     with open(os.path.join(CONFIG, 'wbic.yaml')) as stream:

@@ -3,18 +3,23 @@
 # ground friction 0.6-1.0, joint position noise, contact-timing jitter) and the planner and
 # controllers not told. Prints a success table; each trial's run folder stays under OUT.
 #
-# usage: scripts/robustness.sh [--trials N] [--out DIR] MOTION [MOTION...]
+# usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] MOTION [MOTION...]
 # Runs are sequential (each graph already uses both cores); every run has its own domain id.
+# --closed-loop: each trial through scripts/closed_loop.py (the same libraries, messages and
+# perturbations in one process, ~5x faster, the plan solved once per motion) instead of the
+# graph; the table says which.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 trials=10
+closed_loop=0
 out="$root/runs/robustness_$(date +%Y%m%d_%H%M%S)"
 declare -a motions=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --trials) trials="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
-        -h|--help) sed -n 2,7p "$0"; exit 0 ;;
+        --closed-loop) closed_loop=1; shift ;;
+        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
         --*) echo "robustness.sh: unknown option $1" >&2; exit 2 ;;
         *) motions+=("$1"); shift ;;
     esac
@@ -23,12 +28,28 @@ done
 [[ "$trials" =~ ^[0-9]+$ ]] && [ "$trials" -ge 1 ] || {
     echo "robustness.sh: --trials must be a positive integer" >&2; exit 2; }
 mkdir -p "$out"
-printf '%-20s %8s %8s\n' motion success trials | tee "$out/table.txt"
+if [ "$closed_loop" = 1 ]; then
+    "$root/scripts/setup.sh" > "$out/setup.log" 2>&1 || {
+        cat "$out/setup.log" >&2; echo "robustness.sh: set-up failed" >&2; exit 1; }
+    # shellcheck disable=SC1091
+    . "$root/scripts/env.sh"
+fi
+trial() {  # motion seed -> exit status of one perturbed trial
+    if [ "$closed_loop" = 1 ]; then
+        python3 "$root/scripts/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
+            --perturb --plan-cache "$out/plans"
+    else
+        "$root/scripts/run_motion.sh" "$1" --out "$out/${1}_seed$2" --seed "$2" --perturb \
+            --no-report
+    fi
+}
+kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/closed_loop.py)" || echo "graph")
+echo "robustness: $trials perturbed trials per motion, $kind" | tee "$out/table.txt"
+printf '%-20s %8s %8s\n' motion success trials | tee -a "$out/table.txt"
 for motion in "${motions[@]}"; do
     ok=0
     for seed in $(seq 1 "$trials"); do
-        if "$root/scripts/run_motion.sh" "$motion" --out "$out/${motion}_seed$seed" \
-                --seed "$seed" --perturb --no-report > "$out/${motion}_seed$seed.log" 2>&1; then
+        if trial "$motion" "$seed" > "$out/${motion}_seed$seed.log" 2>&1; then
             ok=$((ok + 1))
         fi
     done
