@@ -1,0 +1,89 @@
+"""LandingController (humanoid_mpc.landing_controller): the MPC node's logic without ROS.
+
+States are RobotState messages of the MuJoCo simulator standing still (humanoid_sim.sim_node's
+robot_state_message), stamped as the sim would stamp them.
+"""
+import copy
+import math
+import os
+
+import numpy as np
+import pytest
+
+from humanoid_actuators import load_default_battery, load_default_model
+from humanoid_description.model import load_pinocchio_model
+from humanoid_mpc.config import load_mpc_config
+from humanoid_mpc.landing_controller import LandingController
+from humanoid_sim.sim_node import robot_state_message, stamp_of
+from humanoid_sim.simulator import HumanoidSimulator
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+
+
+@pytest.fixture(scope='module')
+def standing_state():
+    actuators = load_default_model()
+    sim = HumanoidSimulator(actuators, load_default_battery())
+    sim.reset('stand')
+    state = robot_state_message(sim)
+    state.foot_contact = [True] * 4     # the reset pose is 2 mm above the floor
+    return state
+
+
+@pytest.fixture
+def controller():
+    config = load_mpc_config(os.path.join(ROOT, 'config', 'mpc.yaml'))
+    model = load_pinocchio_model(armature=load_default_model().reflected_inertia)
+    return LandingController(config, model)
+
+
+def at(state, seconds, tick):
+    state = copy.deepcopy(state)
+    state.header.stamp = stamp_of(seconds)
+    state.control_tick = tick
+    return state
+
+
+def test_latches_on_the_first_state_and_solves_at_rate_hz_of_sim_time(controller,
+                                                                        standing_state):
+    period = 1.0 / controller.config.rate_hz
+    solved = []
+    for tick in range(int(0.35 / 0.002)):
+        step = controller.on_state(at(standing_state, 1.0 + 0.002 * tick, tick))
+        if tick == 0:
+            assert step.started.startswith('landing: touchdown CoM height')
+        else:
+            assert not step.started
+        if step.solution is not None:
+            assert step.solution.success, step.solution.status
+            assert step.mask.all()          # full-contact landing
+            solved.append(1.0 + 0.002 * tick)
+    assert np.allclose(np.diff(solved), period)
+    assert len(solved) == 4                 # 1.0, 1.1, 1.2, 1.3
+    assert controller.reference.height == pytest.approx(
+        controller.estimator.estimate(standing_state)[0][5] + controller.config.height_offset)
+
+
+def test_plan_yaw_and_tilt_enter_the_set_point(controller, standing_state):
+    class Quaternion:
+        x, y, z, w = 0.0, 0.0, math.sin(math.pi / 2), math.cos(math.pi / 2)   # yaw pi
+    controller.set_landing_orientation(Quaternion())
+    controller.on_state(at(standing_state, 2.0, 0))
+    # The plan's yaw, at the turn nearest the touchdown yaw (0): +-pi.
+    assert abs(controller.reference.orientation[2]) == pytest.approx(math.pi, abs=1e-9)
+    assert controller.reference.orientation[:2] == pytest.approx([0.0, 0.0], abs=1e-9)
+
+
+def test_no_contact_waits_and_bad_states_are_refused(controller, standing_state):
+    state = at(standing_state, 3.0, 0)
+    state.foot_contact = [False] * 4
+    step = controller.on_state(state)
+    assert step.solution is None and 'no foot in contact' in step.note
+    assert controller.reference is None
+    state.foot_contact = [True] * 4
+    state.joint_position = [math.nan] + list(state.joint_position[1:])
+    step = controller.on_state(state)
+    assert step.solution is None and 'NaN' in step.note
+    state.joint_position = list(state.joint_position[:-1])
+    step = controller.on_state(state)
+    assert step.solution is None and 'joint positions' in step.note
