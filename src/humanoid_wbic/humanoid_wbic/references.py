@@ -112,9 +112,9 @@ class PlanData:
         knot's velocity led the physics by a_k (dt - s); the CoM task's damping turned that
         lead into a push, a spin left the ground 0.14 m/s too fast and flew 30 ms long).
         Interpolating the forces too would push on for half a knot after the planned lift-off
-        (12.5 ms at 2 g: +0.25 m/s). In flight the planner
-        integrates the CoM exactly (trapezoid on r, ballistic): there its reference is that
-        path, r_{k-1} + rd_{k-1} s - g s^2 / 2 and rd_{k-1} - g s, s into the interval.
+        (12.5 ms at 2 g: +0.25 m/s). In flight the planner integrates the CoM exactly
+        (trapezoid on r, ballistic): there its reference is that path, r_{k-1} + rd_{k-1} s -
+        g s^2 / 2 and rd_{k-1} - g s, s into the interval.
         """
         times = self.times
         if t <= times[0]:
