@@ -268,13 +268,8 @@ def main():
                              'mpc_delay': args.mpc_delay, 'outcome': machine.phase_name}
     with open(os.path.join(args.out, 'report.json'), 'w') as stream:
         json.dump(report, stream, indent=2, sort_keys=True)
-    fig = evaluation.figures
-    verdict = 'SUCCESS' if evaluation.success else \
-        'FAILED (' + ', '.join(evaluation.failed_checks()) + ')'
-    print(f'{args.motion}: {verdict}; rotation {fig.get("rotation_achieved_deg", np.nan):.0f} '
-          f'deg, landing error {fig.get("landing_position_error_m", np.nan):.3f} m, max tilt '
-          f'{fig.get("max_tilt_after_touchdown_rad", np.nan):.2f} rad, take-off clipped '
-          f'{100 * fig.get("takeoff_clipped_step_fraction", np.nan):.1f} %, '
+    clipped = evaluation.figures.get('takeoff_clipped_step_fraction', np.nan)
+    print(f'{evaluation.summary()}, take-off clipped {100 * clipped:.1f} %, '
           f'{sim.time:.1f} s sim in {wall:.0f} s wall; {args.out}')
     return 0 if evaluation.success else 1
 

@@ -32,14 +32,8 @@ def main():
     with open(os.path.join(args.run_dir, 'report.json'), 'w') as f:
         json.dump(report, f, indent=2, sort_keys=True)
     fig = evaluation.figures
-    verdict = 'SUCCESS' if evaluation.success else 'FAILED (' + ', '.join(
-        evaluation.failed_checks() + [f'missing {t}' for t in evaluation.missing_topics]) + ')'
-    print(f'{fig.get("motion") or "?"}: {verdict}; rotation '
-          f'{fig.get("rotation_achieved_deg", float("nan")):.0f} deg, landing error '
-          f'{fig.get("landing_position_error_m", float("nan")):.3f} m, max tilt '
-          f'{fig.get("max_tilt_after_touchdown_rad", float("nan")):.2f} rad, plan '
-          f'{fig.get("plan_solve_time_s", float("nan")):.2f} s, RTF '
-          f'{fig.get("real_time_factor") or float("nan"):.2f}; {args.run_dir}')
+    print(f'{evaluation.summary()}, plan {fig.get("plan_solve_time_s", float("nan")):.2f} s, '
+          f'RTF {fig.get("real_time_factor") or float("nan"):.2f}; {args.run_dir}')
     return 0 if evaluation.success else 1
 
 

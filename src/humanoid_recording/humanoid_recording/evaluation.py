@@ -57,6 +57,21 @@ class Evaluation:
     def failed_checks(self):
         return [name for name, ok in self.checks.items() if not ok]
 
+    def verdict(self):
+        """'SUCCESS', or 'FAILED (...)' naming the failed checks and missing topics."""
+        if self.success:
+            return 'SUCCESS'
+        return 'FAILED (' + ', '.join(self.failed_checks() + [
+            f'missing {t}' for t in self.missing_topics]) + ')'
+
+    def summary(self):
+        """'motion: verdict; rotation, landing error, max tilt' in one line."""
+        fig, nan = self.figures, float('nan')
+        return (f'{fig.get("motion") or "?"}: {self.verdict()}; rotation '
+                f'{fig.get("rotation_achieved_deg", nan):.0f} deg, landing error '
+                f'{fig.get("landing_position_error_m", nan):.3f} m, max tilt '
+                f'{fig.get("max_tilt_after_touchdown_rad", nan):.2f} rad')
+
     def as_dict(self):
         return {'success': self.success,
                 'checks': {name: bool(ok) for name, ok in self.checks.items()},
