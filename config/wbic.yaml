@@ -44,7 +44,7 @@ wbic_node:
       # feet kept at the plan's horizontal offset from the CoM (controller._flight: the offset
       # error at the present base pose, taken out at the hips). A torso pitched 0.2 rad at
       # touchdown would otherwise land the CoM ~5 cm ahead of the feet. Largest hip change (rad):
-      attitude_correction_limit: 0.5
+      foot_placement_hip_limit: 0.5
       # rad, most hip adduction (ab/ad < 0 on both sides: the foot toward the other leg) in
       # flight. Hips are 0.158 m apart; each 0.1 rad brings an ankle 4.6 cm inward, and the
       # shanks are 0.05 m thick: 0.05 rad keeps the ankles 0.11 m apart, 0.15 rad touches.

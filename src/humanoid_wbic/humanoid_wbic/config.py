@@ -48,7 +48,7 @@ DEFAULTS = {
     'damping_kd': [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0] * 2,
     'flight.joint_kp': [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0] * 2,
     'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
-    'flight.attitude_correction_limit': 0.5,
+    'flight.foot_placement_hip_limit': 0.5,
     'flight.max_hip_adduction': 0.05,
     'landing_contact_hold_s': 0.03,
     'stand.com_height': 0.0,
@@ -92,7 +92,7 @@ class ControllerConfig:
     damping_kd: np.ndarray
     flight_kp: np.ndarray
     flight_kd: np.ndarray
-    flight_attitude_correction_limit: float
+    flight_foot_placement_hip_limit: float
     flight_max_hip_adduction: float
     landing_contact_hold_s: float
     stand_com_height: float
@@ -162,7 +162,7 @@ def controller_config(params):
         damping_kd=_vector(merged, 'damping_kd', NUM_JOINTS),
         flight_kp=_vector(merged, 'flight.joint_kp', NUM_JOINTS),
         flight_kd=_vector(merged, 'flight.joint_kd', NUM_JOINTS),
-        flight_attitude_correction_limit=_scalar(merged, 'flight.attitude_correction_limit'),
+        flight_foot_placement_hip_limit=_scalar(merged, 'flight.foot_placement_hip_limit'),
         flight_max_hip_adduction=_scalar(merged, 'flight.max_hip_adduction'),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         stand_com_height=float(merged['stand.com_height']),

@@ -221,7 +221,7 @@ class WbicController:
         planned = sample.contact_position - sample.com_position
         rotation = quat_xyzw_to_matrix(np.asarray(q[3:7], dtype=float))
         heading = _yaw_only(rotation)
-        limit = self.config.flight_attitude_correction_limit
+        limit = self.config.flight_foot_placement_hip_limit
         correction = np.zeros(NUM_JOINTS)
         for leg, points in enumerate(self._leg_contacts):
             error_world = (com + planned[points].mean(axis=0)) - feet[points].mean(axis=0)
