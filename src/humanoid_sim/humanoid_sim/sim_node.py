@@ -228,16 +228,14 @@ class SimNode(Node):
         stamp = stamp_of(sim.time)
         self.clock_pub.publish(Clock(clock=stamp))
         state = robot_state_message(sim, stamp)
-        q, qd = np.asarray(state.joint_position), sim.joint_velocities
-        position, quat = sim.base_position, sim.base_quaternion_wxyz
-        linear, angular = sim.base_linear_velocity_world, sim.base_angular_velocity_world
         self.state_pub.publish(state)
 
         joints = JointState()
         joints.header.stamp = stamp
         joints.name = list(JOINT_NAMES)
-        joints.position = q.tolist()
-        joints.velocity = qd.tolist()
+        # The very samples of the RobotState (its measured, possibly noisy, joint angles).
+        joints.position = state.joint_position
+        joints.velocity = state.joint_velocity
         joints.effort = sim.tau_applied.tolist()
         self.joint_state_pub.publish(joints)
 
@@ -245,11 +243,11 @@ class SimNode(Node):
         odom.header.stamp = stamp
         odom.header.frame_id = 'world'
         odom.child_frame_id = 'base'
-        _fill_pose(odom.pose.pose, position, quat)
+        odom.pose.pose = state.base_pose
         # nav_msgs/Odometry's twist is in child_frame_id (the base frame).
         rotation = sim.base_rotation
-        _fill_vector(odom.twist.twist.linear, rotation.T @ linear)
-        _fill_vector(odom.twist.twist.angular, rotation.T @ angular)
+        _fill_vector(odom.twist.twist.linear, rotation.T @ sim.base_linear_velocity_world)
+        _fill_vector(odom.twist.twist.angular, rotation.T @ sim.base_angular_velocity_world)
         self.odom_pub.publish(odom)
 
         battery = BatteryState()
