@@ -18,6 +18,8 @@
 #                       is over it; the CoM itself lands behind it by the speed it carries)
 #   displacement_tolerance: [tx, ty] m, half-width of the landing spot's box
 #   liftoff_rotation_fraction: share of the rotation the reference makes in stance
+#   sagittal_symmetry:  optional, true: left joints = right joints, no roll, yaw or sideways
+#                       motion at any knot (the flips: their unconstrained optimum twisted)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -57,6 +59,7 @@ terminal:
 
 motions:
   backflip:
+    sagittal_symmetry: true
     scene: flat
     sequence: yxz
     stance_duration: 0.45
@@ -73,6 +76,7 @@ motions:
       flight_duration: {default: 0.45, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   frontflip:
+    sagittal_symmetry: true
     scene: flat
     sequence: yxz
     stance_duration: 0.45
@@ -137,6 +141,7 @@ motions:
       distance: {default: 0.3, min: 0.1, max: 0.4, unit: m, sets: distance_y,
                  doc: leftward (+y) displacement of the landing spot (feet)}
   platform_backflip:
+    sagittal_symmetry: true
     scene: platform
     sequence: yxz
     stance_duration: 0.45

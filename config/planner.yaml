@@ -19,6 +19,18 @@ planner_node:
     # rad, most hip adduction in flight (both legs; the model has no self-collision): hips are
     # 0.158 m apart, each 0.1 rad moves an ankle 4.6 cm inward; 0.15 rad makes the shanks touch.
     max_flight_hip_adduction: 0.05
+    # m, least base-frame lateral distance of the left toe (heel) from the right one in flight.
+    # The foot boxes are 0.04 m wide and the legs collide in the sim: 0.04 m contact + 0.04 m
+    # for the knot spacing and the tracking error. (A flip that splayed its hips crossed heels.)
+    min_flight_foot_separation: 0.08
+    # m, lowest base origin over the start surface in the take-off stance (stand: 0.608 m): the
+    # phase manager's torso-down line (fallen_height_m 0.30) + 0.03 m for tracking error.
+    min_stance_base_height: 0.33
+    # rad, hip yaw within +-this and hip ab/ad within [-max_flight_hip_adduction, this] at the
+    # touchdown knot: a landing stance (the jumps that land touch down within 0.11 rad), not the
+    # 0.6 rad straddle the flips and the table jump planned without it.
+    touchdown_hip_yaw_limit: 0.15
+    touchdown_hip_abduction_limit: 0.15
     terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
     acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term
     time_limit_s: 120.0              # default and maximum IPOPT max_wall_time per solve, s

@@ -160,6 +160,17 @@ def test_stance_rotation_range_bounds_the_stance_knots(planner):
         MotionLibrary(raw)
 
 
+def test_flips_are_sagittally_symmetric(library):
+    import yaml
+    from humanoid_planner.motions import default_motions_path
+    symmetric = {name for name in SEVEN if library.task(name).sagittal_symmetry}
+    assert symmetric == {'backflip', 'frontflip', 'platform_backflip'}
+    raw = yaml.safe_load(open(default_motions_path()))
+    raw['motions']['spin180']['sagittal_symmetry'] = 'yes'
+    with pytest.raises(ValueError, match='sagittal_symmetry must be true or false'):
+        MotionLibrary(raw)
+
+
 def test_reference_starts_standing_and_reaches_terminal_state(planner):
     task = planner.library.task('backflip')
     ref = planner.reference(task)
@@ -222,6 +233,48 @@ def check_plan(planner, plan, task):
     assert np.all(landing[:, 0] <= task.landing_x_max + 1e-6)
     assert plan.touchdown_time == pytest.approx(plan.time[-1])
     assert plan.liftoff_time == pytest.approx(plan.time[plan.liftoff_index])
+    check_self_collision_and_landing_stance(planner, plan, task)
+
+
+def check_self_collision_and_landing_stance(planner, plan, task):
+    """The constraints not in the paper (planner.bounds, optimizer), from the arrays."""
+    import pinocchio as pin
+    from humanoid_description.joints import CONTACT_NAMES, joint_index
+    settings = planner.settings
+    stance = plan.in_contact[:, 0]
+    # Base above the torso-down line in stance.
+    assert np.all(plan.base_position[stance, 2]
+                  >= task.start_surface + settings.min_stance_base_height - BOUND_TOL)
+    # Feet apart in flight, in the base frame.
+    left = [CONTACT_NAMES.index(n) for n in ('left_toe', 'left_heel')]
+    right = [CONTACT_NAMES.index(n) for n in ('right_toe', 'right_heel')]
+    for k in np.nonzero(~stance)[0]:
+        x, y, z, w = plan.base_orientation[k]
+        base_y_axis = pin.Quaternion(w, x, y, z).matrix()[:, 1]
+        apart = (plan.contact_position[k, left] - plan.contact_position[k, right]) @ base_y_axis
+        assert np.all(apart >= settings.min_flight_foot_separation - 1e-5), (k, apart)
+    # A landing stance at touchdown.
+    for side in ('left', 'right'):
+        yaw = plan.joint_position[-1, joint_index(f'{side}_hip_yaw')]
+        abad = plan.joint_position[-1, joint_index(f'{side}_hip_abad')]
+        assert abs(yaw) <= settings.touchdown_hip_yaw_limit + BOUND_TOL
+        assert -settings.max_flight_hip_adduction - BOUND_TOL <= abad
+        assert abad <= settings.touchdown_hip_abduction_limit + BOUND_TOL
+    # The capture point, with the angular momentum's equivalent speed, over the feet.
+    height = planner.reference(task)[-1, lay.R][2] - task.landing_surface
+    mass = planner.kinematics(task.sequence).mass
+    spin_speed = np.array([plan.cam[-1, 1], -plan.cam[-1, 0]]) / (mass * height)
+    capture = (plan.com_position[-1, :2] + task.capture_time_scale
+               * math.sqrt(height / lay.GRAVITY) * (plan.com_velocity[-1, :2] + spin_speed))
+    feet = plan.contact_position[-1, :, :2].mean(axis=0)
+    assert np.all(np.abs(feet - capture) <= task.capture_point_over_feet + 1e-5)
+    if task.sagittal_symmetry:
+        from humanoid_planner.optimizer import MIRRORED_JOINTS
+        from humanoid_planner.planner import SYMMETRY_TOLERANCE
+        left, right = np.array(MIRRORED_JOINTS).T
+        halves = plan.joint_position[:, left] - plan.joint_position[:, right]
+        assert np.abs(halves).max() <= SYMMETRY_TOLERANCE + 1e-6
+        assert np.abs(plan.base_angles[:, 1:]).max() <= SYMMETRY_TOLERANCE + 1e-6
 
 
 def test_vertical_jump_aakd(planner):

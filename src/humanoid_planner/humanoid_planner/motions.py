@@ -24,7 +24,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
-_OPTIONAL_MOTION_KEYS = ('stance_rotation_range',)
+_OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -75,6 +75,7 @@ class MotionSpec:
     parameters: dict
     # rad, bounds of the main angle over the stance knots (optional; see motions.yaml)
     stance_rotation_range: tuple = (-math.inf, math.inf)
+    sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,7 @@ class MotionTask:
     landing_x_max: float = math.inf
     parameters: dict = field(default_factory=dict)
     stance_rotation_range: tuple = (-math.inf, math.inf)
+    sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
 
     @property
     def n_knots(self):
@@ -162,6 +164,14 @@ def _range(raw, key, where):
     return (low, high)
 
 
+def _flag(raw, key, where):
+    """Optional boolean, False when absent."""
+    value = raw.get(key, False)
+    if not isinstance(value, bool):
+        raise ValueError(f'{where}.{key} must be true or false, got {value!r}')
+    return value
+
+
 def _parse_parameter(name, raw, where):
     if not isinstance(raw, dict):
         raise ValueError(f'{where} must be a mapping')
@@ -205,6 +215,7 @@ def _parse_motion(name, raw):
         parameters={p: _parse_parameter(p, spec, f'{where}.parameters.{p}')
                     for p, spec in params.items()},
         stance_rotation_range=_range(raw, 'stance_rotation_range', where),
+        sagittal_symmetry=_flag(raw, 'sagittal_symmetry', where),
     )
 
 
@@ -300,4 +311,5 @@ class MotionLibrary:
             liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
                      'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},
-            parameters=params, stance_rotation_range=spec.stance_rotation_range, **extra)
+            parameters=params, stance_rotation_range=spec.stance_rotation_range,
+            sagittal_symmetry=spec.sagittal_symmetry, **extra)

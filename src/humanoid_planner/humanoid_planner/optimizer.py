@@ -20,12 +20,15 @@ Constraints (every knot unless stated):
                       forces the trapezoid's alternating-force mode is invisible at the knots
   friction   (eq. 11) |f_x|, |f_y| <= mu f_z (four-sided pyramid), f_z >= 0 (bounds)
   stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
-  flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step)
+  flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step); (not in
+                      the paper) left toe / heel >= a minimum base-frame y distance from the
+                      right ones (the legs collide in the sim)
   joints              URDF position limits, |qd_j| <= no-load speed (bounds), and (not in the
                       paper) |qdd_j| <= a_max, a linear bound on the backward difference that
                       keeps the inertial torques eq. (14) neglects within the torque margin
   terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
-                      landing surface (past the box edge), mean contact xy (the landing spot)
+                      landing surface (past the box edge), hip yaw and ab/ad within a landing
+                      stance box (bounds), mean contact xy (the landing spot)
                       in the motion's box and under the capture point r + s rd sqrt(h / g)
                       (h: the reference's touchdown CoM height)
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
@@ -42,6 +45,8 @@ import casadi as cs
 import numpy as np
 
 from humanoid_planner import layout as lay
+from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
+
 from humanoid_planner.kinematics import NC, leg_joint_order
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
@@ -54,6 +59,10 @@ CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
 # the toe box clipped the table's edge (a pitch impulse of 1.5 rad/s, landed nose-down, fell).
 CLEARANCE_OFFSET = 0.10
 CLEARANCE_HEIGHT_MARGIN = 0.02
+LEFT_TOE, LEFT_HEEL, RIGHT_TOE, RIGHT_HEEL = (
+    CONTACT_NAMES.index(name) for name in ('left_toe', 'left_heel', 'right_toe', 'right_heel'))
+MIRRORED_JOINTS = tuple((JOINT_NAMES.index(name), JOINT_NAMES.index('right_' + name[5:]))
+                        for name in JOINT_NAMES if name.startswith('left_'))
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 
 
@@ -210,6 +219,28 @@ class KinoDynamicProblem:
         return cs.Function('ground_clearance', [x, edge, height], [cs.vertcat(*rows)],
                            ['x', 'edge', 'height'], ['g_ge_0'])
 
+    def _foot_separation_function(self):
+        # Lateral (base-frame y) distance of the left toe and heel from the right ones. The
+        # legs collide in the sim: a flip's plan that splayed its hips (yaw 0.8, ab/ad 0.6 rad)
+        # crossed the heels in the tuck, and the heel-on-heel touch read as a touchdown.
+        x = cs.SX.sym('x', lay.NX)
+        rot = self.kin.rotation()(x[lay.SLICES['base_orientation']])
+        points = cs.reshape(x[lay.C], 3, NC)
+        rows = []
+        for left, right in ((LEFT_TOE, RIGHT_TOE), (LEFT_HEEL, RIGHT_HEEL)):
+            rows.append(cs.mtimes(rot[:, 1].T, points[:, left] - points[:, right]))
+        return cs.Function('foot_separation', [x], [cs.vertcat(*rows)], ['x'], ['dy'])
+
+    @staticmethod
+    def _symmetry_function():
+        # Left minus right joint positions: zero for a sagittally symmetric motion (equal
+        # values mirror the legs and arms about the base x-z plane; the velocities follow from
+        # the continuity rows).
+        x = cs.SX.sym('x', lay.NX)
+        values = x[lay.SLICES['joint_position']]
+        rows = [values[left] - values[right] for left, right in MIRRORED_JOINTS]
+        return cs.Function('left_minus_right', [x], [cs.vertcat(*rows)], ['x'], ['d'])
+
     def _torque_function(self):
         x = cs.SX.sym('x', lay.NX)
         x_ref = cs.SX.sym('x_ref', lay.NX)
@@ -253,6 +284,8 @@ class KinoDynamicProblem:
             'friction': self._friction_function(),
             'joint_acceleration': self._joint_acceleration_function(),
             'clearance': self._clearance_function(),
+            'foot_separation': self._foot_separation_function(),
+            'symmetry': self._symmetry_function(),
             'cost': self._cost_function(),
             'smoothing': self._smoothing_function(),
         }
@@ -263,10 +296,12 @@ class KinoDynamicProblem:
         p_x0 = cs.MX.sym('x0', lay.NX)
         p_ref = cs.MX.sym('x_ref', lay.NX, n)
         p_w = cs.MX.sym('w', lay.NX, n)
-        # dt, mu, box edge, box height, w_smooth, capture time s sqrt(h / g) of the landing
-        p_scalars = cs.MX.sym('scalars', 6)
+        # dt, mu, box edge, box height, w_smooth, capture time s sqrt(h / g) of the landing,
+        # the landing's CoM height h over its surface
+        p_scalars = cs.MX.sym('scalars', 7)
         p_slope = cs.MX.sym('slope', 10)
-        dt, mu, edge, height, w_smooth, capture_time = (p_scalars[i] for i in range(6))
+        dt, mu, edge, height, w_smooth, capture_time, landing_height = (
+            p_scalars[i] for i in range(7))
         x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
@@ -282,15 +317,24 @@ class KinoDynamicProblem:
         if nf > 1:
             groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
                                                                      height)))
+        groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
+        groups.append(('symmetry', fn['symmetry'].map(m)(x)))
         if self.aakd:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))
-        # Touchdown: the capture point r + s rd sqrt(h / g) (linear inverted pendulum, scaled by
+        # Touchdown: the capture point r + s v sqrt(h / g) (linear inverted pendulum, scaled by
         # capture_time_scale s) over the centre of the feet, so the landing can stop the CoM's
-        # horizontal speed over them.
+        # horizontal speed over them. v counts the centroidal angular momentum too: what the
+        # landing must stop is the momentum about the feet, h_y + m h rd_x about y (and
+        # h_x - m h rd_y about x), as if the CoM moved at rd + (h_y, -h_x) / (m h). A flip lands
+        # turning (9 kg m^2/s: 0.9 m/s of equivalent speed); with rd alone its feet landed
+        # under the CoM and the turn carried it over onto its back.
         last = x[:, -1]
-        feet = cs.vertcat(*[sum(last[lay.C][3 * i + a] for i in range(NC)) / NC
-                            - last[lay.R][a] - capture_time * last[lay.RD][a] for a in (0, 1)])
+        spin_speed = (last[lay.H][1], -last[lay.H][0])
+        feet = cs.vertcat(*[
+            sum(last[lay.C][3 * i + a] for i in range(NC)) / NC - last[lay.R][a]
+            - capture_time * (last[lay.RD][a] + spin_speed[a] / (self.mass * landing_height))
+            for a in (0, 1)])
         groups.append(('capture_point_over_feet', feet))
         # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
         groups.append(('landing_spot', cs.vertcat(*[
@@ -339,6 +383,7 @@ class KinoDynamicProblem:
         w[:, lay.F] *= self.force_scale ** 2
         height = max(ref[-1, lay.R][2] - task.landing_surface, 0.0)
         capture_time = task.capture_time_scale * np.sqrt(height / lay.GRAVITY)
-        scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time]
+        scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time,
+                   max(height, 0.1)]
         return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                                w.T.ravel(order='F'), scalars, slope])

@@ -24,6 +24,9 @@ from humanoid_planner.reference import build_reference, initial_configuration
 
 MODES = ('aakd', 'kd')
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
+# rad (joints, roll, yaw) and m (base y): how far a sagittally symmetric motion may leave the
+# mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
+SYMMETRY_TOLERANCE = 0.01
 
 DEFAULT_WEIGHTS = {
     # eq. (8) weights Q_X, one per block of X_k, in the order of the formulation (layout.py).
@@ -55,6 +58,10 @@ class PlannerSettings:
     min_contact_force: float = 0.0         # N, f_z floor per point contact in stance
     max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
     max_flight_hip_adduction: float = 0.05  # rad, legs apart in flight (no self-collision)
+    min_flight_foot_separation: float = 0.08  # m, left-right toe / heel distance in flight
+    min_stance_base_height: float = 0.33      # m, base origin above the start surface in stance
+    touchdown_hip_yaw_limit: float = 0.15     # rad, |hip yaw| at the touchdown knot
+    touchdown_hip_abduction_limit: float = 0.15  # rad, hip ab/ad at touchdown in [-0.05, this]
     terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
     acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
     time_limit_s: float = 30.0             # default IPOPT max_wall_time per solve
@@ -69,6 +76,8 @@ class PlannerSettings:
         'bus_droop_margin': (0.0, 30.0), 'torque_margin': (0.3, 1.0),
         'max_contact_force': (50.0, 5000.0), 'min_contact_force': (0.0, 100.0),
         'max_joint_acceleration': (1.0, 1e4), 'max_flight_hip_adduction': (0.0, 0.6),
+        'min_flight_foot_separation': (0.0, 0.3), 'touchdown_hip_yaw_limit': (0.0, 1.0),
+        'touchdown_hip_abduction_limit': (0.0, 0.6), 'min_stance_base_height': (0.0, 0.6),
         'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
@@ -124,6 +133,7 @@ class Planner:
         self.pin_model = load_pinocchio_model(armature=self.actuators.reflected_inertia)
         self._pin_data = self.pin_model.createData()
         self._hip_abad_joints = [joint_index(f'{side}_hip_abad') for side in SIDES]
+        self._hip_yaw_joints = [joint_index(f'{side}_hip_yaw') for side in SIDES]
         self._kinematics = {}
         self._problems = {}
         self._plans = {}
@@ -242,6 +252,10 @@ class Planner:
             if k <= task.n_stance:
                 lbx[row, lay.C] = c0
                 ubx[row, lay.C] = c0
+                # Above the phase manager's torso-down line (fallen_height_m 0.30): without
+                # it the table jump's crouch planned the base at 0.297 m.
+                lbx[row, lay.SLICES['base_position'].start + 2] = (
+                    task.start_surface + self.settings.min_stance_base_height)
                 low, high = task.stance_rotation_range
                 lbx[row, orient.start] = max(-big, low)
                 ubx[row, orient.start] = min(big, high)
@@ -258,14 +272,38 @@ class Planner:
                         lbx[row, joint_pos.start + joint], -self.settings.max_flight_hip_adduction)
                 for i in range(NC):
                     lbx[row, lay.C.start + 3 * i + 2] = min(0.0, task.landing_surface)
+        if task.sagittal_symmetry:
+            # A flip in the sagittal plane: no sideways motion, roll or yaw (the joints mirror,
+            # the 'symmetry' group). Unconstrained, the back flip's optimum twisted (lift-off
+            # momentum -1.3 / -0.8 kg m^2/s about x / z) and asked 1.19x the hip yaw's limit.
+            # Within SYMMETRY_TOLERANCE, not exactly: the model's mass is not exactly mirrored
+            # (its CoM sits 0.4 mm left of the mid-plane at a mirrored pose), so a flight that
+            # must conserve its roll and yaw momentum with mirrored joints and no roll or yaw
+            # at all has no solution (IPOPT: infeasible). Positions only: the continuity rows
+            # set the rates (bounding those too made the constraints degenerate).
+            base_y = lay.SLICES['base_position'].start + 1
+            lbx[:, base_y] = x0[base_y] - SYMMETRY_TOLERANCE
+            ubx[:, base_y] = x0[base_y] + SYMMETRY_TOLERANCE
+            lbx[:, orient.start + 1:orient.stop] = -SYMMETRY_TOLERANCE
+            ubx[:, orient.start + 1:orient.stop] = SYMMETRY_TOLERANCE
         # Terminal set X_term at the touchdown knot.
         last = m - 1
         lbx[last, orient.start] = task.rotation - task.rotation_tolerance
         ubx[last, orient.start] = task.rotation + task.rotation_tolerance
         lbx[last, lay.R.start + 2] = task.landing_surface + task.min_touchdown_com_height
         tol2 = task.secondary_angle_tolerance
-        lbx[last, orient.start + 1:orient.stop] = -tol2
-        ubx[last, orient.start + 1:orient.stop] = tol2
+        secondary = slice(orient.start + 1, orient.stop)
+        lbx[last, secondary] = np.maximum(lbx[last, secondary], -tol2)
+        ubx[last, secondary] = np.minimum(ubx[last, secondary], tol2)
+        # Land in a stance, not a straddle: unbounded, the table jump and the flips touched
+        # down with both hips at their 0.6 rad ab/ad limit (feet 0.7 m apart), the cheapest
+        # way to a low touchdown CoM under the posture cost.
+        for joint in self._hip_yaw_joints:
+            lbx[last, joint_pos.start + joint] = -self.settings.touchdown_hip_yaw_limit
+            ubx[last, joint_pos.start + joint] = self.settings.touchdown_hip_yaw_limit
+        for joint in self._hip_abad_joints:
+            lbx[last, joint_pos.start + joint] = -self.settings.max_flight_hip_adduction
+            ubx[last, joint_pos.start + joint] = self.settings.touchdown_hip_abduction_limit
         for i in range(NC):
             lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
             ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
@@ -285,6 +323,12 @@ class Planner:
                 lo, hi = np.full(size, -np.inf), np.zeros(size)
             elif name == 'clearance':
                 lo, hi = np.zeros(size), np.full(size, np.inf)
+            elif name == 'symmetry':
+                width = SYMMETRY_TOLERANCE if task.sagittal_symmetry else np.inf
+                lo, hi = np.full(size, -width), np.full(size, width)
+            elif name == 'foot_separation':
+                lo = np.full(size, self.settings.min_flight_foot_separation)
+                hi = np.full(size, np.inf)
             elif name == 'torque':
                 legs = list(leg_joint_order())
                 margin = self.settings.torque_margin
