@@ -30,6 +30,14 @@ wbic_node:
     landing_contact_hold_s: 0.03
     # |q_des - q| per joint is clipped to this (rad): a bad task cannot slam a joint.
     max_delta_q: 0.5
+    # Joint torque rows in the reaction-force QP (force_qp.py): tau_ff plus the joint PD stays
+    # within this share of the actuators' torque-speed interval (humanoid_actuators, at the
+    # joint speeds and the bus voltage of /actuator_state; torque_limit_bus_voltage, the
+    # planner's 60 - 12 V, while none has come). 0.95: the sim applies the PD at 1 kHz on a
+    # state up to 1 ms newer. 0 = no torque rows (the sim clips). Without them the back flip's
+    # take-off asked 5-16 N m past the hip pitch's 68 N m on 12 % of its steps.
+    torque_limit_share: 0.95
+    torque_limit_bus_voltage: 48.0
     # Damping mode (FALLEN, DAMPING, every failure): tau = -kd qd. About 5 % of the joint's
     # torque limit per rad/s: stops a 2 rad/s swing without locking the joint.
     damping_kd: [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0]

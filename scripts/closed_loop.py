@@ -186,7 +186,7 @@ def main():
     with open(os.path.join(CONFIG, 'wbic.yaml')) as stream:
         wbic_params = {**flatten_ros_parameters(yaml.safe_load(stream)),
                        **parse_pairs(args.wbic)}
-    controller = WbicController(model, controller_config(wbic_params))
+    controller = WbicController(model, controller_config(wbic_params), actuators)
     mpc_params = {**ros_parameters('mpc.yaml'), **parse_pairs(args.mpc)}
     mpc_config = load_mpc_config(os.path.join(CONFIG, 'mpc.yaml'))
     mpc_config = dataclasses.replace(mpc_config, **{k: v for k, v in mpc_params.items()
@@ -213,7 +213,9 @@ def main():
     while True:
         state = robot_state_message(sim)
         recorder.write('/robot_state', state)
-        recorder.write('/actuator_state', actuator_state_message(sim, state.header.stamp))
+        actuator_state = actuator_state_message(sim, state.header.stamp)
+        recorder.write('/actuator_state', actuator_state)
+        controller.set_bus_voltage(actuator_state.bus_voltage, sim.time)
         sim.clear_step_counters()
         now = sim.time
         if not executed and now >= STAND_BEFORE_S:

@@ -249,3 +249,37 @@ def test_stand_crouch_reference_is_rate_limited(model):
 def test_quaternion_state_rotation_consistent(model):
     rot = pin.rpy.rpyToMatrix(0.0, 0.1, 0.3)
     assert np.allclose(pin.Quaternion(rot).toRotationMatrix(), rot)
+
+
+def test_torque_rows_use_the_measured_bus_and_shrink_about_the_centre(model):
+    from humanoid_actuators import load_default_model
+    actuators = load_default_model()
+    controller = WbicController(model, load_config_file(os.path.join(ROOT, 'config',
+                                                                     'wbic.yaml')), actuators)
+    cfg = controller.config
+    state = stand_state(model)
+    speed = np.full(16, 15.0)       # fast enough for the back-EMF to bind on every joint
+    controller.dyn.update(np.r_[state.base_position, state.base_quat, state.joint_position],
+                          np.r_[np.zeros(6), speed])
+    gains = cfg.phases['takeoff']
+    # No reading yet: the configured (planner's) bus voltage.
+    limits = controller.torque_limits(gains, now=1.0)
+    low, high = actuators.torque_limits(speed, cfg.torque_limit_bus_voltage)
+    centre, half = 0.5 * (high + low), 0.5 * (high - low)
+    assert np.allclose(limits.upper, centre + cfg.torque_limit_share * half)
+    assert np.allclose(limits.lower, centre - cfg.torque_limit_share * half)
+    assert np.all(limits.lower >= low) and np.all(limits.upper <= high)
+    assert np.array_equal(limits.kp, gains.joint_kp)
+    # A fresh reading of a full battery widens the interval at speed; a stale one is ignored.
+    controller.set_bus_voltage(60.0, stamp=0.995)
+    fresh = controller.torque_limits(gains, now=1.0)
+    assert np.all(fresh.upper - fresh.lower >= limits.upper - limits.lower - 1e-9)
+    assert np.any(fresh.upper - fresh.lower > limits.upper - limits.lower + 1.0)
+    stale = controller.torque_limits(gains, now=1.0 + 2 * cfg.stale_state_s)
+    assert np.allclose(stale.upper, limits.upper)
+    controller.set_bus_voltage(float('nan'), stamp=1.1)     # ignored, not stored
+    assert np.allclose(controller.torque_limits(gains, now=1.0).upper, fresh.upper)
+    # Off: share 0, or no actuator model.
+    controller.configure(dataclasses.replace(cfg, torque_limit_share=0.0))
+    assert controller.torque_limits(gains, now=1.0) is None
+    assert WbicController(model, cfg).torque_limits(gains, now=1.0) is None

@@ -15,7 +15,7 @@ from humanoid_wbic.task_centroidal import CentroidalMomentumTask
 from humanoid_wbic.task_com import ComPositionTask
 from humanoid_wbic.task_foot import FramePositionTask
 from humanoid_wbic.task_posture import JointPostureTask
-from humanoid_wbic.wbic import WbicSettings, WbicSolver
+from humanoid_wbic.wbic import TorqueLimits, WbicSettings, WbicSolver
 
 ARMATURE = np.full(16, 0.04)
 ALL_CONTACTS = (0, 1, 2, 3)
@@ -228,6 +228,44 @@ def test_qp_matches_a_reference_solver():
     assert np.allclose(delta_f, x[:12], atol=1e-4)
     assert np.allclose(delta_fb, x[12:], atol=1e-4)
     assert _cone_ok(f_r, 0.6)
+
+
+def test_torque_rows_hold_the_joint_torques_inside_their_limits(model):
+    """A joint bound the cone-only solve breaks: the torque rows move the forces to meet it
+    (τ_ff + PD inside), the floating-base dynamics still hold; with bounds no force can meet
+    the solve drops the rows and says so."""
+    q, v = stand_state(model, seed=5)
+    dyn = RobotDynamics(model)
+    dyn.update(q, v)
+    f_ref = np.tile([0.0, 0.0, 51.5], (4, 1))
+    kp, kd = np.full(16, 20.0), np.full(16, 0.5)
+    free = WbicSolver().solve(dyn, ALL_CONTACTS, make_tasks(dyn, np.random.default_rng(5)),
+                              f_ref, 1.0, 10.0)
+    knee = 3     # left knee: its torque follows the left foot's forces
+    feedback = kp * free.delta_q[6:] + kd * (free.qdot_cmd[6:] - v[6:])
+    wide = np.full(16, 500.0)
+    upper = wide.copy()
+    upper[knee] = free.tau_ff[knee] + feedback[knee] - 5.0    # 5 N m under what it asked
+    limits = TorqueLimits(-wide, upper, kp, kd)
+    result = WbicSolver().solve(dyn, ALL_CONTACTS, make_tasks(dyn, np.random.default_rng(5)),
+                                f_ref, 1.0, 10.0, limits)
+    assert result.torque_limited and result.torque_bounds_met and result.used_osqp
+    total = result.tau_ff + limits.feedback(result.delta_q[6:], result.qdot_cmd[6:] - v[6:])
+    assert total[knee] <= upper[knee] + 1e-3
+    assert np.all(total >= -wide - 1e-3) and np.all(total <= upper + 1e-3)
+    jac_c, _ = dyn.contact_jacobian(ALL_CONTACTS)
+    lhs = (dyn.mass_matrix @ result.qddot + dyn.nle)[:6]
+    assert np.allclose(lhs, (jac_c.T @ result.reaction_force.ravel())[:6], atol=1e-6)
+    assert _cone_ok(result.reaction_force, 0.6)
+    # An arm joint's torque is mostly its own arm's acceleration (the forces reach it only
+    # through the base's): a bound 100 N m under it cannot be met, the rows are dropped.
+    shoulder = 5
+    upper[shoulder] = total[shoulder] - 100.0
+    impossible = TorqueLimits(-wide, upper, kp, kd)
+    result = WbicSolver().solve(dyn, ALL_CONTACTS, make_tasks(dyn, np.random.default_rng(5)),
+                                f_ref, 1.0, 10.0, impossible)
+    assert result.torque_limited and not result.torque_bounds_met
+    assert np.allclose(result.reaction_force, free.reaction_force, atol=1e-4)
 
 
 def test_torques_reproduce_accelerations_through_forward_dynamics(model):

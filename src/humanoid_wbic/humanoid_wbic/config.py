@@ -45,6 +45,8 @@ DEFAULTS = {
     'mpc_max_age_s': 0.25,
     'mpc_grace_s': 0.05,
     'max_delta_q': 0.5,
+    'torque_limit_share': 0.95,
+    'torque_limit_bus_voltage': 48.0,
     'damping_kd': [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0] * 2,
     'flight.joint_kp': [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0] * 2,
     'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
@@ -89,6 +91,8 @@ class ControllerConfig:
     mpc_max_age_s: float
     mpc_grace_s: float
     max_delta_q: float
+    torque_limit_share: float
+    torque_limit_bus_voltage: float
     damping_kd: np.ndarray
     flight_kp: np.ndarray
     flight_kd: np.ndarray
@@ -117,6 +121,13 @@ def _scalar(params, name, minimum=0.0, strict=False):
     ok = np.isfinite(value) and (value > minimum if strict else value >= minimum)
     if not ok:
         raise ValueError(f'{name}: must be {">" if strict else ">="} {minimum}, got {value}')
+    return value
+
+
+def _share(params, name):
+    value = float(params[name])
+    if not (np.isfinite(value) and 0.0 <= value <= 1.0):
+        raise ValueError(f'{name}: must be in [0, 1] (0: no torque rows), got {value}')
     return value
 
 
@@ -159,6 +170,8 @@ def controller_config(params):
         mpc_max_age_s=_scalar(merged, 'mpc_max_age_s', 0, True),
         mpc_grace_s=_scalar(merged, 'mpc_grace_s'),
         max_delta_q=_scalar(merged, 'max_delta_q', 0, True),
+        torque_limit_share=_share(merged, 'torque_limit_share'),
+        torque_limit_bus_voltage=_scalar(merged, 'torque_limit_bus_voltage', 0, True),
         damping_kd=_vector(merged, 'damping_kd', NUM_JOINTS),
         flight_kp=_vector(merged, 'flight.joint_kp', NUM_JOINTS),
         flight_kd=_vector(merged, 'flight.joint_kd', NUM_JOINTS),

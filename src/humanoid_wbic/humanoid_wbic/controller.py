@@ -33,7 +33,7 @@ from humanoid_wbic.task_centroidal import CentroidalMomentumTask
 from humanoid_wbic.task_com import ComPositionTask
 from humanoid_wbic.task_foot import FramePositionTask
 from humanoid_wbic.task_posture import JointPostureTask
-from humanoid_wbic.wbic import WbicSolver
+from humanoid_wbic.wbic import TorqueLimits, WbicSolver
 
 MODE_TRACK, MODE_DAMPING = 0, 1      # JointCommand constants
 GRAVITY = 9.81
@@ -76,8 +76,12 @@ class WbicController:
     model: Pinocchio model (with armature). config: config.ControllerConfig.
     """
 
-    def __init__(self, model, config):
+    def __init__(self, model, config, actuators=None):
+        """actuators: humanoid_actuators.ActuatorModel for the QP's torque rows (None: none)."""
         self.model = model
+        self.actuators = actuators
+        self._bus = None               # (V, sim time) of the latest bus voltage reading
+        self._tick_time = 0.0          # sim time of the state being answered
         self.dyn = RobotDynamics(model)
         self.lower = model.lowerPositionLimit[7:].copy()
         self.upper = model.upperPositionLimit[7:].copy()
@@ -140,6 +144,29 @@ class WbicController:
     def set_plan(self, plan):
         self.plan = plan
 
+    def set_bus_voltage(self, volts, stamp):
+        """The measured bus voltage (V) at sim time stamp (s), for the torque rows."""
+        if np.isfinite(volts) and volts > 0.0 and np.isfinite(stamp):
+            self._bus = (float(volts), float(stamp))
+
+    def torque_limits(self, gains, now):
+        """The QP's TorqueLimits at the present joint speeds (dyn updated), or None.
+
+        The actuators' interval at the latest bus voltage (the configured one if none is
+        fresher than stale_state_s), shrunk about its centre to torque_limit_share.
+        """
+        cfg = self.config
+        if self.actuators is None or cfg.torque_limit_share <= 0.0:
+            return None
+        bus = cfg.torque_limit_bus_voltage
+        if self._bus is not None and now - self._bus[1] <= cfg.stale_state_s:
+            bus = self._bus[0]
+        lower, upper = self.actuators.torque_limits(self.dyn.joint_velocities, bus)
+        centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+        share = cfg.torque_limit_share
+        return TorqueLimits(centre - share * half, centre + share * half, gains.joint_kp,
+                            gains.joint_kd, cfg.max_delta_q)
+
     def set_mpc(self, mpc):
         self.mpc = mpc if mpc.success else self.mpc
 
@@ -161,6 +188,7 @@ class WbicController:
 
     def _compute(self, state, now):
         cfg = self.config
+        self._tick_time = now
         try:
             q, v = state_from_world_twist(state.base_position, state.base_quat,
                                           state.base_linear_velocity,
@@ -382,7 +410,8 @@ class WbicController:
                            zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
                            f'wbic/{phase.upper()}: no contact, joint PD')
         result = self.solver.solve(dyn, contacts, tasks, f_ref, force_weight,
-                                   gains.floating_base_weight)
+                                   gains.floating_base_weight,
+                                   self.torque_limits(gains, self._tick_time))
         if not (np.all(np.isfinite(result.tau_ff)) and np.all(np.isfinite(result.q_des))):
             return self.damping('WBIC produced a non-finite command', state)
         delta = np.clip(result.q_des - dyn.joint_positions, -cfg.max_delta_q, cfg.max_delta_q)

@@ -14,10 +14,21 @@ is in δ_f alone (3 n_c <= 12 variables, 6 n_c inequalities):
 
     min ½ δ_fᵀ H δ_f + gᵀ δ_f,  H = 2 (Q₁ + Gᵀ Q₂ G),  g = −2 Gᵀ Q₂ d.
 
-Solve: first the unconstrained minimiser (a Cholesky solve); if it lies in the cone it is the
+Joint torque limits (optional; not in Kim et al.): the joint torques are affine in δ_f too,
+
+    τ_j = S_j (A q̈ + b + g − J_cᵀ f_r) = τ_nom − A_jb d + (A_jb G − S_j J_cᵀ) δ_f,
+
+(A_jb = S_j A S_fbᵀ, τ_nom the torques at δ_f = 0, δ_fb = 0), so τ_lo <= τ_j <= τ_hi are 2 n_j
+more rows. Where the actuators cannot give what the tasks ask, the QP then moves the forces
+(and through them the floating-base acceleration, at the Q₂ cost) to a set they can give,
+instead of the sim clipping one joint and the body doing something no one computed. If no δ_f
+meets them (the joint accelerations alone exceed a limit), the torque rows are dropped and the
+solve is the cone-only QP (``last_torque_bounds_met`` False).
+
+Solve: first the unconstrained minimiser (a Cholesky solve); if it meets every row it is the
 optimum (convex QP) and we are done - the common case when f^ref is feasible. Otherwise OSQP,
-set up once per contact count (constant constraint matrix, dense upper-triangular P pattern)
-and then only updated (P values, q, u) and warm-started.
+set up once per (contact count, torque rows) with a dense constraint pattern (at most 56 x 12)
+and a dense upper-triangular P pattern, then only updated (values, q, u) and warm-started.
 Contact forces are world-frame vectors (LOCAL_WORLD_ALIGNED Jacobians), ground normal +z.
 """
 import numpy as np
@@ -60,12 +71,15 @@ class ReactionForceQp:
         self._cones = {}
         self.last_used_osqp = False
         self.last_iterations = 0
+        self.last_torque_bounds_met = True
 
-    def solve(self, mass_fb, jc_fb_t, residual, f_ref, q1, q2):
+    def solve(self, mass_fb, jc_fb_t, residual, f_ref, q1, q2, torque=None):
         """Return (f_r, δ_f, δ_fb).
 
         mass_fb: A_fb (6 x 6); jc_fb_t: S_fb J_cᵀ (6 x 3nc); residual: r (6);
         f_ref (3nc); q1 (3nc) and q2 (6): diagonals of Q₁, Q₂ (> 0).
+        torque: optional (A_jb (n_j x 6), S_j J_cᵀ (n_j x 3nc), τ_nom, τ_lo, τ_hi) for the
+        joint torque rows (module docstring).
         Raises QpError when the cone cannot be met (OSQP not solved or the solution outside
         the cone by more than 1e-3 N).
         """
@@ -75,6 +89,9 @@ class ReactionForceQp:
             raise QpError(f'floating-base mass matrix not positive definite (info {info})')
         g_mat = lapack.dpotrs(chol, jc_fb_t, lower=1)[0]
         d_vec = lapack.dpotrs(chol, residual, lower=1)[0]
+        self.last_used_osqp = False
+        self.last_iterations = 0
+        self.last_torque_bounds_met = True
         if nf == 0:
             return np.zeros(0), np.zeros(0), -d_vec
         q2g = q2[:, None] * g_mat
@@ -82,15 +99,28 @@ class ReactionForceQp:
         grad = -2.0 * (q2g.T @ d_vec)
         num_contacts = nf // 3
         cone = self._cone(num_contacts)
-        upper = self._cones[num_contacts][1] - cone @ f_ref
-        self.last_used_osqp = False
-        self.last_iterations = 0
+        cone_upper = self._cones[num_contacts][1] - cone @ f_ref
+        rows, upper = cone, cone_upper
+        if torque is not None:
+            mass_jb, jc_j_t, tau_nominal, tau_lower, tau_upper = torque
+            torque_map = mass_jb @ g_mat - jc_j_t
+            tau_base = tau_nominal - mass_jb @ d_vec
+            rows = np.vstack([cone, torque_map, -torque_map])
+            upper = np.concatenate([cone_upper, tau_upper - tau_base, tau_base - tau_lower])
         chol_h, info = lapack.dpotrf(hess, lower=1)
         if info != 0:
             raise QpError('QP Hessian not positive definite (check Q1 > 0)')
         delta_f = -lapack.dpotrs(chol_h, grad, lower=1)[0]
-        if np.max(cone @ delta_f - upper) > self.tolerance:
-            delta_f = self._solve_osqp(num_contacts, hess, grad, cone, upper)
+        if np.max(rows @ delta_f - upper) > self.tolerance:
+            try:
+                delta_f = self._solve_osqp(hess, grad, rows, upper, len(cone))
+            except QpError:
+                if torque is None:
+                    raise
+                self.last_torque_bounds_met = False
+                delta_f = -lapack.dpotrs(chol_h, grad, lower=1)[0]
+                if np.max(cone @ delta_f - cone_upper) > self.tolerance:
+                    delta_f = self._solve_osqp(hess, grad, cone, cone_upper, len(cone))
         f_r = f_ref + delta_f
         delta_fb = g_mat @ delta_f - d_vec
         return f_r, delta_f, delta_fb
@@ -102,30 +132,40 @@ class ReactionForceQp:
                 cone_bounds(num_contacts, self.fz_min, self.fz_max))
         return self._cones[num_contacts][0]
 
-    def _solve_osqp(self, num_contacts, hess, grad, cone, upper):
+    def _solve_osqp(self, hess, grad, rows, upper, cone_rows):
+        """OSQP on min ½ δᵀ H δ + gᵀ δ, rows δ <= upper; the first cone_rows are the cone."""
         self.last_used_osqp = True
-        nf = 3 * num_contacts
-        entry = self._solvers.get(num_contacts)
+        nf = hess.shape[0]
+        key = rows.shape
+        entry = self._solvers.get(key)
+        dense_a = np.asarray(rows, dtype=float).ravel(order='F')
         if entry is None:
-            rows, cols = np.triu_indices(nf)
-            order = np.lexsort((rows, cols))          # CSC: column-major, rows ascending
-            rows, cols = rows[order], cols[order]
-            indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nf))])
-            p_mat = sp.csc_matrix((hess[rows, cols], rows, indptr), shape=(nf, nf))
+            p_rows, p_cols = np.triu_indices(nf)
+            order = np.lexsort((p_rows, p_cols))      # CSC: column-major, rows ascending
+            p_rows, p_cols = p_rows[order], p_cols[order]
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(p_cols, minlength=nf))])
+            p_mat = sp.csc_matrix((hess[p_rows, p_cols], p_rows, indptr), shape=(nf, nf))
+            # Dense pattern, explicit zeros kept: the values change, the pattern must not.
+            n_rows = rows.shape[0]
+            a_mat = sp.csc_matrix((dense_a, np.tile(np.arange(n_rows), nf),
+                                   np.arange(nf + 1) * n_rows), shape=rows.shape)
             solver = osqp.OSQP()
-            lower = np.full(cone.shape[0], -np.inf)
-            solver.setup(p_mat, grad, sp.csc_matrix(cone), lower, upper, **self.osqp_settings)
-            entry = dict(solver=solver, rows=rows, cols=cols, cone=cone)
-            self._solvers[num_contacts] = entry
+            solver.setup(p_mat, grad, a_mat, np.full(n_rows, -np.inf), upper,
+                         **self.osqp_settings)
+            entry = dict(solver=solver, rows=p_rows, cols=p_cols)
+            self._solvers[key] = entry
         else:
-            entry['solver'].update(Px=hess[entry['rows'], entry['cols']], q=grad, u=upper)
+            entry['solver'].update(Px=hess[entry['rows'], entry['cols']], q=grad, u=upper,
+                                   Ax=dense_a)
         result = entry['solver'].solve(raise_error=False)
         status = result.info.status_val
         self.last_iterations = int(result.info.iter)
         accepted = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         if status not in accepted or result.x is None or not np.all(np.isfinite(result.x)):
             raise QpError(f'OSQP status {result.info.status}')
-        violation = float(np.max(cone @ result.x - upper))
+        violation = float(np.max(rows @ result.x - upper))
         if violation > 1e-3:
-            raise QpError(f'QP solution outside the friction cone by {violation:.2e} N')
+            what = 'friction cone' if np.max(rows[:cone_rows] @ result.x
+                                             - upper[:cone_rows]) > 1e-3 else 'torque limits'
+            raise QpError(f'QP solution outside the {what} by {violation:.2e}')
         return np.array(result.x)

@@ -51,6 +51,22 @@ class WbicSettings:
 
 
 @dataclass
+class TorqueLimits:
+    """The joint torque interval (N m, project joint order) the command must stay in, and
+    the joint PD the command adds on top of τ_ff: kp clip(Δq, ±max_delta_q) + kd q̇ error."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    max_delta_q: float = np.inf
+
+    def feedback(self, delta_q, velocity_error):
+        return (self.kp * np.clip(delta_q, -self.max_delta_q, self.max_delta_q)
+                + self.kd * velocity_error)
+
+
+@dataclass
 class WbicResult:
     """One WBIC solve. Joint arrays in project order; forces (n_c, 3) world frame."""
 
@@ -66,6 +82,8 @@ class WbicResult:
     delta_f: np.ndarray
     delta_fb: np.ndarray
     used_osqp: bool = False
+    torque_limited: bool = False     # the QP had joint torque rows
+    torque_bounds_met: bool = True   # ... and met them (False: dropped, cone-only solve)
     task_names: tuple = field(default_factory=tuple)
     # (Δq_i, q̇_i, q̈_i) after the contact constraint (i = 0) and after each task i = 1..n:
     # what the priority tests look at.
@@ -96,13 +114,16 @@ class WbicSolver:
         qdd = qdd + jm.T @ damped_solve(jm @ jac_pre_dyn.T, acc, self.settings.pinv_eps_dynamic)
         return delta_q + sol[:, 0], qdot + sol[:, 1], qdd
 
-    def solve(self, dyn, contact_indices, tasks, f_ref=None, q1=1.0, q2=1.0):
+    def solve(self, dyn, contact_indices, tasks, f_ref=None, q1=1.0, q2=1.0,
+              torque_limits=None):
         """Run the WBIC at the state held by dyn.
 
         contact_indices: indices (into dyn.contact_frames) of the contacts in stance.
         tasks: Task objects in priority order; each is updated here (set references first).
         f_ref: (n_c, 3) reference reaction forces (world, N); None = zero.
         q1: diagonal weight(s) on δ_f (scalar or 3 n_c); q2: on δ_fb (scalar or 6).
+        torque_limits: optional TorqueLimits: the interval the joint torque (τ_ff plus the
+        joint PD the command adds) must stay in; the QP's torque rows (force_qp.py).
         Raises force_qp.QpError when the QP fails; ValueError on bad inputs.
         """
         eps_k, eps_d = self.settings.pinv_eps_kinematic, self.settings.pinv_eps_dynamic
@@ -160,8 +181,18 @@ class WbicSolver:
         f_ref_flat = f_ref.ravel()
         residual = ((mass[:NUM_BASE_DOF] @ qdd) + dyn.nle[:NUM_BASE_DOF]
                     - jc_fb_t @ f_ref_flat)
+        torque = None
+        if torque_limits is not None and nc:
+            joints = slice(NUM_BASE_DOF, nv)
+            # The PD part of the command is known now (Δq, q̇_cmd): the rows bound τ_ff by
+            # the interval less it.
+            feedback = torque_limits.feedback(delta_q[joints], qdot[joints] - dyn.v[joints])
+            tau_nominal = (mass[joints] @ qdd + dyn.nle[joints]
+                           - jac_c[:, joints].T @ f_ref_flat)
+            torque = (mass[joints, :NUM_BASE_DOF], jac_c[:, joints].T, tau_nominal,
+                      torque_limits.lower - feedback, torque_limits.upper - feedback)
         f_r, delta_f, delta_fb = self.qp.solve(mass[:NUM_BASE_DOF, :NUM_BASE_DOF], jc_fb_t,
-                                               residual, f_ref_flat, q1, q2)
+                                               residual, f_ref_flat, q1, q2, torque)
 
         # 4. Torques and joint commands.
         qdd_final = qdd.copy()
@@ -172,4 +203,5 @@ class WbicSolver:
             qd_des=qdot[NUM_BASE_DOF:].copy(), delta_q=delta_q, qdot_cmd=qdot, qddot_cmd=qdd,
             qddot=qdd_final, contact_indices=contact_indices, reaction_force=f_r.reshape(nc, 3),
             delta_f=delta_f, delta_fb=delta_fb, used_osqp=self.qp.last_used_osqp,
+            torque_limited=torque is not None, torque_bounds_met=self.qp.last_torque_bounds_met,
             task_names=tuple(task.name for task in tasks), history=history)

@@ -16,7 +16,7 @@ from rclpy.node import Node  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
-from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
+from humanoid_msgs.msg import (ActuatorState, ControlPhase, JointCommand, MotionPlan,  # noqa: E402
                                MpcSolution, RobotState)
 from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
 from humanoid_wbic.controller import WbicController  # noqa: E402
@@ -24,10 +24,11 @@ from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,
                                     state_from_msg)
 
 
-def load_armature(path=''):
-    """Reflected rotor inertia per joint from humanoid_actuators (config/actuators.yaml)."""
+def load_actuators(path=''):
+    """The humanoid_actuators model (config/actuators.yaml): the reflected rotor inertia of
+    the dynamics and the torque-speed limits of the QP's torque rows."""
     from humanoid_actuators import ActuatorModel, default_config_path
-    return np.asarray(ActuatorModel.from_yaml(path or default_config_path()).reflected_inertia)
+    return ActuatorModel.from_yaml(path or default_config_path())
 
 
 class WbicNode(Node):
@@ -38,8 +39,10 @@ class WbicNode(Node):
             self.declare_parameter(name, value)
         params = {name: self.get_parameter(name).value for name in DEFAULTS}
         config = controller_config(params)
-        armature = load_armature(self.get_parameter('actuator_config').value)
-        self.controller = WbicController(load_pinocchio_model(armature=armature), config)
+        actuators = load_actuators(self.get_parameter('actuator_config').value)
+        armature = np.asarray(actuators.reflected_inertia)
+        self.controller = WbicController(load_pinocchio_model(armature=armature), config,
+                                         actuators)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._times = []
         self._last_reason = ''
@@ -50,6 +53,7 @@ class WbicNode(Node):
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase, latched)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched)
         self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream)
+        self.create_subscription(ActuatorState, graph.ACTUATOR_STATE, self._on_actuators, stream)
         self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
 
     def _on_set_parameters(self, changes):
@@ -92,6 +96,10 @@ class WbicNode(Node):
                                    f'max {ms.max():.2f} ms')
             self._times = []
             self._last_report = time.monotonic()
+
+    def _on_actuators(self, msg):
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.controller.set_bus_voltage(msg.bus_voltage, stamp)
 
     def _on_phase(self, msg):
         self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
