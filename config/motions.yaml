@@ -47,9 +47,11 @@ terminal:
   # Share of the LIP capture time sqrt(h/g) used above. 1.0 (the LIP's own) put the feet so far
   # ahead that the landing (which also crouches, and brakes harder than the LIP) stopped the
   # CoM 7 cm behind the heels of a 0.4 m forward jump and it fell back; 0 (CoM over the feet)
-  # let a 0.3 m lateral jump and the forward jump topple over the leading edge. 0.5 lands the
-  # lateral jump; the forward jump still topples forward at 0.5 (README: results).
-  capture_time_scale: 0.5
+  # let a 0.3 m lateral jump and the forward jump topple over the leading edge. At 0.5 the
+  # table jump landed at the nominal friction (0.8, where the feet slide a little) but toppled
+  # forward over its toes in 5 of 10 perturbed trials, all those with friction 0.85-0.98; 0.7
+  # lands both (and the other four motions, closed loop).
+  capture_time_scale: 0.7
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
   # m, lowest CoM at touchdown above the landing surface. Unbounded, the back flip's plan
   # bought its 0.5 s flight by landing in a full squat (knees at their 2.82 rad limit, CoM
