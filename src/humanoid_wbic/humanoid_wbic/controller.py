@@ -81,7 +81,6 @@ class WbicController:
         self.model = model
         self.actuators = actuators
         self._bus = None               # (V, sim time) of the latest bus voltage reading
-        self._tick_time = 0.0          # sim time of the state being answered
         self.dyn = RobotDynamics(model)
         self.lower = model.lowerPositionLimit[7:].copy()
         self.upper = model.upperPositionLimit[7:].copy()
@@ -188,7 +187,6 @@ class WbicController:
 
     def _compute(self, state, now):
         cfg = self.config
-        self._tick_time = now
         try:
             q, v = state_from_world_twist(state.base_position, state.base_quat,
                                           state.base_linear_velocity,
@@ -302,7 +300,7 @@ class WbicController:
         refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
                     com_vel=velocity, com_acc=np.zeros(3), joints=self._posture_ref,
                     joint_vel=posture_velocity)
-        return self._wbic('stand', state, contacts, refs, self._weight_split(contacts))
+        return self._wbic('stand', state, contacts, refs, self._weight_split(contacts), now)
 
     def _takeoff(self, state, contacts, now):
         self._com_height_ref = None
@@ -325,7 +323,7 @@ class WbicController:
                     swing={i: sample.contact_position[i] for i in range(NUM_CONTACTS)
                            if i not in active})
         f_ref = sample.contact_force[list(active)] if active else np.zeros((0, 3))
-        return self._wbic('takeoff', state, active, refs, f_ref)
+        return self._wbic('takeoff', state, active, refs, f_ref, now)
 
     def _landing(self, state, contacts, now):
         cfg, dyn = self.config, self.dyn
@@ -356,7 +354,7 @@ class WbicController:
             # The step of the latest solution we are in now: its first step while the
             # solution is younger than one MPC dt (always, at 10 Hz with dt = 0.1 s).
             f_ref = mpc.contact_force[step][list(active)]
-            return self._wbic('landing', state, active, refs, f_ref)
+            return self._wbic('landing', state, active, refs, f_ref, now)
         if now - self.phase_start <= cfg.mpc_grace_s:
             com = np.array([centre[0], centre[1], dyn.com[2]])
             refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
@@ -365,7 +363,7 @@ class WbicController:
             # The weight split is only a guess at the impact forces: trust it as little as the
             # stand does, or its even heel/toe split tips a CoM landing over the toes.
             return self._wbic('landing', state, contacts, refs, self._weight_split(contacts),
-                              note=' (no MPC solution yet: weight split)',
+                              now, note=' (no MPC solution yet: weight split)',
                               force_weight=cfg.phases['stand'].force_weight)
         return self.damping('LANDING with no MPC solution' if mpc is None else
                             f'LANDING: MPC solution {age:.3f} s old', state)
@@ -379,7 +377,7 @@ class WbicController:
                 targets[index] = np.array([points[index, 0], points[index, 1], ground])
         return targets
 
-    def _wbic(self, phase, state, contacts, refs, f_ref, note='', force_weight=None):
+    def _wbic(self, phase, state, contacts, refs, f_ref, now, note='', force_weight=None):
         cfg, dyn = self.config, self.dyn
         gains = cfg.phases[phase]
         force_weight = gains.force_weight if force_weight is None else force_weight
@@ -411,7 +409,7 @@ class WbicController:
                            f'wbic/{phase.upper()}: no contact, joint PD')
         result = self.solver.solve(dyn, contacts, tasks, f_ref, force_weight,
                                    gains.floating_base_weight,
-                                   self.torque_limits(gains, self._tick_time))
+                                   self.torque_limits(gains, now))
         if not (np.all(np.isfinite(result.tau_ff)) and np.all(np.isfinite(result.q_des))):
             return self.damping('WBIC produced a non-finite command', state)
         delta = np.clip(result.q_des - dyn.joint_positions, -cfg.max_delta_q, cfg.max_delta_q)
