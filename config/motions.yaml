@@ -20,6 +20,8 @@
 #   liftoff_rotation_fraction: share of the rotation the reference makes in stance
 #   sagittal_symmetry:  optional, true: left joints = right joints, no roll, yaw or sideways
 #                       motion at any knot (the flips: their unconstrained optimum twisted)
+#   min_touchdown_knee_height: optional, m: the knee joints at least this high over the landing
+#                       surface at touchdown (the platform back flip; see there)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -149,7 +151,12 @@ motions:
     stance_duration: 0.45
     flight_duration: 0.5
     rotation: -6.283185307179586
-    displacement: [-0.4, 0.0]
+    # 0.6 m back: at 0.4 m the landing's arm swing struck the platform's back edge (-0.12 m).
+    displacement: [-0.6, 0.0]
+    # Unbounded, the plan touched down with the knees 0.17 m up (feet 12 cm behind the CoM
+    # for the turn) and the shins struck the ground 8 ms after the feet. 0.25 m: the stand's
+    # knees are 0.30 m up; the flat back flip cannot meet it within its 0.45 s flight.
+    min_touchdown_knee_height: 0.25
     displacement_tolerance: [0.15, 0.05]
     liftoff_rotation_fraction: 0.06
     crouch_flexion: 0.95

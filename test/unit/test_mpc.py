@@ -331,6 +331,22 @@ def test_reference_follows_the_paper(config):
     assert np.all(trajectory == setpoint)
 
 
+def test_reference_height_is_capped_at_the_stand_over_the_contacts():
+    # Touchdown CoM 0.8 m + 0.05: above a 0.6 m stand over contacts at z = 0, and over a
+    # 0.25 m table the cap is 0.85 m, so the latched 0.85 m holds.
+    state = touchdown_state()
+    state[POSITION.start + 2] = 0.8
+    reference = LandingReference(state, 0.05, 0.8, max_height=0.6)
+    assert reference.height == pytest.approx(0.85)
+    assert reference.setpoint(CONTACTS)[POSITION][2] == pytest.approx(
+        CONTACTS[:, 2].mean() + 0.6)
+    on_table = CONTACTS + np.array([0.0, 0.0, 0.25])
+    assert reference.setpoint(on_table)[POSITION][2] == pytest.approx(
+        min(0.85, on_table[:, 2].mean() + 0.6))
+    with pytest.raises(ValueError, match='max_height'):
+        LandingReference(state, 0.05, 0.8, max_height=-1.0)
+
+
 def test_reference_uses_the_contacts_passed_in():
     reference = LandingReference(touchdown_state(), 0.05, 0.8)
     moved = CONTACTS + np.array([0.3, -0.2, 0.1])

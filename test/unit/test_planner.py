@@ -116,6 +116,7 @@ def test_library_has_the_seven_motions(library):
     assert library.task('lateral_jump').displacement[1] == pytest.approx(0.3)
     platform = library.task('platform_backflip')
     assert platform.start_surface == pytest.approx(0.4) and platform.landing_surface == 0.0
+    assert platform.min_touchdown_knee_height > 0.0 and flip.min_touchdown_knee_height == 0.0
     table = library.task('table_jump')
     assert table.landing_surface == pytest.approx(0.25) and table.landing_x_min > 0.25
 
@@ -268,6 +269,16 @@ def check_self_collision_and_landing_stance(planner, plan, task):
                * math.sqrt(height / lay.GRAVITY) * (plan.com_velocity[-1, :2] + spin_speed))
     feet = plan.contact_position[-1, :, :2].mean(axis=0)
     assert np.all(np.abs(feet - capture) <= task.capture_point_over_feet + 1e-5)
+    if task.min_touchdown_knee_height > 0.0:
+        from humanoid_description.model import load_pinocchio_model
+        model = load_pinocchio_model()
+        data = model.createData()
+        x, y, z, w = plan.base_orientation[-1]
+        q = np.concatenate([plan.base_position[-1], [x, y, z, w], plan.joint_position[-1]])
+        pin.framesForwardKinematics(model, data, q)
+        for frame in ('left_lower_leg', 'right_lower_leg'):
+            knee = data.oMf[model.getFrameId(frame)].translation[2]
+            assert knee >= task.landing_surface + task.min_touchdown_knee_height - 1e-5, frame
     if task.sagittal_symmetry:
         from humanoid_planner.optimizer import MIRRORED_JOINTS
         from humanoid_planner.planner import SYMMETRY_TOLERANCE

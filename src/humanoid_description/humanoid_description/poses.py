@@ -38,4 +38,14 @@ def base_height_on_surface(model, joint_positions, surface_height=0.0):
     return surface_height - lowest
 
 
-__all__ = ['JOINT_NAMES', 'pose_joint_positions', 'base_height_on_surface']
+def stand_com_height(model):
+    """CoM height (m) over the soles of the upright robot in the nominal 'stand' pose."""
+    import pinocchio as pin
+    data = model.createData()
+    q = pin.neutral(model)
+    q[7:] = pose_joint_positions('stand')
+    q[2] = base_height_on_surface(model, q[7:])
+    return float(pin.centerOfMass(model, data, q)[2])
+
+
+__all__ = ['JOINT_NAMES', 'pose_joint_positions', 'base_height_on_surface', 'stand_com_height']

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS
+from humanoid_description.poses import stand_com_height
 from humanoid_mpc.config import MpcConfig
 from humanoid_mpc.landing_qp import LandingMpc, NoContactError
 from humanoid_mpc.reference import LandingReference
@@ -99,6 +100,8 @@ class LandingController:
             raise TypeError('config must be an MpcConfig')
         self.config = config
         self.estimator = LumpedMassEstimator(model)
+        # The landing set-point's highest CoM over the feet (reference.py).
+        self.stand_com_height = stand_com_height(model)
         self.full_contact_landing = bool(full_contact_landing)
         self.landing_tilt = None       # (roll, pitch) of the plan's landing posture
         self.landing_yaw = None        # and its yaw
@@ -170,9 +173,12 @@ class LandingController:
         values['mass'] = self.estimator.mass
         self.mpc = LandingMpc(MpcConfig.from_parameters(values))
         self.reference = LandingReference(x, self.config.height_offset, self.config.pitch_limit,
-                                          self.landing_tilt, self.landing_yaw)
+                                          self.landing_tilt, self.landing_yaw,
+                                          max_height=self.stand_com_height)
+        _, contacts, _ = self.estimator.estimate(state)
+        height = self.reference.height_over(contacts[:, 2].mean())
         return (f'landing: touchdown CoM height {x[5]:.3f} m, reference height '
-                f'{self.reference.height:.3f} m, orientation '
+                f'{height:.3f} m, orientation '
                 f'{np.round(self.reference.orientation, 3).tolist()}, lumped inertia diag '
                 f'{np.round(np.diag(inertia), 4).tolist()} kg m^2')
 

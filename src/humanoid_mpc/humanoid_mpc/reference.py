@@ -3,7 +3,10 @@
 * CoM x, y: over the centre of the contact points in contact (the paper: all four, the robot
   lands on full contact). The contact points come from the robot state at every solve, so a
   foot that slips moves the target with it.
-* CoM z: ``height_offset`` (0.05 m) above the CoM height at touchdown, latched at touchdown.
+* CoM z: ``height_offset`` (0.05 m) above the CoM height at touchdown, latched at touchdown,
+  and (not in the paper) at most ``max_height`` over the contact points: the stand's CoM
+  height. A flip off the platform touched down at 0.634 m, so its set-point was 0.684 m, above
+  the 0.63 m stand with the knees near straight: the MPC pushed the robot off the ground again.
 * Orientation: the landing (touchdown) posture, pitch clipped to +-``pitch_limit`` (0.8 rad).
 * Velocities: zero.
 
@@ -65,10 +68,12 @@ class LandingReference:
     """The paper's landing set-point: touchdown values latched, contacts read at every solve."""
 
     def __init__(self, touchdown_state, height_offset, pitch_limit, landing_tilt=None,
-                 landing_yaw=None):
+                 landing_yaw=None, max_height=None):
         """Latch the touchdown CoM height and posture from ``touchdown_state`` (12,).
 
         height_offset: m above the touchdown CoM height, >= 0. pitch_limit: rad, in (0, pi/2).
+        max_height: m, the highest set-point over the centre of the contact points (> 0), when
+        given (the stand's CoM height).
         landing_tilt: (roll, pitch) rad of the planned landing posture, when known.
         landing_yaw: rad, the planned landing yaw, when known.
 
@@ -88,6 +93,11 @@ class LandingReference:
             raise ValueError(f'height_offset must be finite and >= 0, not {height_offset}')
         if not 0.0 < pitch_limit < np.pi / 2:
             raise ValueError(f'pitch_limit must be in (0, pi/2), not {pitch_limit}')
+        if max_height is not None:
+            max_height = float(max_height)
+            if not (np.isfinite(max_height) and max_height > 0.0):
+                raise ValueError(f'max_height must be finite and > 0, not {max_height}')
+        self._max_height = max_height
         self._height = state[POSITION][Z_AXIS] + height_offset
         orientation = state[ORIENTATION].copy()
         if landing_tilt is None:
@@ -108,8 +118,14 @@ class LandingReference:
 
     @property
     def height(self):
-        """The CoM height of the set-point, m (world z)."""
+        """The latched CoM height of the set-point, m (world z), before the max_height cap."""
         return self._height
+
+    def height_over(self, centre_z):
+        """The set-point's CoM height (world z) over contacts whose centre is at centre_z."""
+        if self._max_height is None:
+            return self._height
+        return min(self._height, centre_z + self._max_height)
 
     @property
     def orientation(self):
@@ -121,7 +137,7 @@ class LandingReference:
         target = np.zeros(STATE_DIM)
         target[ORIENTATION] = self._orientation
         centre = contact_centre(contacts, contact_mask)
-        target[POSITION] = np.array([centre[0], centre[1], self._height])
+        target[POSITION] = np.array([centre[0], centre[1], self.height_over(centre[2])])
         return target
 
     def trajectory(self, contacts, horizon, contact_mask=None):

@@ -185,6 +185,14 @@ class RobotKinematics:
             points.append(pose[0:3, 3])
         return cs.Function('contacts', [q], [cs.vertcat(*points)], ['q'], ['c'])
 
+    def frame_height_function(self, frames):
+        """z of the origins of the named URDF frames (len(frames),) in world."""
+        q = self._q
+        transform = self._base_transform(q)
+        heights = [self._kindyn.forward_kinematics_fun(name)(transform, q[6:])[2, 3]
+                   for name in frames]
+        return cs.Function('frame_heights', [q], [cs.vertcat(*heights)], ['q'], ['z'])
+
     def cam_function(self):
         """h = A_CAM(q) qd, eq. (9): angular rows of adam's centroidal momentum matrix."""
         q, qd = self._q, self._qd

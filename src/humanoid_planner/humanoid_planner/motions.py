@@ -24,7 +24,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
-_OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry')
+_OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -76,6 +76,8 @@ class MotionSpec:
     # rad, bounds of the main angle over the stance knots (optional; see motions.yaml)
     stance_rotation_range: tuple = (-math.inf, math.inf)
     sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
+    # m, lowest knee above the landing surface at touchdown (optional; see motions.yaml)
+    min_touchdown_knee_height: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,7 @@ class MotionTask:
     parameters: dict = field(default_factory=dict)
     stance_rotation_range: tuple = (-math.inf, math.inf)
     sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
+    min_touchdown_knee_height: float = 0.0  # m above the landing surface (0: unbounded)
 
     @property
     def n_knots(self):
@@ -216,6 +219,8 @@ def _parse_motion(name, raw):
                     for p, spec in params.items()},
         stance_rotation_range=_range(raw, 'stance_rotation_range', where),
         sagittal_symmetry=_flag(raw, 'sagittal_symmetry', where),
+        min_touchdown_knee_height=(_number(raw, 'min_touchdown_knee_height', where, 0.0, 0.5)
+                                   if 'min_touchdown_knee_height' in raw else 0.0),
     )
 
 
@@ -312,4 +317,5 @@ class MotionLibrary:
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
                      'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},
             parameters=params, stance_rotation_range=spec.stance_rotation_range,
-            sagittal_symmetry=spec.sagittal_symmetry, **extra)
+            sagittal_symmetry=spec.sagittal_symmetry,
+            min_touchdown_knee_height=spec.min_touchdown_knee_height, **extra)

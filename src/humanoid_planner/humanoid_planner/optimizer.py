@@ -30,7 +30,8 @@ Constraints (every knot unless stated):
                       landing surface (past the box edge), hip yaw and ab/ad within a landing
                       stance box (bounds), mean contact xy (the landing spot)
                       in the motion's box and under the capture point r + s rd sqrt(h / g)
-                      (h: the reference's touchdown CoM height)
+                      (h: the reference's touchdown CoM height); optionally (per motion) the
+                      knee joints above a height over the landing surface
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
                       intercept, tau the partially linearised -S J_c^T f (kinematics.py)
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
@@ -63,6 +64,8 @@ LEFT_TOE, LEFT_HEEL, RIGHT_TOE, RIGHT_HEEL = (
     CONTACT_NAMES.index(name) for name in ('left_toe', 'left_heel', 'right_toe', 'right_heel'))
 MIRRORED_JOINTS = tuple((JOINT_NAMES.index(name), JOINT_NAMES.index('right_' + name[5:]))
                         for name in JOINT_NAMES if name.startswith('left_'))
+# URDF links whose origin is the knee joint (the touchdown knee-height bound).
+KNEE_FRAMES = ('left_lower_leg', 'right_lower_leg')
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 
 
@@ -231,6 +234,13 @@ class KinoDynamicProblem:
             rows.append(cs.mtimes(rot[:, 1].T, points[:, left] - points[:, right]))
         return cs.Function('foot_separation', [x], [cs.vertcat(*rows)], ['x'], ['dy'])
 
+    def _knee_height_function(self):
+        # Knee joints' height at touchdown: a back flip off the platform planned its knees
+        # 0.17 m over the ground (feet behind the CoM for the turn) and the shins struck it.
+        x = cs.SX.sym('x', lay.NX)
+        heights = self.kin.frame_height_function(KNEE_FRAMES)(x[lay.Q])
+        return cs.Function('knee_height', [x], [heights], ['x'], ['z'])
+
     @staticmethod
     def _symmetry_function():
         # Left minus right joint positions: zero for a sagittally symmetric motion (equal
@@ -286,6 +296,7 @@ class KinoDynamicProblem:
             'clearance': self._clearance_function(),
             'foot_separation': self._foot_separation_function(),
             'symmetry': self._symmetry_function(),
+            'knee_height': self._knee_height_function(),
             'cost': self._cost_function(),
             'smoothing': self._smoothing_function(),
         }
@@ -319,6 +330,7 @@ class KinoDynamicProblem:
                                                                      height)))
         groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
         groups.append(('symmetry', fn['symmetry'].map(m)(x)))
+        groups.append(('knee_height', fn['knee_height'](x[:, -1])))
         if self.aakd:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))

@@ -326,6 +326,10 @@ class Planner:
             elif name == 'symmetry':
                 width = SYMMETRY_TOLERANCE if task.sagittal_symmetry else np.inf
                 lo, hi = np.full(size, -width), np.full(size, width)
+            elif name == 'knee_height':
+                floor = task.min_touchdown_knee_height
+                lo = np.full(size, task.landing_surface + floor if floor > 0.0 else -np.inf)
+                hi = np.full(size, np.inf)
             elif name == 'foot_separation':
                 lo = np.full(size, self.settings.min_flight_foot_separation)
                 hi = np.full(size, np.inf)

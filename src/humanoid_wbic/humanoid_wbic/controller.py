@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS, SIDES,
                                          joint_index)
-from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+from humanoid_description.poses import pose_joint_positions, stand_com_height
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
 from humanoid_wbic.references import euler_zyx_to_matrix, quat_xyzw_to_matrix
@@ -94,7 +94,7 @@ class WbicController:
                               for side in SIDES]
         # The right ab/ad axis is the left's negated (the URDF mirrors it).
         self._abad_sign = np.array([1.0, -1.0])
-        self._nominal_com_height = self._stand_com_height(model)
+        self._nominal_com_height = stand_com_height(model)
         self.plan = None
         self.mpc = None
         self.phase_motion = ''
@@ -120,14 +120,6 @@ class WbicController:
             'joint_posture': JointPostureTask(dyn.nv),
         }
         self.foot_tasks = [FramePositionTask(dyn, name) for name in dyn.contact_frames]
-
-    @staticmethod
-    def _stand_com_height(model):
-        data = model.createData()
-        q = pin.neutral(model)
-        q[7:] = pose_joint_positions('stand')
-        q[2] = base_height_on_surface(model, q[7:])
-        return float(pin.centerOfMass(model, data, q)[2])
 
     # ----- inputs -----
     def set_phase(self, phase, start_time, motion=''):
