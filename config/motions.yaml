@@ -22,6 +22,8 @@
 #                       motion at any knot (the flips: their unconstrained optimum twisted)
 #   min_touchdown_knee_height: optional, m: the knee joints at least this high over the landing
 #                       surface at touchdown (the platform back flip; see there)
+#   torque_margin:      optional, the AAKD torque margin of this motion (planner.yaml's
+#                       torque_margin otherwise)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -64,6 +66,7 @@ terminal:
 motions:
   backflip:
     sagittal_symmetry: true
+    torque_margin: 0.85     # infeasible at the default 0.80 within the 0.45 s flight
     scene: flat
     sequence: yxz
     stance_duration: 0.45
@@ -157,6 +160,7 @@ motions:
     # for the turn) and the shins struck the ground 8 ms after the feet. 0.25 m: the stand's
     # knees are 0.30 m up; the flat back flip cannot meet it within its 0.45 s flight.
     min_touchdown_knee_height: 0.25
+    torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)
     displacement_tolerance: [0.15, 0.05]
     liftoff_rotation_fraction: 0.06
     crouch_flexion: 0.95

@@ -10,7 +10,14 @@ planner_node:
     friction_coefficient: 0.5
     nominal_bus_voltage: 60.0        # V, full battery
     bus_droop_margin: 12.0           # V: AAKD torque-speed lines at 60 - 12 = 48 V
-    torque_margin: 0.85              # AAKD constraint uses 85 % of the linear limits (eq. 14 error)
+    # AAKD constraint uses 80 % of the linear limits: eq. (14)'s error (the exact check of the
+    # plans stays under 0.9) plus room for the WBIC's feedback on the bottleneck joint. At
+    # 0.85 the front flip's plan used 0.88 of the hip pitch's 68 N m; tracking it asked up to
+    # 38 N m more (20 % of the take-off steps clipped without the WBIC's torque rows; with
+    # them the QP took the torque out of the forces: a 175 N backward push at lift-off, the
+    # landing 0.12 m short). At 0.80 it lands 0.03 m from its spot; the five jumps unchanged.
+    # A motion may set its own (motions.yaml: the back flips cannot be planned under 0.85).
+    torque_margin: 0.80
     max_contact_force: 600.0         # N per point contact
     # N, floor of each stance contact's normal force (0: the paper's f_z >= 0). A floor keeps a
     # take-off from planning a near free-fall crouch on unloaded feet, which the WBIC cannot track.

@@ -117,6 +117,9 @@ def test_library_has_the_seven_motions(library):
     platform = library.task('platform_backflip')
     assert platform.start_surface == pytest.approx(0.4) and platform.landing_surface == 0.0
     assert platform.min_touchdown_knee_height > 0.0 and flip.min_touchdown_knee_height == 0.0
+    # The back flips keep their own AAKD torque margin; the others use the planner's.
+    assert flip.torque_margin == pytest.approx(0.85)
+    assert library.task('frontflip').torque_margin is None
     table = library.task('table_jump')
     assert table.landing_surface == pytest.approx(0.25) and table.landing_x_min > 0.25
 

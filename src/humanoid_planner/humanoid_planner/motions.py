@@ -24,7 +24,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
-_OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height')
+_OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
+                         'torque_margin')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -78,6 +79,7 @@ class MotionSpec:
     sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
     # m, lowest knee above the landing surface at touchdown (optional; see motions.yaml)
     min_touchdown_knee_height: float = 0.0
+    torque_margin: float = None  # optional: the AAKD margin of this motion (planner default)
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,7 @@ class MotionTask:
     stance_rotation_range: tuple = (-math.inf, math.inf)
     sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
     min_touchdown_knee_height: float = 0.0  # m above the landing surface (0: unbounded)
+    torque_margin: float = None  # the motion's AAKD margin; None: the planner's setting
 
     @property
     def n_knots(self):
@@ -221,6 +224,8 @@ def _parse_motion(name, raw):
         sagittal_symmetry=_flag(raw, 'sagittal_symmetry', where),
         min_touchdown_knee_height=(_number(raw, 'min_touchdown_knee_height', where, 0.0, 0.5)
                                    if 'min_touchdown_knee_height' in raw else 0.0),
+        torque_margin=(_number(raw, 'torque_margin', where, 0.3, 1.0)
+                       if 'torque_margin' in raw else None),
     )
 
 
@@ -318,4 +323,5 @@ class MotionLibrary:
                      'tuck': spec.tuck_flexion, 'landing': spec.landing_flexion},
             parameters=params, stance_rotation_range=spec.stance_rotation_range,
             sagittal_symmetry=spec.sagittal_symmetry,
-            min_touchdown_knee_height=spec.min_touchdown_knee_height, **extra)
+            min_touchdown_knee_height=spec.min_touchdown_knee_height,
+            torque_margin=spec.torque_margin, **extra)

@@ -53,7 +53,7 @@ class PlannerSettings:
     friction_coefficient: float = 0.7      # mu of the pyramid |f_x|, |f_y| <= mu f_z
     nominal_bus_voltage: float = 60.0      # V, full battery
     bus_droop_margin: float = 12.0         # V planned below nominal for the AAKD lines
-    torque_margin: float = 0.85            # AAKD uses this share of the linear limits
+    torque_margin: float = 0.80            # AAKD uses this share of the linear limits
     max_contact_force: float = 600.0       # N, f_z bound per point contact
     min_contact_force: float = 0.0         # N, f_z floor per point contact in stance
     max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
@@ -335,7 +335,8 @@ class Planner:
                 hi = np.full(size, np.inf)
             elif name == 'torque':
                 legs = list(leg_joint_order())
-                margin = self.settings.torque_margin
+                margin = (self.settings.torque_margin if task.torque_margin is None
+                          else task.torque_margin)
                 peak = margin * np.asarray(lin.peak_torque)[legs]
                 intercept = margin * np.asarray(lin.intercept)[legs]
                 per_knot_hi = np.concatenate([peak, intercept])
