@@ -24,6 +24,8 @@
 #                       surface at touchdown (the platform back flip; see there)
 #   torque_margin:      optional, the AAKD torque margin of this motion (planner.yaml's
 #                       torque_margin otherwise)
+#   min_contact_force:  optional, N, the floor of each stance contact's f_z for this motion
+#                       (planner.yaml's min_contact_force otherwise)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -161,6 +163,11 @@ motions:
     # knees are 0.30 m up; the flat back flip cannot meet it within its 0.45 s flight.
     min_touchdown_knee_height: 0.25
     torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)
+    # 10 N per point in stance (the planner's default is the paper's f_z >= 0): closed loop,
+    # the flip then turns -359 deg, lands and stands (0.15 m short of its spot: the feet slide
+    # forward on the toes at touchdown); unfloored it turned -351 deg, stood on its toes for
+    # 1 s and fell forward. The flat back flip's plan does not solve in 120 s with the floor.
+    min_contact_force: 10.0
     displacement_tolerance: [0.15, 0.05]
     liftoff_rotation_fraction: 0.06
     crouch_flexion: 0.95

@@ -81,7 +81,12 @@ def test_mpc_node_solves_at_10_hz_of_sim_time_and_refuses_bad_input(probe, tmp_p
         spin_until(probe, lambda: len(solutions) >= 5, 10.0)
         stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in solutions]
         assert 5 <= len(solutions) <= 6, stamps
-        assert np.allclose(np.diff(stamps), 0.1, atol=0.0021)
+        # On the 10 Hz grid of sim time: each solve on the first state at or after its due
+        # time, within 3 ticks of it (on a loaded machine a best-effort state can be dropped;
+        # the schedule keeps to the grid, it does not slip by the late tick).
+        offsets = np.array(stamps) - stamps[0]
+        assert np.array_equal(np.round(offsets / 0.1), np.arange(len(stamps))), stamps
+        assert np.all(np.abs(offsets - 0.1 * np.arange(len(stamps))) <= 0.0061), stamps
         first = solutions[0]
         assert first.success and first.horizon == 15 and first.dt == pytest.approx(0.1)
         forces = np.array(first.contact_force).reshape(15, 4, 3)

@@ -120,6 +120,7 @@ def test_library_has_the_seven_motions(library):
     # The back flips keep their own AAKD torque margin; the others use the planner's.
     assert flip.torque_margin == pytest.approx(0.85)
     assert library.task('frontflip').torque_margin is None
+    assert platform.min_contact_force == pytest.approx(10.0) and flip.min_contact_force is None
     table = library.task('table_jump')
     assert table.landing_surface == pytest.approx(0.25) and table.landing_x_min > 0.25
 
@@ -204,7 +205,9 @@ def check_plan(planner, plan, task):
     mu = planner.settings.friction_coefficient
     forces = plan.contact_force
     stance = plan.in_contact[:, 0]
-    assert np.all(forces[stance][..., 2] >= -BOUND_TOL)
+    floor = (planner.settings.min_contact_force if task.min_contact_force is None
+             else task.min_contact_force)
+    assert np.all(forces[stance][..., 2] >= floor - BOUND_TOL)
     assert np.all(np.abs(forces[stance][..., :2]) <= mu * forces[stance][..., 2:3] + 1e-5)
     assert np.all(forces[~stance] == 0.0)
     start = plan.contact_position[0]

@@ -25,7 +25,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
-                         'torque_margin')
+                         'torque_margin', 'min_contact_force')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -80,6 +80,7 @@ class MotionSpec:
     # m, lowest knee above the landing surface at touchdown (optional; see motions.yaml)
     min_touchdown_knee_height: float = 0.0
     torque_margin: float = None  # optional: the AAKD margin of this motion (planner default)
+    min_contact_force: float = None  # optional: N, its stance f_z floor (planner default)
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,7 @@ class MotionTask:
     sagittal_symmetry: bool = False  # left joints = right joints, no roll, yaw or sideways
     min_touchdown_knee_height: float = 0.0  # m above the landing surface (0: unbounded)
     torque_margin: float = None  # the motion's AAKD margin; None: the planner's setting
+    min_contact_force: float = None  # N, the motion's stance f_z floor; None: the planner's
 
     @property
     def n_knots(self):
@@ -226,6 +228,8 @@ def _parse_motion(name, raw):
                                    if 'min_touchdown_knee_height' in raw else 0.0),
         torque_margin=(_number(raw, 'torque_margin', where, 0.3, 1.0)
                        if 'torque_margin' in raw else None),
+        min_contact_force=(_number(raw, 'min_contact_force', where, 0.0, 100.0)
+                           if 'min_contact_force' in raw else None),
     )
 
 
@@ -324,4 +328,5 @@ class MotionLibrary:
             parameters=params, stance_rotation_range=spec.stance_rotation_range,
             sagittal_symmetry=spec.sagittal_symmetry,
             min_touchdown_knee_height=spec.min_touchdown_knee_height,
-            torque_margin=spec.torque_margin, **extra)
+            torque_margin=spec.torque_margin, min_contact_force=spec.min_contact_force,
+            **extra)

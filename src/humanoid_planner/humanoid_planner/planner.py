@@ -247,6 +247,8 @@ class Planner:
         ubx[:, orient.start + 1:orient.stop] = SECONDARY_ANGLE_BOUND
         c0 = x0[lay.C]
         fz_max = self.settings.max_contact_force
+        fz_min = (self.settings.min_contact_force if task.min_contact_force is None
+                  else task.min_contact_force)
         for k in range(1, task.n_knots):
             row = k - 1
             if k <= task.n_stance:
@@ -260,7 +262,7 @@ class Planner:
                 lbx[row, orient.start] = max(-big, low)
                 ubx[row, orient.start] = min(big, high)
                 for i in range(NC):
-                    lbx[row, lay.F.start + 3 * i + 2] = self.settings.min_contact_force
+                    lbx[row, lay.F.start + 3 * i + 2] = fz_min
                     ubx[row, lay.F.start + 3 * i + 2] = fz_max
             else:
                 lbx[row, lay.F] = 0.0
