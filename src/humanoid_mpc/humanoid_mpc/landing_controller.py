@@ -140,7 +140,7 @@ class LandingController:
         if self.reference is None:
             if not mask.any():
                 return LandingStep(note='LANDING with no foot in contact: waiting')
-            step.started = self._start_landing(state, x)
+            step.started = self._start_landing(state, x, contacts)
         if self.full_contact_landing:
             mask[:] = True
         period = 1.0 / self.config.rate_hz
@@ -165,7 +165,7 @@ class LandingController:
         self.last_euler = x[0:3]
         return step
 
-    def _start_landing(self, state, x):
+    def _start_landing(self, state, x, contacts):
         inertia = self.estimator.body_inertia(state)
         values = dataclasses.asdict(self.config)
         values['body_inertia'] = (inertia[0, 0], inertia[1, 1], inertia[2, 2],
@@ -175,7 +175,6 @@ class LandingController:
         self.reference = LandingReference(x, self.config.height_offset, self.config.pitch_limit,
                                           self.landing_tilt, self.landing_yaw,
                                           max_height=self.stand_com_height)
-        _, contacts, _ = self.estimator.estimate(state)
         height = self.reference.height_over(contacts[:, 2].mean())
         return (f'landing: touchdown CoM height {x[5]:.3f} m, reference height '
                 f'{height:.3f} m, orientation '
