@@ -172,6 +172,11 @@ def _range(raw, key, where):
     return (low, high)
 
 
+def _optional_number(raw, key, where, low, high, default=None):
+    """Optional number in [low, high]; default when absent."""
+    return _number(raw, key, where, low, high) if key in raw else default
+
+
 def _flag(raw, key, where):
     """Optional boolean, False when absent."""
     value = raw.get(key, False)
@@ -224,12 +229,10 @@ def _parse_motion(name, raw):
                     for p, spec in params.items()},
         stance_rotation_range=_range(raw, 'stance_rotation_range', where),
         sagittal_symmetry=_flag(raw, 'sagittal_symmetry', where),
-        min_touchdown_knee_height=(_number(raw, 'min_touchdown_knee_height', where, 0.0, 0.5)
-                                   if 'min_touchdown_knee_height' in raw else 0.0),
-        torque_margin=(_number(raw, 'torque_margin', where, 0.3, 1.0)
-                       if 'torque_margin' in raw else None),
-        min_contact_force=(_number(raw, 'min_contact_force', where, 0.0, 100.0)
-                           if 'min_contact_force' in raw else None),
+        min_touchdown_knee_height=_optional_number(raw, 'min_touchdown_knee_height', where,
+                                                   0.0, 0.5, 0.0),
+        torque_margin=_optional_number(raw, 'torque_margin', where, 0.3, 1.0),
+        min_contact_force=_optional_number(raw, 'min_contact_force', where, 0.0, 100.0),
     )
 
 
