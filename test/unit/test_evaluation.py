@@ -12,8 +12,9 @@ from humanoid_actuators import load_default_model
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.evaluation import (accumulated_rotation, evaluate_bag,
-                                           first_liftoff_and_touchdown, quaternion_to_matrix)
+from humanoid_recording.evaluation import (MOTION_TARGETS, Evaluation, accumulated_rotation,
+                                           evaluate_bag, first_liftoff_and_touchdown,
+                                           quaternion_to_matrix)
 
 DT = 0.002
 STAND_Z = 0.61
@@ -144,3 +145,10 @@ def test_rotation_and_contact_helpers():
     contacts[20] = False     # 10 ms blip: not a lift-off
     contacts[25:28] = False  # 30 ms: the crouch unloading the feet, not a lift-off either
     assert first_liftoff_and_touchdown(time, contacts) == pytest.approx((0.40, 0.75))
+
+
+def test_every_jump_has_a_rotation_target_and_the_summary_names_only_known_figures():
+    assert MOTION_TARGETS['vertical_jump'] == ('pitch', 0.0)
+    line = Evaluation({'motion': 'dance', 'landing_position_error_m': 0.01,
+                       'max_tilt_after_touchdown_rad': 0.1}, {'tilt': True}, []).summary()
+    assert line == 'dance: SUCCESS; landing error 0.010 m, max tilt 0.10 rad'

@@ -37,6 +37,7 @@ MOTION_TARGETS = {
     'backflip': ('pitch', -2 * math.pi), 'frontflip': ('pitch', 2 * math.pi),
     'platform_backflip': ('pitch', -2 * math.pi), 'spin180': ('yaw', math.pi),
     'forward_jump': ('pitch', 0.0), 'lateral_jump': ('pitch', 0.0), 'table_jump': ('pitch', 0.0),
+    'vertical_jump': ('pitch', 0.0),
 }
 
 REQUIRED_TOPICS = ('/robot_state', '/actuator_state', '/motion_plan', '/control_phase')
@@ -65,10 +66,12 @@ class Evaluation:
             f'missing {t}' for t in self.missing_topics]) + ')'
 
     def summary(self):
-        """'motion: verdict; rotation, landing error, max tilt' in one line."""
+        """'motion: verdict; rotation, landing error, max tilt' in one line (the rotation only
+        for a motion with a rotation target)."""
         fig, nan = self.figures, float('nan')
-        return (f'{fig.get("motion") or "?"}: {self.verdict()}; rotation '
-                f'{fig.get("rotation_achieved_deg", nan):.0f} deg, landing error '
+        rotation = (f'rotation {fig["rotation_achieved_deg"]:.0f} deg, '
+                    if 'rotation_achieved_deg' in fig else '')
+        return (f'{fig.get("motion") or "?"}: {self.verdict()}; {rotation}landing error '
                 f'{fig.get("landing_position_error_m", nan):.3f} m, max tilt '
                 f'{fig.get("max_tilt_after_touchdown_rad", nan):.2f} rad')
 
