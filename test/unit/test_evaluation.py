@@ -10,6 +10,7 @@ from sensor_msgs.msg import JointState
 
 from humanoid_actuators import load_default_model
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
+from humanoid_planner.motions import MotionLibrary
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
 from humanoid_recording.evaluation import (MOTION_TARGETS, Evaluation, accumulated_rotation,
@@ -148,6 +149,8 @@ def test_rotation_and_contact_helpers():
 
 
 def test_every_jump_has_a_rotation_target_and_the_summary_names_only_known_figures():
+    # Every motion of the library is judged on its rotation (the jumps: pitch 0).
+    assert set(MotionLibrary.from_yaml().names()) <= set(MOTION_TARGETS)
     assert MOTION_TARGETS['vertical_jump'] == ('pitch', 0.0)
     line = Evaluation({'motion': 'dance', 'landing_position_error_m': 0.01,
                        'max_tilt_after_touchdown_rad': 0.1}, {'tilt': True}, []).summary()
