@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Robustness campaign: N seeded trials per motion with the sim perturbed (link masses +-5 %,
 # ground friction 0.6-1.0, joint position noise, contact-timing jitter) and the planner and
-# controllers not told. Prints a success table; each trial's run folder stays under OUT.
+# controllers not told. Prints the benchmark table (scripts/benchmark_table.py: per motion the
+# success rate, wall time of a run, plan solve time, real-time factor, landing error); each
+# trial's run folder stays under OUT, with OUT/table.txt and OUT/benchmark.json.
 #
 # usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] MOTION [MOTION...]
 # Runs are sequential (each graph already uses both cores); every run has its own domain id.
@@ -44,14 +46,19 @@ trial() {  # motion seed -> exit status of one perturbed trial
     fi
 }
 kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/closed_loop.py)" || echo "graph")
-echo "robustness: $trials perturbed trials per motion, $kind" | tee "$out/table.txt"
-printf '%-20s %8s %8s\n' motion success trials | tee -a "$out/table.txt"
+echo "robustness: $trials perturbed trials per motion, $kind; runs in $out"
 for motion in "${motions[@]}"; do
-    ok=0
     for seed in $(seq 1 "$trials"); do
         if trial "$motion" "$seed" > "$out/${motion}_seed$seed.log" 2>&1; then
-            ok=$((ok + 1))
+            echo "  $motion seed $seed: success"
+        else
+            echo "  $motion seed $seed: failed ($(tail -n 1 "$out/${motion}_seed$seed.log"))"
         fi
     done
-    printf '%-20s %8d %8d\n' "$motion" "$ok" "$trials" | tee -a "$out/table.txt"
 done
+# The table (success rate, wall time of a run, plan solve time, RTF, landing error per
+# motion) from the trials' report.json files: also DIR/table.txt and DIR/benchmark.json.
+# shellcheck disable=SC1091
+. "$root/scripts/env.sh"
+python3 "$root/scripts/benchmark_table.py" "$out" \
+    --title "robustness: $trials perturbed trials per motion, $kind"

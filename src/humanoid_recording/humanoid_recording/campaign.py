@@ -1,0 +1,157 @@
+"""The benchmark table of a robustness campaign (scripts/robustness.sh), from its run folders.
+
+A campaign folder holds one run folder per trial, ``<motion>_seed<N>/``, each with the
+``report.json`` that scripts/evaluate.py (or scripts/closed_loop.py) wrote from the bag, and for
+graph runs the ``wall_time.json`` of scripts/run_motion.sh. Per motion the table gives what
+issue #7's benchmark asks for: the success rate over the trials, the wall time of a whole run
+(plan and execution), the plan's solve time, the real-time factor and, for the record, the
+landing error. A trial without a readable report (a run that crashed) counts as a failure
+with no figures; it is never dropped.
+"""
+
+import json
+import math
+import os
+import re
+import statistics
+from dataclasses import asdict, dataclass
+
+TRIAL_DIR = re.compile(r'^(?P<motion>[a-z0-9_]+)_seed(?P<seed>\d+)$')
+
+
+@dataclass(frozen=True)
+class TrialFigures:
+    """One trial: its outcome and figures (NaN where the run did not produce one)."""
+
+    motion: str
+    seed: int
+    success: bool
+    wall_time_s: float
+    plan_solve_time_s: float
+    real_time_factor: float
+    landing_error_m: float
+    note: str = ''
+
+
+@dataclass(frozen=True)
+class MotionSummary:
+    """The trials of one motion: counts, then (median, worst) of each figure over the trials
+    that have it (worst: the largest time or error, the smallest real-time factor)."""
+
+    motion: str
+    trials: int
+    successes: int
+    wall_time_s: tuple
+    plan_solve_time_s: tuple
+    real_time_factor: tuple
+    landing_error_m: tuple
+
+    @property
+    def success_rate(self):
+        return self.successes / self.trials if self.trials else math.nan
+
+
+def _number(value):
+    """A finite float, or NaN for None, a non-number or a non-finite value."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return math.nan
+    return float(value) if math.isfinite(value) else math.nan
+
+
+def _read_json(path):
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = json.load(stream)
+    except (OSError, ValueError):
+        return None
+    return document if isinstance(document, dict) else None
+
+
+def read_trial(run_dir):
+    """TrialFigures of one run folder named ``<motion>_seed<N>`` (ValueError for another name)."""
+    match = TRIAL_DIR.match(os.path.basename(os.path.normpath(run_dir)))
+    if match is None:
+        raise ValueError(f'{run_dir!r} is not a trial folder <motion>_seed<N>')
+    motion, seed = match['motion'], int(match['seed'])
+    report = _read_json(os.path.join(run_dir, 'report.json'))
+    if report is None:
+        return TrialFigures(motion, seed, False, math.nan, math.nan, math.nan, math.nan,
+                            'no readable report.json')
+    closed_loop = report.get('closed_loop')
+    wall = _read_json(os.path.join(run_dir, 'wall_time.json')) or {}
+    if isinstance(closed_loop, dict):
+        # One process, no DDS: its wall time and real-time factor are the loop's own (the
+        # plan is solved once per motion, before the loop, and not in them).
+        wall_time = _number(closed_loop.get('wall_s'))
+        sim_time = _number(closed_loop.get('sim_s'))
+        rtf = sim_time / wall_time if wall_time > 0.0 else math.nan
+    else:
+        wall_time = _number(wall.get('wall_time_s'))
+        rtf = _number(report.get('real_time_factor'))
+    return TrialFigures(motion, seed, report.get('success') is True, wall_time,
+                        _number(report.get('plan_solve_time_s')), rtf,
+                        _number(report.get('landing_position_error_m')))
+
+
+def read_campaign(folder):
+    """TrialFigures of every trial folder in ``folder``, sorted by motion and seed."""
+    trials = [read_trial(os.path.join(folder, name)) for name in os.listdir(folder)
+              if TRIAL_DIR.match(name) and os.path.isdir(os.path.join(folder, name))]
+    return sorted(trials, key=lambda trial: (trial.motion, trial.seed))
+
+
+def _median_and_worst(values, worst):
+    finite = [v for v in values if not math.isnan(v)]
+    if not finite:
+        return (math.nan, math.nan)
+    return (statistics.median(finite), worst(finite))
+
+
+def summarize(trials):
+    """One MotionSummary per motion, in the order the motions first appear."""
+    motions = list(dict.fromkeys(trial.motion for trial in trials))
+    summaries = []
+    for motion in motions:
+        mine = [trial for trial in trials if trial.motion == motion]
+        summaries.append(MotionSummary(
+            motion=motion, trials=len(mine), successes=sum(t.success for t in mine),
+            wall_time_s=_median_and_worst([t.wall_time_s for t in mine], max),
+            plan_solve_time_s=_median_and_worst([t.plan_solve_time_s for t in mine], max),
+            real_time_factor=_median_and_worst([t.real_time_factor for t in mine], min),
+            landing_error_m=_median_and_worst([t.landing_error_m for t in mine], max)))
+    return summaries
+
+
+def format_table(summaries, title):
+    """The table as text: one line per motion, medians with the worst value in brackets."""
+    def pair(values, digits):
+        median, worst = values
+        if math.isnan(median):
+            return 'n/a'
+        return f'{median:.{digits}f} ({worst:.{digits}f})'
+
+    header = (f'{"motion":18s} {"success":>9s} {"wall s":>14s} {"plan s":>14s} '
+              f'{"RTF":>12s} {"landing m":>14s}')
+    lines = [title, 'median (worst) over the trials; worst = longest time, lowest RTF, '
+                    'largest error', header]
+    for s in summaries:
+        lines.append(f'{s.motion:18s} {f"{s.successes}/{s.trials}":>9s} '
+                     f'{pair(s.wall_time_s, 1):>14s} {pair(s.plan_solve_time_s, 1):>14s} '
+                     f'{pair(s.real_time_factor, 2):>12s} {pair(s.landing_error_m, 3):>14s}')
+    return '\n'.join(lines)
+
+
+def campaign_document(trials, summaries):
+    """A JSON-ready dict of the trials and the per-motion summaries (NaN as None)."""
+    def clean(value):
+        if isinstance(value, float) and math.isnan(value):
+            return None
+        if isinstance(value, (list, tuple)):
+            return [clean(v) for v in value]
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        return value
+
+    return clean({'trials': [asdict(t) for t in trials],
+                  'motions': [{**asdict(s), 'success_rate': s.success_rate}
+                              for s in summaries]})
