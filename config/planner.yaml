@@ -2,7 +2,11 @@
 # Every value is checked by the node's on-set callback (ranges in planner.PlannerSettings.RANGES).
 planner_node:
   ros__parameters:
-    use_sim_time: true
+    # Wall time: the planner needs no sim clock, and on /clock (500 Hz) its idle
+    # MultiThreadedExecutor woke for every tick: 25 % of a core of this 2-core machine in a
+    # graph run. Its plans are stamped with the sim time where they enter the graph, on
+    # /motion_plan (the phase manager). start.sh leaves it on wall time.
+    use_sim_time: false
     motions_file: ""                 # "" = config/motions.yaml of the repository
     # mu of the linearised friction pyramid, eq. (11). Below the WBIC's 0.6 (config/wbic.yaml),
     # itself below the sim's 0.8: the spin's last stance knots used the full 0.7 for its yaw

@@ -10,8 +10,12 @@
 * No plan obtainable: the goal ends PLAN_FAILED and the robot stays in STAND (damping a
   standing robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
 * A sim reset (control_tick going back) or /phase_manager/reset leaves FALLEN / DAMPING.
-MultiThreadedExecutor: the state/watchdog callbacks are in one mutually exclusive group, the
-action and service clients in a reentrant one.
+SingleThreadedExecutor: nothing here blocks (the execute coroutine awaits futures and timers),
+so one thread serves the 500 Hz state stream and the action. A MultiThreadedExecutor cost
+this node half a core of the 2-core machine in a graph run (its Python wait-set machinery on
+every state message), 2.3x what the single thread costs. The callback groups (state and
+watchdog mutually exclusive, the action and the clients reentrant) still say what may
+interleave should the node move to threads again.
 """
 import functools
 import threading
@@ -23,7 +27,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -264,6 +268,9 @@ class PhaseManagerNode(Node):
         response = await self.plan_client.call_async(call)
         if response is None or not response.success:
             return None, f'planning failed: {getattr(response, "message", "no response")}'
+        # The planner runs on wall time (config/planner.yaml): the plan enters the graph
+        # stamped with the sim time it is published at.
+        response.plan.header.stamp = self.get_clock().now().to_msg()
         self.plan_pub.publish(response.plan)
         self._plan = response.plan
         await self._wait(self.get_parameter('plan_publish_wait_s').value)
@@ -314,7 +321,7 @@ def _complete(future):
 def main(args=None):
     rclpy.init(args=args)
     node = None
-    executor = MultiThreadedExecutor(num_threads=2)
+    executor = SingleThreadedExecutor()
     try:
         node = PhaseManagerNode()
         executor.add_node(node)
