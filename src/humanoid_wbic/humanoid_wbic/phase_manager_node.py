@@ -13,7 +13,7 @@
 SingleThreadedExecutor: nothing here blocks (the execute coroutine awaits futures and timers),
 so one thread serves the 500 Hz state stream and the action. A MultiThreadedExecutor cost
 this node half a core of the 2-core machine in a graph run (its Python wait-set machinery on
-every state message), 2.3x what the single thread costs. The callback groups (state and
+every state message), 1.9x what the single thread costs. The callback groups (state and
 watchdog mutually exclusive, the action and the clients reentrant) still say what may
 interleave should the node move to threads again.
 """
