@@ -5,7 +5,7 @@ planner_node:
     # Wall time: the planner needs no sim clock, and on /clock (500 Hz) its idle
     # MultiThreadedExecutor woke for every tick: 25 % of a core of this 2-core machine in a
     # graph run. Its plans are stamped with the sim time where they enter the graph, on
-    # /motion_plan (the phase manager). start.sh leaves it on wall time.
+    # /motion_plan (the phase manager).
     use_sim_time: false
     motions_file: ""                 # "" = config/motions.yaml of the repository
     # mu of the linearised friction pyramid, eq. (11). Below the WBIC's 0.6 (config/wbic.yaml),

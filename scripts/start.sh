@@ -121,9 +121,9 @@ for name in ${nodes//,/ }; do
         echo "start.sh: node '$name' ($module) is not installed" >&2; exit 2
     fi
     declare -a node_args=(--ros-args -r "__node:=${name}_node" --params-file "$params")
-    # The recorder logs receive (wall) time like rosbag2, the planner needs no clock
-    # (config/planner.yaml); everything else runs on sim time.
-    case "$name" in sim|recorder|planner) ;; *) node_args+=(-p use_sim_time:=true) ;; esac
+    # Sim time unless the node's parameter file says otherwise (the sim owns the clock, the
+    # recorder logs receive time like rosbag2, the planner needs no clock): one place to say it.
+    grep -q '^ *use_sim_time:' "$params" || node_args+=(-p use_sim_time:=true)
     if [ "$name" = recorder ]; then node_args+=(-p "output:=$run_dir/bag"); fi
     for p in "${extra_params[@]+"${extra_params[@]}"}"; do
         [ "${p%%:*}" = "$name" ] && node_args+=(-p "${p#*:}")

@@ -78,7 +78,6 @@ def read_trial(run_dir):
         return TrialFigures(motion, seed, False, math.nan, math.nan, math.nan, math.nan,
                             'no readable report.json')
     closed_loop = report.get('closed_loop')
-    wall = _read_json(os.path.join(run_dir, 'wall_time.json')) or {}
     if isinstance(closed_loop, dict):
         # One process, no DDS: its wall time and real-time factor are the loop's own (the
         # plan is solved once per motion, before the loop, and not in them).
@@ -86,6 +85,7 @@ def read_trial(run_dir):
         sim_time = _number(closed_loop.get('sim_s'))
         rtf = sim_time / wall_time if wall_time > 0.0 else math.nan
     else:
+        wall = _read_json(os.path.join(run_dir, 'wall_time.json')) or {}
         wall_time = _number(wall.get('wall_time_s'))
         rtf = _number(report.get('real_time_factor'))
     return TrialFigures(motion, seed, report.get('success') is True, wall_time,
