@@ -116,9 +116,15 @@ wbic_node:
         kd: [25.0, 25.0, 20.0]
       centroidal_momentum:
         kd: [10.0, 10.0, 10.0]
+      # CoM: x stiff (200 / 30: 2.3 Hz, damping ratio 1.06), z soft (50 / 15: 1.1 Hz, 1.06).
+      # The push lags the plan by 1-4 cm in height while the hips sit at their torque rows;
+      # at 100 / 20 in z that lag was fed back as extra vertical thrust (front flip lift-off
+      # 2.08-2.14 m/s against the plan's ~2.0) and the turn's momentum spread 8.43-9.17 kg m²/s
+      # (plan 8.70) over ten perturbed trials; at 200 / 50 in x, z: 2.05-2.12 m/s, 8.69-8.87
+      # in 8 of 10 and the closed loop's front flip 2/10 -> 6/10 (README, session 8).
       com_position:
-        kp: [100.0, 100.0, 100.0]
-        kd: [20.0, 20.0, 20.0]
+        kp: [200.0, 100.0, 50.0]
+        kd: [30.0, 20.0, 15.0]
       foot_position:
         kp: [100.0, 100.0, 100.0]
         kd: [20.0, 20.0, 20.0]
