@@ -45,8 +45,13 @@ def main():
     rclpy.init()
     node = Node('execute_motion_client')
     sim_time = [0.0]
-    node.create_subscription(Clock, graph.CLOCK, lambda m: sim_time.__setitem__(
-        0, m.clock.sec + m.clock.nanosec * 1e-9), graph.clock_qos())
+
+    def follow_clock():
+        # Only while this client waits on sim time: /clock comes at 500 Hz and a subscription
+        # held through the goal cost a tenth of a core the lock-step needs.
+        return node.create_subscription(Clock, graph.CLOCK, lambda m: sim_time.__setitem__(
+            0, m.clock.sec + m.clock.nanosec * 1e-9), graph.clock_qos())
+    clock_sub = follow_clock()
     client = ActionClient(node, ExecuteMotion, graph.EXECUTE_MOTION_ACTION)
     outcome = {'motion': args.motion, 'accepted': False}
     try:
@@ -61,6 +66,7 @@ def main():
         deadline = time.monotonic() + 60.0
         while sim_time[0] <= 0.0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
+        node.destroy_subscription(clock_sub)
         goal = ExecuteMotion.Goal(motion=args.motion, mode=args.mode,
                                   parameter_names=[n for n, _ in args.param],
                                   parameter_values=[v for _, v in args.param])
@@ -91,6 +97,7 @@ def main():
                        touchdown_time=result.touchdown_time, settle_time=result.settle_time)
         # Keep the graph running so the bag holds `settle` s after touchdown.
         if result.touchdown_time > 0.0:
+            follow_clock()
             end = result.touchdown_time + args.settle
             deadline = time.monotonic() + 300.0
             while sim_time[0] < end and time.monotonic() < deadline:

@@ -8,6 +8,7 @@
 #          (a minimal joint-PD controller for tests, instead of wbic)
 #   --domain-id: default $ROS_DOMAIN_ID, else the first free id in 1..100 (one graph per id)
 #   --open-network: discover nodes on other hosts (default: localhost only)
+#   HUMANOID_CPU_PLACEMENT=0: no CPU pinning of the nodes (see 'CPU placement' below)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 # shellcheck disable=SC1091
@@ -112,6 +113,28 @@ stop_all() {
 trap 'stop_all; exit 0' INT TERM
 trap 'stop_all' EXIT
 
+# CPU placement (HUMANOID_CPU_PLACEMENT=0 turns it off): the lock-step pair (the sim and its
+# controller) alternate, one of them running at a time, so they share the last CPU; the nodes
+# outside the lock-step (recorder, planner, MPC, phase manager), which wake on every state too,
+# get the others, and no longer preempt the pair in the middle of a tick. On this 2-core
+# machine (session 9, vertical jump in the graph, recording on): RTF 0.20 -> 0.27, plan
+# 7.3 -> 6.2 s.
+ncpu="$(nproc 2>/dev/null || echo 1)"
+placement="${HUMANOID_CPU_PLACEMENT:-1}"
+if [ "$placement" != 0 ] && [ "$ncpu" -ge 2 ] && command -v taskset > /dev/null; then
+    lockstep_cpus="$((ncpu - 1))"
+    other_cpus="0-$((ncpu - 2))"
+else
+    placement=0
+fi
+launcher() {
+    [ "$placement" = 0 ] && return 0
+    case "$1" in
+        sim|wbic|pd_stand) echo "taskset -c $lockstep_cpus" ;;
+        *) echo "taskset -c $other_cpus" ;;
+    esac
+}
+
 for name in ${nodes//,/ }; do
     spec="$(module_of "$name")" || { echo "start.sh: unknown node '$name'" >&2; exit 2; }
     module="${spec% *}"
@@ -128,10 +151,13 @@ for name in ${nodes//,/ }; do
     for p in "${extra_params[@]+"${extra_params[@]}"}"; do
         [ "${p%%:*}" = "$name" ] && node_args+=(-p "${p#*:}")
     done
-    python3 -m "$module" "${node_args[@]}" > "$run_dir/logs/$name.log" 2>&1 &
+    # (taskset execs python3: $! is the node's pid.)
+    $(launcher "$name") python3 -m "$module" "${node_args[@]}" > "$run_dir/logs/$name.log" 2>&1 &
     pids+=($!)
     names+=("$name")
-    echo "start.sh: $name (pid $!) on ROS domain $ROS_DOMAIN_ID, log $run_dir/logs/$name.log"
+    where=""
+    [ "$placement" = 0 ] || where=", CPUs $(launcher "$name" | cut -d' ' -f3)"
+    echo "start.sh: $name (pid $!) on ROS domain $ROS_DOMAIN_ID$where, log $run_dir/logs/$name.log"
 done
 echo "start.sh: graph running in $run_dir; Ctrl-C to stop"
 

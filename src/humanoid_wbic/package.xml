@@ -7,6 +7,7 @@
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>humanoid_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>humanoid_description</exec_depend>
   <export>
     <build_type>ament_python</build_type>

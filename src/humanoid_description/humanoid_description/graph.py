@@ -66,15 +66,19 @@ def clock_qos():
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def spin_node(node, executor_kind='single'):
-    """Spin a node until shutdown with the chosen executor.
+def spin_node(node, executor_kind='single', stop=None):
+    """Spin a node until shutdown (or until threading.Event ``stop`` is set) with the chosen
+    executor.
 
-    'single' and 'multi' are the classic executors (the planner and the phase manager use
-    'multi' for their callback groups). 'events' is rclpy's experimental EventsExecutor: much
-    cheaper per message, but with the Jazzy 7.1.6 wheel its timers never fired here and the
-    process ignored SIGTERM, so no node uses it (kept selectable for later wheels).
+    'single' and 'multi' are the classic executors (the planner uses 'multi' for its callback
+    groups). 'events' is rclpy's experimental EventsExecutor, about half the CPU per message
+    (test/graph and the README's benchmark: the lock-step's sim and WBIC, the MPC and the
+    phase manager use it). With the Jazzy 7.1.6 wheel its spin() dispatches nothing, so it is
+    spun in 0.1 s slices of spin_until_future_complete on a future that never completes
+    (timers fire there too).
     """
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.task import Future
     if executor_kind == 'events':
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
@@ -86,21 +90,42 @@ def spin_node(node, executor_kind='single'):
         raise ValueError(f'unknown executor {executor_kind!r}')
     executor.add_node(node)
     try:
-        executor.spin()
+        if executor_kind == 'events':
+            never = Future()
+            while node.context.ok() and not (stop is not None and stop.is_set()):
+                executor.spin_until_future_complete(never, timeout_sec=0.1)
+        else:
+            executor.spin()
     finally:
         executor.remove_node(node)
 
 
 def run_node(node_class, args=None, executor_kind='single'):
-    """The console-script main of a node: init, spin until Ctrl-C/SIGTERM, clean shutdown."""
+    """The console-script main of a node: init, spin until Ctrl-C/SIGTERM, clean shutdown.
+
+    With the events executor, SIGINT/SIGTERM only set a flag that ends the spin between
+    callbacks, so no callback runs on a context already shut down (rclpy's own handler shuts
+    it under a running callback: 'publisher's context is invalid').
+    """
+    import signal
+    import threading
+
     import rclpy
+    import rclpy.signals
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
+    stop = None
+    if executor_kind == 'events':
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+    else:
+        rclpy.init(args=args)
     node = None
     try:
         node = node_class()
-        spin_node(node, executor_kind)
+        spin_node(node, executor_kind, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

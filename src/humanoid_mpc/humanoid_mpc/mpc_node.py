@@ -142,7 +142,7 @@ def solution_message(state, mask, solution):
 
 
 def main(args=None):
-    graph.run_node(MpcNode, args)
+    graph.run_node(MpcNode, args, executor_kind='events')
 
 
 if __name__ == '__main__':

@@ -325,7 +325,7 @@ def _fill_vector(vector, values):
 
 
 def main(args=None):
-    graph.run_node(SimNode, args)
+    graph.run_node(SimNode, args, executor_kind='events')
 
 
 if __name__ == '__main__':

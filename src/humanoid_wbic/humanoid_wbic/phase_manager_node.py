@@ -10,24 +10,22 @@
 * No plan obtainable: the goal ends PLAN_FAILED and the robot stays in STAND (damping a
   standing robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
 * A sim reset (control_tick going back) or /phase_manager/reset leaves FALLEN / DAMPING.
-SingleThreadedExecutor: nothing here blocks (the execute coroutine awaits futures and timers),
-so one thread serves the 500 Hz state stream and the action. A MultiThreadedExecutor cost
-this node half a core of the 2-core machine in a graph run (its Python wait-set machinery on
-every state message), 1.9x what the single thread costs. The callback groups (state and
-watchdog mutually exclusive, the action and the clients reentrant) still say what may
-interleave should the node move to threads again.
+EventsExecutor (graph.run_node): nothing here blocks (the execute coroutine awaits futures
+and timers), so one thread serves the 500 Hz state stream and the action. A
+MultiThreadedExecutor cost this node half a core of the 2-core machine in a graph run (its
+Python wait-set machinery on every state message), 1.9x what the SingleThreadedExecutor
+costs; the EventsExecutor roughly halves it again (session 9: 25 -> 17 % of a core). The
+callback groups (state and watchdog mutually exclusive, the action and the clients
+reentrant) still say what may interleave should the node move to threads again.
 """
 import functools
 import threading
 import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -319,26 +317,7 @@ def _complete(future):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    executor = SingleThreadedExecutor()
-    try:
-        node = PhaseManagerNode()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError as error:
-        # SIGINT/SIGTERM shut the context down under a spinning executor.
-        if rclpy.ok():
-            raise
-        del error
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    graph.run_node(PhaseManagerNode, args, executor_kind='events')
 
 
 if __name__ == '__main__':

@@ -13,10 +13,11 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import BatteryState  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
-from humanoid_msgs.msg import (ActuatorState, ControlPhase, JointCommand, MotionPlan,  # noqa: E402
+from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
                                MpcSolution, RobotState)
 from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
 from humanoid_wbic.controller import WbicController  # noqa: E402
@@ -53,7 +54,10 @@ class WbicNode(Node):
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase, latched)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched)
         self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream)
-        self.create_subscription(ActuatorState, graph.ACTUATOR_STATE, self._on_actuators, stream)
+        # The bus voltage from /battery: /actuator_state carries the same reading among six
+        # joint arrays, and decoding those 500 times a second cost this process, which the
+        # lock-step waits on, more than the voltage is worth.
+        self.create_subscription(BatteryState, graph.BATTERY, self._on_battery, stream)
         self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
 
     def _on_set_parameters(self, changes):
@@ -76,30 +80,36 @@ class WbicNode(Node):
 
     def _on_state(self, msg):
         start = time.perf_counter()
-        now = self._now()
         try:
             state = state_from_msg(msg)
         except (ValueError, TypeError, AttributeError) as error:
             command = self.controller.damping(f'malformed robot state: {error}')
         else:
-            command = self.controller.compute(state, now)
+            # The control time is the state's own (the lock-step's tick), as in
+            # scripts/closed_loop.py: /clock is another topic and its sample of this tick may
+            # be dispatched after the state. A clock ahead of the state (a backlog in
+            # free-run) still reads as a stale state.
+            command = self.controller.compute(state, max(self._now(), state.stamp))
+        computed = time.perf_counter()
         self.command_pub.publish(command_to_msg(command, msg.control_tick, msg.header.stamp))
-        self._times.append(time.perf_counter() - start)
+        # The publish is timed apart: it wakes the sim, which may run before it returns.
+        self._times.append((computed - start, time.perf_counter() - computed))
         if command.reason != self._last_reason:
             if command.reason:
                 self.get_logger().error(f'damping (tick {msg.control_tick}): {command.reason}')
             self._last_reason = command.reason
         if time.monotonic() - self._last_report > 10.0 and self._times:
-            ms = 1e3 * np.array(self._times)
+            ms, publish = (1e3 * np.array(self._times)).T
             self.get_logger().info(f'{ms.size} ticks: compute median {np.median(ms):.2f} ms, '
                                    f'p99 {np.percentile(ms, 99):.2f} ms, '
-                                   f'max {ms.max():.2f} ms')
+                                   f'max {ms.max():.2f} ms; publish median '
+                                   f'{np.median(publish):.2f} ms')
             self._times = []
             self._last_report = time.monotonic()
 
-    def _on_actuators(self, msg):
+    def _on_battery(self, msg):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        self.controller.set_bus_voltage(msg.bus_voltage, stamp)
+        self.controller.set_bus_voltage(msg.voltage, stamp)
 
     def _on_phase(self, msg):
         self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
@@ -118,7 +128,7 @@ class WbicNode(Node):
 
 
 def main(args=None):
-    graph.run_node(WbicNode, args)
+    graph.run_node(WbicNode, args, executor_kind='events')
 
 
 if __name__ == '__main__':
