@@ -51,6 +51,11 @@ planner_node:
     cache_size: 32                   # plans kept for identical requests
     queue_size: 4                    # requests waiting for the solver; more are refused
     prebuild: [""]                   # motions whose NLPs are compiled at start ("" = none)
+    # Folder of successful plans kept between planner processes (humanoid_planner.plan_cache:
+    # keyed by the request, these settings, the actuator model and the planner's sources), ""
+    # = none. scripts/start.sh sets <repo>/build/plan_cache (HUMANOID_PLAN_CACHE overrides,
+    # empty turns it off): a flip's NLP build and solve take 60-100 s here, a read 0.1 s.
+    plan_cache_dir: ""
     weights:                         # eq. (8) Q_X per block of X_k
       base_position: 2.0
       base_orientation: 5.0

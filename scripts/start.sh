@@ -9,6 +9,7 @@
 #   --domain-id: default $ROS_DOMAIN_ID, else the first free id in 1..100 (one graph per id)
 #   --open-network: discover nodes on other hosts (default: localhost only)
 #   HUMANOID_CPU_PLACEMENT=0: no CPU pinning of the nodes (see 'CPU placement' below)
+#   HUMANOID_PLAN_CACHE=DIR: the planner's plan cache ('' = none; default build/plan_cache)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 # shellcheck disable=SC1091
@@ -148,6 +149,12 @@ for name in ${nodes//,/ }; do
     # recorder logs receive time like rosbag2, the planner needs no clock): one place to say it.
     grep -q '^ *use_sim_time:' "$params" || node_args+=(-p use_sim_time:=true)
     if [ "$name" = recorder ]; then node_args+=(-p "output:=$run_dir/bag"); fi
+    # Plans kept between runs of this clone (config/planner.yaml, plan_cache_dir); set
+    # HUMANOID_PLAN_CACHE to another folder, or to '' to plan every run from scratch.
+    plan_cache="${HUMANOID_PLAN_CACHE-$root/build/plan_cache}"
+    if [ "$name" = planner ] && [ -n "$plan_cache" ]; then
+        node_args+=(-p "plan_cache_dir:=$plan_cache")
+    fi
     for p in "${extra_params[@]+"${extra_params[@]}"}"; do
         [ "${p%%:*}" = "$name" ] && node_args+=(-p "${p#*:}")
     done

@@ -304,6 +304,32 @@ def test_vertical_jump_aakd(planner):
     assert again.stats.from_cache
 
 
+def test_plan_cache_between_planner_processes(planner, tmp_path, monkeypatch):
+    """A plan solved by one Planner is served by another from the disk cache, bit for bit;
+    another setting misses."""
+    from dataclasses import replace
+
+    from humanoid_planner.plan_cache import PlanCache
+    from humanoid_planner.planner import Planner
+    plan = planner.plan('vertical_jump', 'aakd')
+    first = Planner(planner.settings, plan_cache=PlanCache(str(tmp_path)))
+    task, mode = first.validate('vertical_jump', 'aakd')
+    assert first.cached(task, mode) is None
+    # first "solves" (the module's solve, not repeated here) and stores it.
+    monkeypatch.setattr(first, '_solve', lambda *_: replace(plan, stats=replace(
+        plan.stats, from_cache=False)))
+    assert not first.plan('vertical_jump', 'aakd').stats.from_cache
+    second = Planner(planner.settings, plan_cache=PlanCache(str(tmp_path)))
+    served = second.plan('vertical_jump', 'aakd')
+    assert served.stats.from_cache
+    assert np.array_equal(served.joint_position, plan.joint_position)
+    assert served.stats.solve_time_s == plan.stats.solve_time_s
+    weights = {**planner.settings.weights, 'base_position': 3.0}
+    other = Planner(replace(planner.settings, weights=weights),
+                    plan_cache=PlanCache(str(tmp_path)))
+    assert other.cached(task, mode) is None
+
+
 def test_plan_to_msg(planner):
     pytest.importorskip('humanoid_msgs')
     from humanoid_planner.conversion import plan_to_msg

@@ -20,6 +20,7 @@ from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, r
 from humanoid_planner.motions import MotionLibrary
 from humanoid_planner.optimizer import SECONDARY_ANGLE_BOUND, KinoDynamicProblem
 from humanoid_planner.plan import MotionPlan, PlanStats
+from humanoid_planner.plan_cache import state_digest
 from humanoid_planner.reference import build_reference, initial_configuration
 
 MODES = ('aakd', 'kd')
@@ -123,7 +124,10 @@ class Planner:
     ``validate`` never waits for it.
     """
 
-    def __init__(self, settings=None, motions_path=None, actuator_model=None, battery=None):
+    def __init__(self, settings=None, motions_path=None, actuator_model=None, battery=None,
+                 plan_cache=None):
+        """plan_cache: a plan_cache.PlanCache to keep successful plans on disk (None: only the
+        in-memory cache of this process)."""
         import humanoid_actuators
         from humanoid_description.model import load_pinocchio_model
         self.settings = settings or PlannerSettings()
@@ -138,6 +142,9 @@ class Planner:
         self._problems = {}
         self._plans = {}
         self._lock = threading.Lock()
+        self.plan_cache = plan_cache
+        # The models a plan depends on, for the disk cache's key.
+        self._models_digest = state_digest(self.actuators, self.battery) if plan_cache else ''
 
     # ---- requests -------------------------------------------------------------------------
 
@@ -163,22 +170,39 @@ class Planner:
                     self.settings.time_limit_s)
         key = (task.key(), mode, self._settings_key())
         with self._lock:
-            if use_cache and key in self._plans:
-                cached = self._plans[key]
-                return replace(cached, stats=replace(cached.stats, from_cache=True))
+            cached = self.cached(task, mode) if use_cache else None
+            if cached is not None:
+                return cached
             plan = self._solve(task, mode, limit)
-            if plan.stats.success and self.settings.cache_size > 0:
-                if len(self._plans) >= self.settings.cache_size:
-                    self._plans.pop(next(iter(self._plans)))
-                self._plans[key] = plan
+            if plan.stats.success:
+                self._remember(key, plan)
+                if self.plan_cache is not None:
+                    self.plan_cache.store(self._disk_key(task, mode), plan)
             return plan
 
     def cached(self, task, mode):
-        """A cached plan of this request (stats.from_cache True) or None; never waits."""
-        cached = self._plans.get((task.key(), mode, self._settings_key()))
+        """A cached plan of this request (stats.from_cache True), from memory or the disk
+        cache, or None; never waits for a solve."""
+        key = (task.key(), mode, self._settings_key())
+        cached = self._plans.get(key)
+        if cached is None and self.plan_cache is not None:
+            cached = self.plan_cache.load(self._disk_key(task, mode))
+            if cached is not None:
+                self._remember(key, cached)
         if cached is None:
             return None
         return replace(cached, stats=replace(cached.stats, from_cache=True))
+
+    def _remember(self, key, plan):
+        if self.settings.cache_size > 0:
+            if len(self._plans) >= self.settings.cache_size:
+                self._plans.pop(next(iter(self._plans)))
+            self._plans[key] = plan
+
+    def _disk_key(self, task, mode):
+        # repr(task): every field of the resolved motion (the library entry and parameters).
+        return self.plan_cache.key(repr(task), mode, repr(self._settings_key()),
+                                   self._models_digest)
 
     def _settings_key(self):
         s = self.settings

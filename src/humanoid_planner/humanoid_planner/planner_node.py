@@ -1,13 +1,15 @@
 """The /plan_motion service node: a thin shell around humanoid_planner.planner.Planner.
 
 * Parameters: every tunable of PlannerSettings (+ weights.<block>, motions_file, queue_size,
-  prebuild), loaded from config/planner.yaml (``--ros-args --params-file``), checked by an on-set
-  callback (a bad value is refused with the reason).
+  prebuild, plan_cache_dir), loaded from config/planner.yaml (``--ros-args --params-file``),
+  checked by an on-set callback (a bad value is refused with the reason).
 * Requests: validated at once in the service callback (unknown motion or mode, parameter out of
   range, names/values of different lengths, NaN, bad time limit): ``success: false`` and the
   reason, without touching the solver. Identical requests are answered from the cache
-  (stats.from_cache). Others go to one worker thread through a bounded queue (queue_size): a
-  request that finds the queue full is refused with a clear answer, never dropped.
+  (stats.from_cache): this process's, or with plan_cache_dir the plans kept on disk by earlier
+  planner processes (humanoid_planner.plan_cache; scripts/start.sh sets build/plan_cache).
+  Others go to one worker thread through a bounded queue (queue_size): a request that finds
+  the queue full is refused with a clear answer, never dropped.
 * The service runs in a ReentrantCallbackGroup on a MultiThreadedExecutor, so a waiting request
   never blocks validation answers or other callbacks.
 * The latest successful plan is published on /motion_plan (latched QoS).
@@ -28,6 +30,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
 from humanoid_planner.conversion import plan_to_msg
+from humanoid_planner.plan_cache import PlanCache
 from humanoid_planner.planner import DEFAULT_WEIGHTS, Planner, PlannerSettings
 
 NODE_NAME = 'planner_node'
@@ -62,12 +65,16 @@ class PlannerNode(Node):
             description='requests waiting for the solver; more are refused (1-100)'))
         self.declare_parameter('prebuild', [''], ParameterDescriptor(
             description='motions whose NLPs are compiled at start'))
+        self.declare_parameter('plan_cache_dir', '', ParameterDescriptor(
+            description="folder of plans kept between runs ('' = none; read at start)"))
         settings = self._settings_from(self._current_values())
         queue_size = int(self.get_parameter('queue_size').value)
         if not 1 <= queue_size <= 100:
             raise ValueError(f'queue_size = {queue_size} outside [1, 100]')
         motions_file = self.get_parameter('motions_file').value or None
-        self._planner = Planner(settings, motions_file)
+        cache_dir = self.get_parameter('plan_cache_dir').value
+        self._planner = Planner(settings, motions_file,
+                                plan_cache=PlanCache(cache_dir) if cache_dir else None)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publisher = self.create_publisher(MotionPlan, MOTION_PLAN, latched_qos())
         self._service = self.create_service(PlanMotion, PLAN_MOTION_SERVICE, self._on_request,
@@ -119,7 +126,7 @@ class PlannerNode(Node):
                 values['weights'][name[8:]] = param.value
             elif name in values:
                 values[name] = param.value
-            elif name in ('motions_file', 'prebuild', 'queue_size'):
+            elif name in ('motions_file', 'prebuild', 'queue_size', 'plan_cache_dir'):
                 return SetParametersResult(successful=False,
                                            reason=f'{name} is read at start-up only')
         try:
