@@ -217,6 +217,8 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
     _torque_figures(data, actuator_model, liftoff, figures, checks)
     if plan is not None:
         figures['plan_solve_time_s'] = plan.stats.solve_time_s
+        # True: the plan was read from the planner's cache (its solve time is the original's).
+        figures['plan_from_cache'] = bool(plan.stats.from_cache)
         figures['plan_max_torque_ratio'] = plan.stats.max_torque_ratio
         figures['plan_mode'] = plan.mode
     return Evaluation(figures, checks, missing)
