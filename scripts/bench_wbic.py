@@ -3,8 +3,9 @@
 closed loop with the MuJoCo simulator (--sim: the WBIC balancing the robot in STAND).
 
 usage: scripts/bench_wbic.py [--ticks N] [--sim] [--seed S]
-Prints, per case, the time of the whole WbicController.compute (what the node does per
-RobotState, without ROS: state conversion, Pinocchio terms, tasks, QP, command).
+Prints, per case, the time of the whole WbicController.compute with the actuator model's
+torque rows, as the node runs it (without ROS: state conversion, Pinocchio terms, tasks, QP,
+command). The node logs the same figure every 10 s, its publish timed apart.
 """
 import os
 
@@ -26,13 +27,11 @@ from humanoid_wbic.references import MpcData  # noqa: E402
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 
 
-def armature():
-    try:
-        from humanoid_actuators import load_default_model
-        return np.asarray(load_default_model().reflected_inertia)
-    except Exception as error:  # noqa: BLE001 - a benchmark must still run
-        print(f'(no actuator model: {error}; armature 0)')
-        return np.zeros(16)
+def actuator_model():
+    """The actuator model the node loads: the armature of the dynamics and the QP's torque
+    rows (without it the benchmark timed a QP the node never solves)."""
+    from humanoid_actuators import load_default_model
+    return load_default_model()
 
 
 def synthetic_states(model, n, rng):
@@ -110,7 +109,8 @@ def main():
     parser.add_argument('--sim', action='store_true')
     parser.add_argument('--seed', type=int, default=0)
     args = parser.parse_args()
-    model = load_pinocchio_model(armature=armature())
+    actuators = actuator_model()
+    model = load_pinocchio_model(armature=np.asarray(actuators.reflected_inertia))
     config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
     states = (sim_states(args.ticks) if args.sim
               else synthetic_states(model, args.ticks, np.random.default_rng(args.seed)))
@@ -118,7 +118,7 @@ def main():
           f'OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}')
     for name, phase in (('STAND (body, CoM, posture)', pm.STAND),
                         ('LANDING (body, CM, CoM, posture)', pm.LANDING)):
-        controller = WbicController(model, config)
+        controller = WbicController(model, config, actuators)
         bench(controller, states[:100], phase)          # warm-up (OSQP set-up, caches)
         ms = bench(controller, states, phase)
         print(f'{name:34s} tick: median {np.median(ms):.3f} ms, p99 '
