@@ -9,6 +9,11 @@ sim_node:
     # the actuator/battery clip are evaluated at every physics step, as the drivers do.
     physics_rate_hz: 1000.0
     control_rate_hz: 500.0       # the paper's control rate
+    # /clock rate (every 5th tick at 100 Hz; <= control_rate_hz). The controllers and the
+    # phase machine run on the states' stamps; /clock drives the sim-time nodes' timers,
+    # their "now" for staleness checks, log stamps and the plan's stamp. 10 ms resolution
+    # is ample for those, and each sample cost every sim-time node a decode.
+    clock_rate_hz: 100.0
     lock_step: true              # advance a tick when its command arrives
     command_timeout_s: 0.5       # wall time to wait for a tick's command before advancing
     real_time_factor: 1.0        # free-running mode only

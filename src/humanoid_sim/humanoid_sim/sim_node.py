@@ -92,7 +92,7 @@ class SimNode(Node):
         'damping_kd': 1.0, 'actuator_config': '', 'actuator_plugin': True,
         'ground_friction': 0.8, 'seed': 0, 'perturb': False, 'perturb_mass_scale': 0.05,
         'perturb_friction_min': 0.6, 'perturb_friction_max': 1.0, 'perturb_joint_noise': 0.0,
-        'perturb_contact_jitter_s': 0.0,
+        'perturb_contact_jitter_s': 0.0, 'clock_rate_hz': 100.0,
     }
 
     def _declare_parameters(self):
@@ -109,7 +109,8 @@ class SimNode(Node):
                 return SetParametersResult(successful=False,
                                            reason=f'scene must be one of {SCENES}')
             if name in ('physics_rate_hz', 'control_rate_hz', 'command_timeout_s',
-                        'real_time_factor', 'no_command_damping_s') and not value > 0.0:
+                        'real_time_factor', 'no_command_damping_s',
+                        'clock_rate_hz') and not value > 0.0:
                 return SetParametersResult(successful=False, reason=f'{name} must be > 0')
             if name in ('damping_kd', 'perturb_mass_scale', 'perturb_joint_noise',
                         'perturb_contact_jitter_s', 'scene_height') and value < 0.0:
@@ -226,7 +227,13 @@ class SimNode(Node):
     def _publish_state(self, clear_counters=True):
         sim = self.sim
         stamp = stamp_of(sim.time)
-        self.clock_pub.publish(Clock(clock=stamp))
+        # /clock every round(control / clock rate) ticks (and on a reset or a repeat): the
+        # controllers run on the states' own stamps, and every sim-time node decodes each
+        # /clock sample in its executor, the WBIC's one on the lock-step's path.
+        every = max(1, round(self.get_parameter('control_rate_hz').value
+                             / self.get_parameter('clock_rate_hz').value))
+        if sim.tick % every == 0 or not clear_counters or sim.tick == 0:
+            self.clock_pub.publish(Clock(clock=stamp))
         state = robot_state_message(sim, stamp)
         self.state_pub.publish(state)
 
