@@ -225,3 +225,22 @@ def test_execute_refusals_and_external_failure():
     assert script.machine.motion.message == 'plan lost'
     with pytest.raises(ValueError):
         pm.PhaseMachineConfig(stale_state_s=0.0)
+
+
+def test_standing_still_needs_settle_time_at_rest():
+    machine = pm.PhaseMachine()
+    settle = machine.config.settle_time_s
+    assert not machine.standing_still(0.0)
+    # Moving (settling onto the feet after the start): not still, however long.
+    for k in range(100):
+        machine.step(pm.PhaseInputs(time=0.002 * k, state_time=0.002 * k, linear_speed=0.2))
+    assert not machine.standing_still(0.2)
+    t0 = 0.2
+    for k in range(int(settle / 0.002) + 2):
+        t = t0 + 0.002 * k
+        machine.step(pm.PhaseInputs(time=t, state_time=t))
+    assert machine.standing_still(t)
+    # One foot off: the count restarts.
+    machine.step(pm.PhaseInputs(time=t + 0.002, state_time=t + 0.002,
+                                contacts=(True, True, False, True)))
+    assert not machine.standing_still(t + 0.002)

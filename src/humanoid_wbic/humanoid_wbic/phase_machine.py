@@ -208,7 +208,26 @@ class PhaseMachine:
             return self._step_flight(contacts, t)
         if self.phase == LANDING:
             return self._step_landing(inputs, contacts, t, in_phase)
+        self._track_stillness(inputs, contacts, t)
         return None
+
+    def _track_stillness(self, inputs, contacts, t):
+        # STAND: since when the robot stands still (the landing's settle thresholds).
+        cfg = self.config
+        if (all(contacts) and inputs.linear_speed < cfg.settle_linear_speed
+                and inputs.angular_speed < cfg.settle_angular_speed):
+            if self._settled_since is None:
+                self._settled_since = t
+        else:
+            self._settled_since = None
+
+    def standing_still(self, time, duration=None):
+        """True in STAND once the robot has stood still (four contacts, the settle speeds)
+        for ``duration`` s (default settle_time_s) up to sim time ``time``: a motion planned
+        from rest must start from rest, not while the robot settles after the sim's start."""
+        duration = self.config.settle_time_s if duration is None else duration
+        return (self.phase == STAND and self._settled_since is not None
+                and time - self._settled_since >= duration - 1e-9)
 
     def _step_flight(self, contacts, t):
         cfg, motion = self.config, self.motion

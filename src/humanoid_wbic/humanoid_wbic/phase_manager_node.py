@@ -42,7 +42,10 @@ MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__d
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
                  'takeoff_lead_s': 0.05,
                  'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
-                 'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0}
+                 'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0,
+                 'stand_still_s': 1.0, 'stand_still_wait_s': 5.0}
+
+STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
 
 
 def plan_matches(plan, goal):
@@ -274,6 +277,28 @@ class PhaseManagerNode(Node):
         await self._wait(self.get_parameter('plan_publish_wait_s').value)
         return response.plan, ''
 
+    async def _wait_standing_still(self):
+        # A plan starts from rest: with a cached plan the goal can arrive while the robot is
+        # still settling onto its feet after the sim's start (PhaseMachine.standing_still).
+        # The wall bound: a sim that stops leaves the sim clock (and this wait) standing.
+        deadline = self._now() + self.get_parameter('stand_still_wait_s').value
+        wall_deadline = time.monotonic() + STAND_STILL_WALL_LIMIT_S
+        while True:
+            with self._lock:
+                still = self._state_time is not None and self.machine.standing_still(
+                    self._state_time, self.get_parameter('stand_still_s').value)
+                in_stand = self.machine.phase == pm.STAND
+            if still:
+                return True
+            if not in_stand or self._now() > deadline or time.monotonic() > wall_deadline:
+                return False
+            tick = Future()     # polled on wall time, for the same reason
+            timer = self.create_timer(0.02, functools.partial(_complete, tick),
+                                      callback_group=self._action_group,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+            await tick
+            self.destroy_timer(timer)
+
     async def _execute(self, goal_handle):
         request = goal_handle.request
         self._goal = goal_handle
@@ -283,6 +308,12 @@ class PhaseManagerNode(Node):
                 self.get_logger().error(f'{request.motion}: {reason}')
                 goal_handle.abort()
                 return self._result(pm.PLAN_FAILED, reason)
+            if not await self._wait_standing_still():
+                reason = (f'the robot did not stand still within '
+                          f'{self.get_parameter("stand_still_wait_s").value:.1f} s of sim time')
+                self.get_logger().error(f'{request.motion}: {reason}')
+                goal_handle.abort()
+                return self._result(pm.ABORTED, reason)
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
                 return self._result(pm.CANCELED, 'canceled before take-off')
