@@ -79,9 +79,12 @@ def test_sim_answers_commands_and_stops_on_sigterm(probe, tmp_path):
         assert all(0 <= b - a <= 1 for a, b in zip(ticks, ticks[1:]))
         assert last.joint_position[knee] == pytest.approx(target[knee], abs=0.1)
         assert len(rec.joints[-1].effort) == NUM_JOINTS
+        # /clock comes at clock_rate_hz (config/sim.yaml, 100 Hz: every 5th tick): the last one
+        # is at most one clock period behind the last state (two, if this probe took the
+        # state before that tick's clock sample), never ahead of it.
         clock = rec.clock[-1].clock
-        assert clock.sec + clock.nanosec * 1e-9 == pytest.approx(last.control_tick * 0.002,
-                                                                 abs=0.0021)
+        behind = last.control_tick * 0.002 - (clock.sec + clock.nanosec * 1e-9)
+        assert -1e-6 <= behind <= 0.02 + 1e-6
         elapsed = stop_graph(process)
         assert elapsed < 5.0
         assert process.returncode is not None
