@@ -70,12 +70,11 @@ def spin_node(node, executor_kind='single', stop=None):
     """Spin a node until shutdown (or until threading.Event ``stop`` is set) with the chosen
     executor.
 
-    'single' and 'multi' are the classic executors (the planner uses 'multi' for its callback
-    groups). 'events' is rclpy's experimental EventsExecutor, about half the CPU per message
-    (test/graph and the README's benchmark: the lock-step's sim and WBIC, the MPC and the
-    phase manager use it). With the Jazzy 7.1.6 wheel its spin() dispatches nothing, so it is
-    spun in 0.1 s slices of spin_until_future_complete on a future that never completes
-    (timers fire there too).
+    'single' and 'multi' are the classic executors. 'events' is rclpy's experimental
+    EventsExecutor, about half the CPU per message (README, "Design decisions"); the sim, the
+    WBIC, the MPC and the phase manager use it. With the Jazzy 7.1.6 wheel its spin()
+    dispatches nothing, so it is spun in 0.1 s slices of spin_until_future_complete on a
+    future that never completes (timers fire there too).
     """
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     from rclpy.task import Future
