@@ -57,6 +57,14 @@ wbic_node:
       # flight. Hips are 0.158 m apart; each 0.1 rad brings an ankle 4.6 cm inward, and the
       # shanks are 0.05 m thick: 0.05 rad keeps the ankles 0.11 m apart, 0.15 rad touches.
       max_hip_adduction: 0.05
+      # In a turn of at least turn_sync_min_angle (rad; the flips turn ~5.9 in flight, the
+      # spin under pi) the legs follow the plan at the time the plan has turned as far as the
+      # body (controller.flight_plan_time), within turn_sync_window_s of the clock (0: off).
+      # 0.06 s = 13 % of the flips' 0.45 s flight: the lift-off momentum of ten perturbed
+      # closed-loop front flips spread -10 % .. +2.5 % about the plan's. Those flips touched
+      # down at 312-374 deg by the clock, 342-368 deg with it (README, session 10).
+      turn_sync_window_s: 0.06
+      turn_sync_min_angle: 4.0
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

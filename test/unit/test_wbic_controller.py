@@ -283,3 +283,59 @@ def test_torque_rows_use_the_measured_bus_and_shrink_about_the_centre(model):
     controller.configure(dataclasses.replace(cfg, torque_limit_share=0.0))
     assert controller.torque_limits(gains, now=1.0) is None
     assert WbicController(model, cfg).torque_limits(gains, now=1.0) is None
+
+
+def turning_plan(controller, state, rate=15.0):
+    """A plan that stands 0.4 s, then turns about +y at rate (rad/s) for a 0.3 s flight."""
+    times = np.linspace(0.0, 0.7, 15)
+    k = len(times)
+    flight = times > 0.4 + 1e-9
+    omega = np.zeros((k, 3))
+    omega[flight, 1] = rate
+    angle = np.concatenate([[0.0], np.cumsum(np.diff(times) * omega[1:, 1])])
+    quat = np.array([[0.0, np.sin(a / 2), 0.0, np.cos(a / 2)] for a in angle])
+    plan = static_plan(controller, state)
+    joints = np.linspace(pose_joint_positions('crouch'), pose_joint_positions('stand'), k)
+    contact = np.tile(~flight[:, None], (1, 4))
+    force = np.zeros((k, 4, 3))
+    force[~flight, :, 2] = controller.dyn.mass * 9.81 / 4
+    return dataclasses.replace(
+        plan, motion='frontflip', times=times, base_quat=quat, base_angular_velocity=omega,
+        joint_position=joints, joint_velocity=np.zeros((k, 16)),
+        com_position=np.tile(plan.com_position[0], (k, 1)), com_velocity=np.zeros((k, 3)),
+        com_acceleration=np.zeros((k, 3)), angular_momentum=np.zeros((k, 3)),
+        contact_position=np.tile(plan.contact_position[0], (k, 1, 1)), contact_force=force,
+        in_contact=contact, liftoff_time=0.4, touchdown_time=0.7)
+
+
+def test_flight_follows_the_plan_by_its_turn_within_a_window(controller, model):
+    from humanoid_wbic.references import flight_turn
+    state = stand_state(model)
+    plan = turning_plan(controller, state)
+    turn = flight_turn(plan)
+    assert np.allclose(turn.axis, [0.0, 1.0, 0.0]) and turn.total == pytest.approx(4.5)
+    assert turn.time_at(1.5) == pytest.approx(0.5)
+    assert flight_turn(static_plan(controller, state)) is None       # no turn at all
+    controller.set_plan(plan)
+
+    def plan_times(rate, window, steps=50, dt=0.002):
+        controller.configure(dataclasses.replace(controller.config,
+                                                 flight_turn_sync_window_s=window))
+        controller.set_phase(pm.STAND, 0.0)
+        controller.set_phase(pm.FLIGHT, 1.0, 'frontflip')
+        turning = dataclasses.replace(state, base_angular_velocity=np.array([0.0, rate, 0.0]))
+        return [controller.flight_plan_time(turning, 1.0 + i * dt) for i in range(steps + 1)]
+
+    clock = 0.4 + 0.1
+    assert plan_times(16.5, 0.0)[-1] == pytest.approx(clock)          # off: by the clock
+    assert plan_times(15.0, 0.05)[-1] == pytest.approx(clock, abs=1e-9)  # on plan: the same
+    # 10 % fast: 1.65 rad turned in 0.1 s is the plan's turn at 0.51 s; 70 % fast: clipped to
+    # the window; slow: behind the clock, and never back in time when the body stops turning.
+    assert plan_times(16.5, 0.05)[-1] == pytest.approx(0.51)
+    assert plan_times(25.5, 0.05)[-1] == pytest.approx(clock + 0.05)
+    slow = plan_times(13.5, 0.05)
+    assert slow[-1] == pytest.approx(0.49) and np.all(np.diff(slow) >= 0.0)
+    assert np.all(np.diff(plan_times(0.0, 0.05)) >= 0.0)
+    # A small turn (the jumps) is followed by the clock whatever the body does.
+    controller.set_plan(turning_plan(controller, state, rate=3.0))
+    assert plan_times(4.0, 0.05)[-1] == pytest.approx(clock)

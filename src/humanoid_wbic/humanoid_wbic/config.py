@@ -52,6 +52,8 @@ DEFAULTS = {
     'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
     'flight.foot_placement_hip_limit': 0.5,
     'flight.max_hip_adduction': 0.05,
+    'flight.turn_sync_window_s': 0.0,
+    'flight.turn_sync_min_angle': 4.0,
     'landing_contact_hold_s': 0.03,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
@@ -98,6 +100,8 @@ class ControllerConfig:
     flight_kd: np.ndarray
     flight_foot_placement_hip_limit: float
     flight_max_hip_adduction: float
+    flight_turn_sync_window_s: float
+    flight_turn_sync_min_angle: float
     landing_contact_hold_s: float
     stand_com_height: float
     stand_com_height_rate: float
@@ -177,6 +181,8 @@ def controller_config(params):
         flight_kd=_vector(merged, 'flight.joint_kd', NUM_JOINTS),
         flight_foot_placement_hip_limit=_scalar(merged, 'flight.foot_placement_hip_limit'),
         flight_max_hip_adduction=_scalar(merged, 'flight.max_hip_adduction'),
+        flight_turn_sync_window_s=_scalar(merged, 'flight.turn_sync_window_s'),
+        flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),

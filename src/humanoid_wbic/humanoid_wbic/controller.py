@@ -26,7 +26,7 @@ from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions, stand_com_height
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
-from humanoid_wbic.references import euler_zyx_to_matrix, quat_xyzw_to_matrix
+from humanoid_wbic.references import euler_zyx_to_matrix, flight_turn, quat_xyzw_to_matrix
 from humanoid_wbic.robot_dynamics import RobotDynamics, state_from_world_twist
 from humanoid_wbic.task_body_orientation import BodyOrientationTask
 from humanoid_wbic.task_centroidal import CentroidalMomentumTask
@@ -96,6 +96,8 @@ class WbicController:
         self._abad_sign = np.array([1.0, -1.0])
         self._nominal_com_height = stand_com_height(model)
         self.plan = None
+        self._flight_turn = None       # the plan's FlightTurn (None: no turn to follow)
+        self._flight_sync = None       # [turn since lift-off, its time, last plan time]
         self.mpc = None
         self.phase_motion = ''
         self.last_result = None
@@ -131,9 +133,11 @@ class WbicController:
             self._last_closed = {}
             self._posture_ref = None
             self._last_time = None     # the rate limits' dt restarts with the phase
+            self._flight_sync = None
 
     def set_plan(self, plan):
         self.plan = plan
+        self._flight_turn = None if plan is None else flight_turn(plan)
 
     def set_bus_voltage(self, volts, stamp):
         """The measured bus voltage (V) at sim time stamp (s), for the torque rows."""
@@ -219,7 +223,7 @@ class WbicController:
             return Command(MODE_TRACK, np.clip(self.stand_joints, self.lower, self.upper),
                            zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
                            'wbic/FLIGHT (no plan: stand posture)')
-        plan_time = self.plan.liftoff_time + (now - self.phase_start)
+        plan_time = self.flight_plan_time(state, now)
         sample = self.plan.sample(plan_time)
         target = sample.joint_position.copy()
         velocity = sample.joint_velocity.copy()
@@ -229,6 +233,38 @@ class WbicController:
         target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, zeros,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
+
+    def flight_plan_time(self, state, now):
+        """The plan time to follow in flight: the clock's, or in a large turn the turn's.
+
+        By the clock, the plan time is the plan's lift-off plus the time since the actual
+        lift-off. In a turn of at least flight.turn_sync_min_angle (the flips), it is the time
+        at which the plan has turned as far as the body has (its rate about the plan's axis,
+        integrated from the lift-off attitude's error), within flight.turn_sync_window_s of
+        the clock's and never going back. The tuck then opens when the turn is done, not at a
+        fixed time: a body turning faster than planned opens early, and the larger inertia of
+        the open posture slows the turn; one turning slower stays tucked longer and catches up
+        (the turn is fixed by the take-off's momentum: the posture is all flight can change).
+        """
+        cfg = self.config
+        clock_time = self.plan.liftoff_time + (now - self.phase_start)
+        turn = self._flight_turn
+        window = cfg.flight_turn_sync_window_s
+        if window <= 0.0 or turn is None or turn.total < cfg.flight_turn_sync_min_angle:
+            return clock_time
+        if self._flight_sync is None:
+            planned = self.plan.sample(self.plan.liftoff_time).rotation
+            measured = quat_xyzw_to_matrix(state.base_quat)
+            error = pin.log3(measured @ planned.T)      # world axes
+            self._flight_sync = [float(error @ turn.axis), now, clock_time]
+        sync = self._flight_sync
+        rate = float(np.asarray(state.base_angular_velocity) @ turn.axis)
+        sync[0] += max(now - sync[1], 0.0) * rate
+        sync[1] = now
+        plan_time = float(np.clip(turn.time_at(sync[0]), clock_time - window,
+                                  clock_time + window))
+        sync[2] = max(plan_time, sync[2])
+        return sync[2]
 
     def _foot_placement_correction(self, q, sample):
         """Hip pitch / ab/ad changes (NUM_JOINTS,) that put the feet where the plan has them

@@ -152,6 +152,47 @@ class PlanData:
                           self.joint_acceleration[end].copy())
 
 
+@dataclass
+class FlightTurn:
+    """The plan's body turn in flight about its mean flight rotation axis (world).
+
+    angles[k]: the angle turned since lift-off at times[k] (lift-off to touchdown), the
+    backward-Euler sum of the knots' rates about axis (q_k = q_{k-1} + dt w_k), increasing.
+    """
+
+    axis: np.ndarray
+    times: np.ndarray
+    angles: np.ndarray
+
+    @property
+    def total(self):
+        return float(self.angles[-1])
+
+    def time_at(self, angle):
+        """The plan time (s) at which the plan has turned angle (rad) since lift-off."""
+        return float(np.interp(angle, self.angles, self.times))
+
+
+def flight_turn(plan):
+    """FlightTurn of a PlanData, or None if its flight is under two knots."""
+    flight = np.flatnonzero((plan.times >= plan.liftoff_time - 1e-9)
+                            & (plan.times <= plan.touchdown_time + 1e-9))
+    if flight.size < 2:
+        return None
+    rates = plan.base_angular_velocity[flight[1:]]
+    steps = np.diff(plan.times[flight])
+    turn = (rates * steps[:, None]).sum(axis=0)
+    norm = np.linalg.norm(turn)
+    if not norm > 1e-9:
+        return None
+    axis = turn / norm
+    angles = np.concatenate([[0.0], np.cumsum(steps * (rates @ axis))])
+    # A plan whose rate about its own axis reverses is not a turn to follow by angle.
+    if np.any(np.diff(angles) < -1e-9):
+        return None
+    return FlightTurn(axis, plan.times[flight].copy(), angles)
+
+
 def _backward_difference(values, times):
     """(x_k - x_{k-1}) / (t_k - t_{k-1}) per knot; zero at knot 0 (the plan starts at rest)."""
     out = np.zeros_like(values)
