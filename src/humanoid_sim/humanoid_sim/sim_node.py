@@ -42,6 +42,9 @@ class SimNode(Node):
         self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         p = self._params()
+        # The parameters read every tick, as the on-set callback last accepted them (a
+        # get_parameter per read cost four lookups per 2 ms tick on the lock-step's path).
+        self._live = dict(p)
         config_path = p['actuator_config'] or default_config_path()
         perturbation = None
         if p['perturb']:
@@ -120,11 +123,13 @@ class SimNode(Node):
                     hasattr(self, 'sim'):
                 return SetParametersResult(successful=False,
                                            reason=f'{name} is fixed after start; use reset')
+        if hasattr(self, '_live'):
+            self._live.update((parameter.name, parameter.value) for parameter in parameters)
         return SetParametersResult(successful=True)
 
     # ----------------------------------------------------------------- callbacks
     def _on_joint_command(self, msg):
-        lock_step = self.get_parameter('lock_step').value
+        lock_step = self._live['lock_step']
         if lock_step and msg.control_tick != self.sim.tick:
             # An answer to an earlier tick (e.g. to a republished state): already superseded.
             return
@@ -146,7 +151,7 @@ class SimNode(Node):
 
     def _on_watchdog(self):
         waited = time.monotonic() - self._last_tick_wall
-        timeout = self.get_parameter('command_timeout_s').value
+        timeout = self._live['command_timeout_s']
         if waited < timeout or not self._commanded:
             # (Before the first command ever, the controllers are still starting: waiting for
             # them is not a fault, and stepping an unactuated robot would drop it.)
@@ -171,11 +176,11 @@ class SimNode(Node):
         self._publish_state()
 
     def _apply_no_command_damping(self):
-        limit = self.get_parameter('no_command_damping_s').value
+        limit = self._live['no_command_damping_s']
         if not self._damping and self.sim.time - self._last_command_sim_time > limit:
             self.get_logger().warn(f'no joint command for {limit * 1e3:.0f} ms of sim time: '
                                    'joints in damping')
-            self.sim.set_command(damping_command(self.get_parameter('damping_kd').value))
+            self.sim.set_command(damping_command(self._live['damping_kd']))
             self._damping = True
 
     def _command_from_msg(self, msg):
@@ -184,7 +189,7 @@ class SimNode(Node):
         if msg.mode == JointCommand.MODE_DAMPING:
             kd = np.asarray(msg.kd, dtype=float)
             if kd.shape != (NUM_JOINTS,) or not np.all(np.isfinite(kd)) or np.any(kd < 0):
-                kd = np.full(NUM_JOINTS, self.get_parameter('damping_kd').value)
+                kd = np.full(NUM_JOINTS, self._live['damping_kd'])
             command = damping_command(0.0)
             command.kd = kd
             return command
@@ -230,8 +235,7 @@ class SimNode(Node):
         # /clock every round(control / clock rate) ticks (and on a reset or a repeat): the
         # controllers run on the states' own stamps, and every sim-time node decodes each
         # /clock sample in its executor, the WBIC's one on the lock-step's path.
-        every = max(1, round(self.get_parameter('control_rate_hz').value
-                             / self.get_parameter('clock_rate_hz').value))
+        every = max(1, round(self._live['control_rate_hz'] / self._live['clock_rate_hz']))
         if sim.tick % every == 0 or not clear_counters or sim.tick == 0:
             self.clock_pub.publish(Clock(clock=stamp))
         state = robot_state_message(sim, stamp)

@@ -230,6 +230,16 @@ class PhaseManagerNode(Node):
         await future
         self.destroy_timer(timer)
 
+    async def _wall_pause(self, seconds):
+        """Await seconds of wall (steady) time, never blocking: for polls that must go on
+        while the sim clock stands (a sim not started yet, or stopped)."""
+        tick = Future()
+        timer = self.create_timer(seconds, functools.partial(_complete, tick),
+                                  callback_group=self._action_group,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        await tick
+        self.destroy_timer(timer)
+
     def _result(self, outcome, message, motion=None):
         result = ExecuteMotion.Result()
         result.success = outcome == pm.STOOD
@@ -247,12 +257,7 @@ class PhaseManagerNode(Node):
         while not self.plan_client.service_is_ready():
             if time.monotonic() > deadline:
                 return False
-            tick = Future()
-            timer = self.create_timer(0.1, functools.partial(_complete, tick),
-                                      callback_group=self._action_group,
-                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
-            await tick
-            self.destroy_timer(timer)
+            await self._wall_pause(0.1)
         return True
 
     async def _get_plan(self, request):
@@ -292,12 +297,7 @@ class PhaseManagerNode(Node):
                 return True
             if not in_stand or self._now() > deadline or time.monotonic() > wall_deadline:
                 return False
-            tick = Future()     # polled on wall time, for the same reason
-            timer = self.create_timer(0.02, functools.partial(_complete, tick),
-                                      callback_group=self._action_group,
-                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
-            await tick
-            self.destroy_timer(timer)
+            await self._wall_pause(0.02)     # on wall time, for the same reason
 
     async def _execute(self, goal_handle):
         request = goal_handle.request
