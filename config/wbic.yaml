@@ -42,7 +42,8 @@ wbic_node:
     # torque limit per rad/s: stops a 2 rad/s swing without locking the joint.
     damping_kd: [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0]
 
-    # Flight: joint PD to the planner's flight posture only (the paper). Leg gains give a
+    # Flight: joint PD to the planner's flight trajectory (the paper), plus the inverse
+    # dynamics of its accelerations (feedforward_share). Leg gains give a
     # ~15 Hz joint loop with the reflected inertia (knee 0.08 kg m² + shank); kd ~ critical.
     flight:
       joint_kp: [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0,
@@ -65,6 +66,11 @@ wbic_node:
       # down at 312-374 deg by the clock, 342-368 deg with it (README, session 10).
       turn_sync_window_s: 0.06
       turn_sync_min_angle: 4.0
+      # Share (0..1) of the free-floating inverse dynamics of the plan's joint accelerations
+      # sent as tau_ff in flight (0: the paper's joint PD alone). With the PD alone a front
+      # flip's knees lagged their extension by 0.2 rad (kp 60 x 0.2 = the 12 N m the swing
+      # needs) and the feet touched down 7 cm nearer the CoM than planned; with it 0.1 rad.
+      feedforward_share: 1.0
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

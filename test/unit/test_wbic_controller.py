@@ -82,7 +82,9 @@ def test_takeoff_follows_plan_and_flight_follows_the_plan_joints(controller, mod
     assert command.mode == MODE_TRACK and command.source == 'wbic/TAKEOFF', command.reason
     controller.set_phase(pm.FLIGHT, 1.0, 'forward_jump')
     command = controller.compute(state, 1.0)
-    assert command.mode == MODE_TRACK and np.all(command.tau_ff == 0.0)
+    # At rest and with no planned acceleration, free fall needs no joint torque (uniform
+    # gravity makes none inside the body): the inverse-dynamics feed-forward is zero.
+    assert command.mode == MODE_TRACK and np.allclose(command.tau_ff, 0.0, atol=1e-6)
     # The plan's joints at the re-based plan time (past its end: its last knot), torso on plan.
     plan_joints = np.clip(state.joint_position, model.lowerPositionLimit[7:],
                           model.upperPositionLimit[7:])
@@ -339,3 +341,27 @@ def test_flight_follows_the_plan_by_its_turn_within_a_window(controller, model):
     # A small turn (the jumps) is followed by the clock whatever the body does.
     controller.set_plan(turning_plan(controller, state, rate=3.0))
     assert plan_times(4.0, 0.05)[-1] == pytest.approx(clock)
+
+
+def test_flight_feedforward_gives_the_plans_joint_accelerations_in_free_flight(controller,
+                                                                               model):
+    state = stand_state(model)
+    plan = static_plan(controller, state)
+    k = len(plan.times)
+    ramp = np.linspace(0.0, 1.0, k)[:, None] * np.linspace(-2.0, 2.0, 16)[None, :]
+    plan = dataclasses.replace(plan, joint_velocity=ramp)
+    controller.set_plan(plan)
+    controller.set_phase(pm.FLIGHT, 1.0, 'forward_jump')
+    spinning = dataclasses.replace(state, base_angular_velocity=np.array([0.0, 5.0, 0.0]),
+                                   joint_velocity=np.full(16, 0.5))
+    command = controller.compute(spinning, 1.0)
+    wanted = plan.sample(plan.liftoff_time).joint_acceleration
+    assert np.abs(wanted).max() > 4.0
+    # The free-floating forward dynamics (base unactuated) under tau_ff alone.
+    data = model.createData()
+    q, v = controller.dyn.q, controller.dyn.v
+    acceleration = pin.aba(model, data, q, v, np.concatenate([np.zeros(6), command.tau_ff]))
+    assert np.allclose(acceleration[6:], wanted, atol=1e-6)
+    # The share scales it; 0 is the paper's joint PD alone.
+    controller.configure(dataclasses.replace(controller.config, flight_feedforward_share=0.0))
+    assert np.all(controller.compute(spinning, 1.0).tau_ff == 0.0)

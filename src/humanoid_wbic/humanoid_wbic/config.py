@@ -54,6 +54,7 @@ DEFAULTS = {
     'flight.max_hip_adduction': 0.05,
     'flight.turn_sync_window_s': 0.0,
     'flight.turn_sync_min_angle': 4.0,
+    'flight.feedforward_share': 0.0,
     'landing_contact_hold_s': 0.03,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
@@ -102,6 +103,7 @@ class ControllerConfig:
     flight_max_hip_adduction: float
     flight_turn_sync_window_s: float
     flight_turn_sync_min_angle: float
+    flight_feedforward_share: float
     landing_contact_hold_s: float
     stand_com_height: float
     stand_com_height_rate: float
@@ -183,6 +185,7 @@ def controller_config(params):
         flight_max_hip_adduction=_scalar(merged, 'flight.max_hip_adduction'),
         flight_turn_sync_window_s=_scalar(merged, 'flight.turn_sync_window_s'),
         flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
+        flight_feedforward_share=_share(merged, 'flight.feedforward_share'),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),

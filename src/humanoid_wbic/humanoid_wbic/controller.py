@@ -6,7 +6,9 @@
 * TAKEOFF: the plan at the phase time: body orientation and angular velocity, centroidal
   angular momentum, CoM position / velocity / acceleration, joints, f_ref = planned forces.
   Stance contacts = sensor closed and planned in contact.
-* FLIGHT: joint PD to the plan's flight posture (no contact, no QP, tau_ff = 0).
+* FLIGHT: joint PD along the plan's flight joint trajectory (no contact, no QP), in a flip
+  followed by the angle turned; tau_ff = the free-floating inverse dynamics of the plan's joint
+  accelerations (times flight.feedforward_share).
 * LANDING: f_ref = first step's forces of the latest MPC solution; body orientation, ω and CoM
   from the MPC's predicted state at the solution's age; centroidal momentum I_G ω_MPC; posture
   = the plan's landing posture. For the first mpc_grace_s of landing with no solution yet:
@@ -196,9 +198,9 @@ class WbicController:
         phase = self.phase
         if phase in (pm.FALLEN, pm.DAMPING):
             return self.damping(f'phase {pm.PHASE_NAMES[phase]}', state)
+        self.dyn.update(q, v)
         if phase == pm.FLIGHT:
             return self._flight(state, q, now)
-        self.dyn.update(q, v)
         contacts = tuple(i for i in range(NUM_CONTACTS) if state.foot_contact[i])
         if phase == pm.STAND:
             return self._stand(state, contacts, now)
@@ -231,8 +233,25 @@ class WbicController:
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
         target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
-        return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, zeros,
+        tau_ff = cfg.flight_feedforward_share * self._flight_torques(sample.joint_acceleration)
+        return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, tau_ff,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
+
+    def _flight_torques(self, joint_acceleration):
+        """Joint torques (NUM_JOINTS,) that give these joint accelerations in free flight.
+
+        With no contact the floating base is unactuated: M_bb a_b + M_bj a_j + h_b = 0 sets the
+        base's acceleration, and tau = M_jb a_b + M_jj a_j + h_j (dyn updated). Without it the
+        joint PD alone lagged a flip's knee extension by 0.2 rad (kp 60: the 12 N m the swing
+        needs), and its feet touched down 7 cm nearer the CoM than the plan's.
+        """
+        dyn = self.dyn
+        base, joints = slice(0, dyn.nv - NUM_JOINTS), slice(dyn.nv - NUM_JOINTS, dyn.nv)
+        mass, bias = dyn.mass_matrix, dyn.nle
+        accel_joints = np.asarray(joint_acceleration, dtype=float)
+        accel_base = -np.linalg.solve(mass[base, base],
+                                      mass[base, joints] @ accel_joints + bias[base])
+        return mass[joints, base] @ accel_base + mass[joints, joints] @ accel_joints + bias[joints]
 
     def flight_plan_time(self, state, now):
         """The plan time to follow in flight: the clock's, or in a large turn the turn's.
