@@ -56,6 +56,16 @@ class StateData:
 
 
 @dataclass
+class FlightSync:
+    """The turn followed in flight: the angle turned since lift-off (rad, about the plan's
+    axis) at sim time stamp (s), and the latest plan time followed (s)."""
+
+    angle: float
+    stamp: float
+    plan_time: float
+
+
+@dataclass
 class Command:
     mode: int
     q_des: np.ndarray
@@ -99,7 +109,7 @@ class WbicController:
         self._nominal_com_height = stand_com_height(model)
         self.plan = None
         self._flight_turn = None       # the plan's FlightTurn (None: no turn to follow)
-        self._flight_sync = None       # [turn since lift-off, its time, last plan time]
+        self._flight_sync = None       # FlightSync of the present flight
         self.mpc = None
         self.phase_motion = ''
         self.last_result = None
@@ -275,15 +285,15 @@ class WbicController:
             planned = self.plan.sample(self.plan.liftoff_time).rotation
             measured = quat_xyzw_to_matrix(state.base_quat)
             error = pin.log3(measured @ planned.T)      # world axes
-            self._flight_sync = [float(error @ turn.axis), now, clock_time]
+            self._flight_sync = FlightSync(float(error @ turn.axis), now, clock_time)
         sync = self._flight_sync
         rate = float(np.asarray(state.base_angular_velocity) @ turn.axis)
-        sync[0] += max(now - sync[1], 0.0) * rate
-        sync[1] = now
-        plan_time = float(np.clip(turn.time_at(sync[0]), clock_time - window,
+        sync.angle += max(now - sync.stamp, 0.0) * rate
+        sync.stamp = now
+        plan_time = float(np.clip(turn.time_at(sync.angle), clock_time - window,
                                   clock_time + window))
-        sync[2] = max(plan_time, sync[2])
-        return sync[2]
+        sync.plan_time = max(plan_time, sync.plan_time)
+        return sync.plan_time
 
     def _foot_placement_correction(self, q, sample):
         """Hip pitch / ab/ad changes (NUM_JOINTS,) that put the feet where the plan has them

@@ -174,7 +174,8 @@ class FlightTurn:
 
 
 def flight_turn(plan):
-    """FlightTurn of a PlanData, or None if its flight is under two knots."""
+    """FlightTurn of a PlanData; None if its flight has under two knots, no turn, or a rate
+    about the turn's axis that changes sign."""
     flight = np.flatnonzero((plan.times >= plan.liftoff_time - 1e-9)
                             & (plan.times <= plan.touchdown_time + 1e-9))
     if flight.size < 2:
