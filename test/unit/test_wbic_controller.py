@@ -14,6 +14,7 @@ from humanoid_wbic.config import DEFAULTS, controller_config, load_config_file
 from humanoid_wbic.controller import MODE_DAMPING, MODE_TRACK, StateData, WbicController
 from humanoid_wbic.force_qp import QpError
 from humanoid_wbic.references import MpcData, PlanData
+from humanoid_wbic.robot_dynamics import state_from_world_twist
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 
@@ -359,7 +360,9 @@ def test_flight_feedforward_gives_the_plans_joint_accelerations_in_free_flight(c
     assert np.abs(wanted).max() > 4.0
     # The free-floating forward dynamics (base unactuated) under tau_ff alone.
     data = model.createData()
-    q, v = controller.dyn.q, controller.dyn.v
+    q, v = state_from_world_twist(spinning.base_position, spinning.base_quat,
+                                  spinning.base_linear_velocity, spinning.base_angular_velocity,
+                                  spinning.joint_position, spinning.joint_velocity)
     acceleration = pin.aba(model, data, q, v, np.concatenate([np.zeros(6), command.tau_ff]))
     assert np.allclose(acceleration[6:], wanted, atol=1e-6)
     # The share scales it; 0 is the paper's joint PD alone.

@@ -208,9 +208,9 @@ class WbicController:
         phase = self.phase
         if phase in (pm.FALLEN, pm.DAMPING):
             return self.damping(f'phase {pm.PHASE_NAMES[phase]}', state)
-        self.dyn.update(q, v)
         if phase == pm.FLIGHT:
-            return self._flight(state, q, now)
+            return self._flight(state, q, v, now)
+        self.dyn.update(q, v)
         contacts = tuple(i for i in range(NUM_CONTACTS) if state.foot_contact[i])
         if phase == pm.STAND:
             return self._stand(state, contacts, now)
@@ -218,7 +218,7 @@ class WbicController:
             return self._takeoff(state, contacts, now)
         return self._landing(state, contacts, now)
 
-    def _flight(self, state, q, now):
+    def _flight(self, state, q, v, now):
         """Joint PD along the plan's flight joint trajectory, ending in its landing posture.
 
         The plan's time is re-based on the actual lift-off (the start of this phase), so the
@@ -243,25 +243,13 @@ class WbicController:
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
         target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
-        tau_ff = cfg.flight_feedforward_share * self._flight_torques(sample.joint_acceleration)
+        # The plan's joint accelerations as torques (the base unactuated): with the joint PD
+        # alone a flip's knees lagged their extension by 0.2 rad (kp 60: the 12 N m the swing
+        # needs), and its feet touched down 7 cm nearer the CoM than the plan's.
+        tau_ff = cfg.flight_feedforward_share * self.dyn.free_flight_torques(
+            q, v, sample.joint_acceleration)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, tau_ff,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
-
-    def _flight_torques(self, joint_acceleration):
-        """Joint torques (NUM_JOINTS,) that give these joint accelerations in free flight.
-
-        With no contact the floating base is unactuated: M_bb a_b + M_bj a_j + h_b = 0 sets the
-        base's acceleration, and tau = M_jb a_b + M_jj a_j + h_j (dyn updated). Without it the
-        joint PD alone lagged a flip's knee extension by 0.2 rad (kp 60: the 12 N m the swing
-        needs), and its feet touched down 7 cm nearer the CoM than the plan's.
-        """
-        dyn = self.dyn
-        base, joints = slice(0, dyn.nv - NUM_JOINTS), slice(dyn.nv - NUM_JOINTS, dyn.nv)
-        mass, bias = dyn.mass_matrix, dyn.nle
-        accel_joints = np.asarray(joint_acceleration, dtype=float)
-        accel_base = -np.linalg.solve(mass[base, base],
-                                      mass[base, joints] @ accel_joints + bias[base])
-        return mass[joints, base] @ accel_base + mass[joints, joints] @ accel_joints + bias[joints]
 
     def flight_plan_time(self, state, now):
         """The plan time to follow in flight: the clock's, or in a large turn the turn's.

@@ -212,7 +212,8 @@ class PhaseMachine:
         return None
 
     def _track_stillness(self, inputs, contacts, t):
-        # STAND: since when the robot stands still (the landing's settle thresholds).
+        # Since when the robot is still (four contacts, the settle speeds): LANDING settles on
+        # it, STAND's take-off waits for it.
         cfg = self.config
         if (all(contacts) and inputs.linear_speed < cfg.settle_linear_speed
                 and inputs.angular_speed < cfg.settle_angular_speed):
@@ -263,13 +264,9 @@ class PhaseMachine:
         if in_phase > cfg.mpc_timeout_s and (inputs.mpc_time is None
                                              or t - inputs.mpc_time > cfg.mpc_timeout_s):
             return self.fail(f'no MPC solution for {cfg.mpc_timeout_s:.2f} s in landing', t)
-        slow = (all(contacts) and inputs.linear_speed < cfg.settle_linear_speed
-                and inputs.angular_speed < cfg.settle_angular_speed)
-        if not slow:
-            self._settled_since = None
-        elif self._settled_since is None:
-            self._settled_since = t
-        if slow and t - self._settled_since >= cfg.settle_time_s - 1e-9:
+        self._track_stillness(inputs, contacts, t)
+        if (self._settled_since is not None
+                and t - self._settled_since >= cfg.settle_time_s - 1e-9):
             self.motion.settle_at = t
             if self.motion.cancel_requested:
                 self._finish(CANCELED, 'canceled; landed and stood')

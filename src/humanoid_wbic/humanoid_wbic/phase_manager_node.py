@@ -218,26 +218,15 @@ class PhaseManagerNode(Node):
     def _on_cancel(self, goal_handle):
         return CancelResponse.ACCEPT
 
-    async def _wait(self, seconds):
-        future = Future()
-        timer = None
-
-        def done():
-            timer.cancel()
-            if not future.done():
-                future.set_result(True)
-        timer = self.create_timer(max(seconds, 1e-3), done)
-        await future
-        self.destroy_timer(timer)
-
-    async def _wall_pause(self, seconds):
-        """Await seconds of wall (steady) time, never blocking: for polls that must go on
-        while the sim clock stands (a sim not started yet, or stopped)."""
-        tick = Future()
-        timer = self.create_timer(seconds, functools.partial(_complete, tick),
-                                  callback_group=self._action_group,
-                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
-        await tick
+    async def _pause(self, seconds, wall=False):
+        """Await seconds of sim time (the node's clock), or with wall=True of steady wall time
+        (for polls that must go on while the sim clock stands: a sim not started yet, or
+        stopped), never blocking a callback."""
+        done = Future()
+        clock = Clock(clock_type=ClockType.STEADY_TIME) if wall else None
+        timer = self.create_timer(max(seconds, 1e-3), functools.partial(_complete, done),
+                                  callback_group=self._action_group, clock=clock)
+        await done
         self.destroy_timer(timer)
 
     def _result(self, outcome, message, motion=None):
@@ -257,7 +246,7 @@ class PhaseManagerNode(Node):
         while not self.plan_client.service_is_ready():
             if time.monotonic() > deadline:
                 return False
-            await self._wall_pause(0.1)
+            await self._pause(0.1, wall=True)
         return True
 
     async def _get_plan(self, request):
@@ -279,7 +268,7 @@ class PhaseManagerNode(Node):
         response.plan.header.stamp = self.get_clock().now().to_msg()
         self.plan_pub.publish(response.plan)
         self._plan = response.plan
-        await self._wait(self.get_parameter('plan_publish_wait_s').value)
+        await self._pause(self.get_parameter('plan_publish_wait_s').value)
         return response.plan, ''
 
     async def _wait_standing_still(self):
@@ -297,7 +286,7 @@ class PhaseManagerNode(Node):
                 return True
             if not in_stand or self._now() > deadline or time.monotonic() > wall_deadline:
                 return False
-            await self._wall_pause(0.02)     # on wall time, for the same reason
+            await self._pause(0.02, wall=True)     # on wall time, for the same reason
 
     async def _execute(self, goal_handle):
         request = goal_handle.request

@@ -61,6 +61,7 @@ class RobotDynamics:
         self.model = model
         self.data = model.createData()
         self._placement_data = model.createData()
+        self._flight_data = model.createData()
         self.nv = model.nv
         self.contact_frames = tuple(contact_frames)
         self.contact_frame_ids = tuple(self.frame_id(name) for name in self.contact_frames)
@@ -155,6 +156,23 @@ class RobotDynamics:
             jac[3 * row:3 * row + 3] = self.frame_jacobian(frame_id)[:3]
             drift[3 * row:3 * row + 3] = self.frame_jacobian_drift(frame_id)[:3]
         return jac, drift
+
+    def free_flight_torques(self, q, v, joint_acceleration):
+        """Joint torques (NUM_JOINTS,) that give these joint accelerations at (q, v) with no
+        contact, on a data of its own (the per-tick terms stay as they are): the floating base
+        is unactuated, M_bb a_b + M_bj a_j + h_b = 0 sets its acceleration, and
+        tau = M_jb a_b + M_jj a_j + h_j. (crba + nle: 11 us, against 91 us for update.)"""
+        model, data = self.model, self._flight_data
+        mass = pin.crba(model, data, np.asarray(q, dtype=float))
+        if self._symmetrize:
+            mass = np.triu(mass) + np.triu(mass, 1).T
+        bias = pin.nonLinearEffects(model, data, np.asarray(q, dtype=float),
+                                    np.asarray(v, dtype=float))
+        base, joints = slice(0, NUM_BASE_DOF), slice(NUM_BASE_DOF, self.nv)
+        accel_joints = np.asarray(joint_acceleration, dtype=float)
+        accel_base = -np.linalg.solve(mass[base, base],
+                                      mass[base, joints] @ accel_joints + bias[base])
+        return mass[joints, base] @ accel_base + mass[joints, joints] @ accel_joints + bias[joints]
 
     def placement_at(self, q, joint_ids):
         """CoM (3,), contact positions (n_contacts, 3) and the given Pinocchio joints' world
