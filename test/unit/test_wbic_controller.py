@@ -344,6 +344,33 @@ def test_flight_follows_the_plan_by_its_turn_within_a_window(controller, model):
     assert plan_times(4.0, 0.05)[-1] == pytest.approx(clock)
 
 
+def test_flight_joint_rates_are_the_derivative_of_the_followed_plan(controller, model):
+    """In a followed turn the joint rates sent are the plan's times d(plan time)/dt."""
+    state = stand_state(model)
+    plan = turning_plan(controller, state)
+    rates = np.tile(np.linspace(-2.0, 2.0, 16), (len(plan.times), 1))
+    controller.set_plan(dataclasses.replace(plan, joint_velocity=rates))
+    controller.configure(dataclasses.replace(controller.config, flight_turn_sync_window_s=0.05))
+
+    def rates_sent(*body_rates, dt=0.002):
+        """qd_des after following the body rates (rad/s about +y), one per 2 ms tick."""
+        controller.set_phase(pm.STAND, 0.0)
+        controller.set_phase(pm.FLIGHT, 1.0, 'frontflip')
+        for i, body_rate in enumerate(body_rates):
+            turning = dataclasses.replace(state, stamp=1.0 + i * dt,
+                                          base_angular_velocity=np.array([0.0, body_rate, 0.0]))
+            command = controller.compute(turning, 1.0 + i * dt)
+        return command.qd_des
+
+    planned = rates[0]
+    assert np.allclose(rates_sent(*[15.0] * 25), planned)         # on plan: the plan's rates
+    assert np.allclose(rates_sent(*[16.5] * 25), 1.1 * planned)   # 10 % fast: 10 % faster
+    # 70 % fast: clipped to the window's edge after 71 ms, which moves with the clock.
+    assert np.allclose(rates_sent(*[25.5] * 50), planned)
+    # The body stops turning inside the window: the plan time stands, and so do the joints.
+    assert np.allclose(rates_sent(*([16.5] * 25 + [0.0] * 3)), 0.0)
+
+
 def test_flight_feedforward_gives_the_plans_joint_accelerations_in_free_flight(controller,
                                                                                model):
     state = stand_state(model)

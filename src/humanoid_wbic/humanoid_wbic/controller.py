@@ -63,6 +63,7 @@ class FlightSync:
     angle: float
     stamp: float
     plan_time: float
+    time_rate: float = 1.0   # d(plan time)/d(sim time) now: the joint rates' scale
 
 
 @dataclass
@@ -237,8 +238,9 @@ class WbicController:
                            'wbic/FLIGHT (no plan: stand posture)')
         plan_time = self.flight_plan_time(state, now)
         sample = self.plan.sample(plan_time)
+        rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
         target = sample.joint_position.copy()
-        velocity = sample.joint_velocity.copy()
+        velocity = rate * sample.joint_velocity
         target += self._foot_placement_correction(q, sample)
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
@@ -247,7 +249,7 @@ class WbicController:
         # alone a flip's knees lagged their extension by 0.2 rad (kp 60: the 12 N m the swing
         # needs), and its feet touched down 7 cm nearer the CoM than the plan's.
         tau_ff = cfg.flight_feedforward_share * self.dyn.free_flight_torques(
-            q, v, sample.joint_acceleration)
+            q, v, rate ** 2 * sample.joint_acceleration)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, tau_ff,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
@@ -258,7 +260,8 @@ class WbicController:
         lift-off. In a turn of at least flight.turn_sync_min_angle (the flips), it is the time
         at which the plan has turned as far as the body has (its rate about the plan's axis,
         integrated from the lift-off attitude's error), within flight.turn_sync_window_s of
-        the clock's and never going back. The tuck then opens when the turn is done, not at a
+        the clock's and never going back; its rate, d(plan time)/dt, scales the joint rates and
+        accelerations sent (_flight). The tuck then opens when the turn is done, not at a
         fixed time: a body turning faster than planned opens early, and the larger inertia of
         the open posture slows the turn; one turning slower stays tucked longer and catches up
         (the turn is fixed by the take-off's momentum: the posture is all flight can change).
@@ -278,8 +281,17 @@ class WbicController:
         rate = float(np.asarray(state.base_angular_velocity) @ turn.axis)
         sync.angle += max(now - sync.stamp, 0.0) * rate
         sync.stamp = now
-        plan_time = float(np.clip(turn.time_at(sync.angle), clock_time - window,
-                                  clock_time + window))
+        turned = turn.time_at(sync.angle)
+        plan_time = float(np.clip(turned, clock_time - window, clock_time + window))
+        planned_rate = turn.rate_at(turned)
+        if plan_time < sync.plan_time:
+            sync.time_rate = 0.0          # held: never back
+        elif plan_time != turned or planned_rate <= 1e-6:
+            sync.time_rate = 1.0          # at the window's edge, which moves with the clock
+        else:
+            # (Twice the plan's rate leaves the window within a few ticks: the bound only
+            # keeps a noisy rate from commanding a burst.)
+            sync.time_rate = float(np.clip(rate / planned_rate, 0.0, 2.0))
         sync.plan_time = max(plan_time, sync.plan_time)
         return sync.plan_time
 

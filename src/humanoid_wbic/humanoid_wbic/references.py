@@ -172,6 +172,13 @@ class FlightTurn:
         """The plan time (s) at which the plan has turned angle (rad) since lift-off."""
         return float(np.interp(angle, self.angles, self.times))
 
+    def rate_at(self, time):
+        """The plan's turn rate (rad/s) about axis at plan time (the knot ending the interval)."""
+        index = int(np.clip(np.searchsorted(self.times, time, side='left'), 1,
+                            len(self.times) - 1))
+        return float((self.angles[index] - self.angles[index - 1])
+                     / (self.times[index] - self.times[index - 1]))
+
 
 def flight_turn(plan):
     """FlightTurn of a PlanData; None if its flight has under two knots, no turn, or a rate
