@@ -238,9 +238,10 @@ class WbicController:
                            'wbic/FLIGHT (no plan: stand posture)')
         plan_time = self.flight_plan_time(state, now)
         sample = self.plan.sample(plan_time)
-        rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
+        # d(plan time)/dt: the targets' rates are the plan's times it (1 by the clock).
+        time_rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
         target = sample.joint_position.copy()
-        velocity = rate * sample.joint_velocity
+        velocity = time_rate * sample.joint_velocity
         target += self._foot_placement_correction(q, sample)
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
@@ -249,7 +250,7 @@ class WbicController:
         # alone a flip's knees lagged their extension by 0.2 rad (kp 60: the 12 N m the swing
         # needs), and its feet touched down 7 cm nearer the CoM than the plan's.
         tau_ff = cfg.flight_feedforward_share * self.dyn.free_flight_torques(
-            q, v, rate ** 2 * sample.joint_acceleration)
+            q, v, time_rate ** 2 * sample.joint_acceleration)
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, tau_ff,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
@@ -278,8 +279,8 @@ class WbicController:
             error = pin.log3(measured @ planned.T)      # world axes
             self._flight_sync = FlightSync(float(error @ turn.axis), now, clock_time)
         sync = self._flight_sync
-        rate = float(np.asarray(state.base_angular_velocity) @ turn.axis)
-        sync.angle += max(now - sync.stamp, 0.0) * rate
+        body_rate = float(np.asarray(state.base_angular_velocity) @ turn.axis)
+        sync.angle += max(now - sync.stamp, 0.0) * body_rate
         sync.stamp = now
         turned = turn.time_at(sync.angle)
         plan_time = float(np.clip(turned, clock_time - window, clock_time + window))
@@ -291,7 +292,7 @@ class WbicController:
         else:
             # (Twice the plan's rate leaves the window within a few ticks: the bound only
             # keeps a noisy rate from commanding a burst.)
-            sync.time_rate = float(np.clip(rate / planned_rate, 0.0, 2.0))
+            sync.time_rate = float(np.clip(body_rate / planned_rate, 0.0, 2.0))
         sync.plan_time = max(plan_time, sync.plan_time)
         return sync.plan_time
 
