@@ -13,6 +13,11 @@ phase_manager_node:
     # Sensors all open earlier than this before the planned lift-off are the crouch unloading
     # the feet (the plan drops the body at nearly 1 g), not a lift-off.
     liftoff_early_s: 0.1
+    # Sensors all open before the planned lift-off count only after staying open this long
+    # (s; 5 ticks), from when they opened: a flip's feet bounce off for 4-8 ms in its last push
+    # (a front flip switched to FLIGHT 18 ms early and left with 76 % of its momentum). At or
+    # after the planned lift-off time the switch is immediate.
+    liftoff_confirm_s: 0.01
     # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
     flight_timeout_s: 0.5
     touchdown_earliest_fraction: 0.5   # of the planned flight: earlier contacts are a dragging foot

@@ -41,9 +41,10 @@ def walk_to_landing(script):
     script.execute()
     script.tick(175, contacts=FULL, normal_forces=(60.0,) * 4)     # 0.35 s of push-off
     assert script.machine.phase == pm.TAKEOFF
-    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4, base_height=0.7)
+    # 48 ms before the planned lift-off: confirmed once open for liftoff_confirm_s (6 ticks).
+    script.tick(6, contacts=OPEN, normal_forces=(0.0,) * 4, base_height=0.7)
     assert script.machine.phase == pm.FLIGHT
-    script.tick(150, contacts=OPEN, base_height=0.9, torso_up_z=-1.0)   # upside down is fine
+    script.tick(145, contacts=OPEN, base_height=0.9, torso_up_z=-1.0)   # upside down is fine
     assert script.machine.phase == pm.FLIGHT
     script.tick(1, contacts=FULL, linear_speed=2.0, angular_speed=3.0, base_height=0.55)
     assert script.machine.phase == pm.LANDING
@@ -75,8 +76,33 @@ def test_sensors_opening_early_in_the_crouch_are_not_a_liftoff():
     script.tick(20, contacts=OPEN, normal_forces=(3.0,) * 4)       # unloaded feet at 0.02 s
     assert script.machine.phase == pm.TAKEOFF
     script.tick(150, contacts=FULL, normal_forces=(150.0,) * 4)
-    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4)        # at 0.362 s: lift-off
+    script.tick(6, contacts=OPEN, normal_forces=(0.0,) * 4)        # from 0.362 s: lift-off
     assert script.machine.phase == pm.FLIGHT
+    assert script.machine.motion.liftoff_at == pytest.approx(0.362)
+
+
+def test_a_bounce_in_the_last_push_is_not_a_liftoff():
+    script = Script()
+    script.execute(liftoff=0.4)
+    script.tick(190, contacts=FULL, normal_forces=(150.0,) * 4)    # to 0.38 s
+    script.tick(4, contacts=OPEN, normal_forces=(0.0,) * 4)        # 8 ms off the ground
+    assert script.machine.phase == pm.TAKEOFF
+    script.tick(3, contacts=FULL, normal_forces=(40.0,) * 4)       # back down, still pushing
+    script.tick(2, contacts=OPEN, normal_forces=(0.0,) * 4)        # off again at 0.396 s
+    assert script.machine.phase == pm.TAKEOFF
+    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4)        # 0.4 s: the plan's
+    assert script.machine.phase == pm.FLIGHT                       # lift-off: no more wait
+    assert script.machine.motion.liftoff_at == pytest.approx(0.396)
+    assert script.machine.phase_start == pytest.approx(0.396)
+
+
+def test_open_sensors_after_the_planned_liftoff_switch_at_once():
+    script = Script()
+    script.execute(liftoff=0.1)
+    script.tick(50, contacts=FULL, normal_forces=(150.0,) * 4)     # to 0.1 s
+    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4)
+    assert script.machine.phase == pm.FLIGHT
+    assert script.machine.motion.liftoff_at == pytest.approx(0.102)
 
 
 def test_flight_when_liftoff_time_passes_without_contact_force():
@@ -92,7 +118,7 @@ def test_flight_when_liftoff_time_passes_without_contact_force():
 def test_contacts_early_in_the_flight_are_not_a_touchdown():
     script = Script()
     script.execute(liftoff=0.05, touchdown=0.45)          # 0.4 s of planned flight
-    script.tick(1, contacts=OPEN)
+    script.tick(6, contacts=OPEN)
     assert script.machine.phase == pm.FLIGHT
     script.tick(20, contacts=(True,) * 4)                 # a foot dragging off the ground
     assert script.machine.phase == pm.FLIGHT
@@ -116,7 +142,7 @@ def test_partial_touchdown_after_timeout():
 def test_single_contact_does_not_land():
     script = Script()
     script.execute(liftoff=0.05)
-    script.tick(1, contacts=OPEN)
+    script.tick(6, contacts=OPEN)
     script.tick(50, contacts=(True, False, False, False))
     assert script.machine.phase == pm.FLIGHT
 
@@ -124,7 +150,7 @@ def test_single_contact_does_not_land():
 def test_no_touchdown_goes_to_damping():
     script = Script()
     script.execute(liftoff=0.05, touchdown=0.5)
-    script.tick(1, contacts=OPEN)
+    script.tick(6, contacts=OPEN)
     script.tick(500, contacts=OPEN)
     assert script.machine.phase == pm.DAMPING
     assert 'no touchdown' in script.machine.cause
@@ -198,7 +224,7 @@ def test_cancel_in_takeoff_and_in_flight():
     assert script.machine.motion.outcome == pm.CANCELED
     script = Script()
     script.execute(liftoff=0.05)
-    script.tick(1, contacts=OPEN)
+    script.tick(6, contacts=OPEN)
     assert script.machine.cancel(script.t) is None            # in the air: land first
     script.tick(200, contacts=OPEN)
     script.tick(1, contacts=FULL)

@@ -14,6 +14,11 @@ Choices where the paper is silent (all parameters of ``PhaseMachineConfig``):
   ``landing_partial_s`` (20 ms, 10 ticks).
 * Touchdown is not accepted in the first ``touchdown_earliest_fraction`` (0.5) of the planned
   flight: a foot dragging off the ground last touches again for a few ms after lift-off.
+* Lift-off before the plan's lift-off time needs the four sensors open for
+  ``liftoff_confirm_s`` (10 ms, 5 ticks); the flight then starts when they opened. In a flip's
+  last push the feet can bounce off the ground for 4-8 ms while the plan still pushes: taken
+  as the lift-off, the flight's joint PD cut the push 18 ms early and a perturbed front flip
+  left with 6.6 of its 8.7 kg m^2/s (scripts/closed_loop.py frontflip --perturb --seed 4).
 * Lift-off that does not happen (still in contact ``liftoff_late_s`` after the plan's lift-off
   time): back to STAND, the motion is ABORTED.
 * Cancel: in STAND or TAKEOFF (feet on the ground) straight to STAND; in FLIGHT or LANDING the
@@ -46,6 +51,7 @@ class PhaseMachineConfig:
     stale_state_s: float = 0.02
     liftoff_late_s: float = 0.15
     liftoff_early_s: float = 0.1
+    liftoff_confirm_s: float = 0.01
     liftoff_force_n: float = 20.0
     flight_timeout_s: float = 0.5
     touchdown_earliest_fraction: float = 0.5
@@ -133,6 +139,7 @@ class PhaseMachine:
     def __post_init__(self):
         self._partial_since = None
         self._settled_since = None
+        self._open_since = None
 
     # ----- requests -----
     def execute(self, name, liftoff_time, touchdown_time, time):
@@ -189,9 +196,19 @@ class PhaseMachine:
             motion = self.motion
             # Open sensors count as lift-off only near the planned lift-off: earlier in the
             # stance the plan may unload the feet (the crouch drops the body at nearly 1 g).
-            if not any(contacts) and in_phase >= motion.liftoff_time - cfg.liftoff_early_s:
-                motion.liftoff_at = t
-                return self._switch(FLIGHT, 'all four contact sensors open', t)
+            # Before the planned lift-off they must stay open liftoff_confirm_s: the feet of a
+            # flip's last push can bounce off for a few ms while the plan still pushes.
+            all_open = not any(contacts)
+            if not all_open:
+                self._open_since = None
+            elif self._open_since is None:
+                self._open_since = t
+            if all_open and in_phase >= motion.liftoff_time - cfg.liftoff_early_s and (
+                    in_phase >= motion.liftoff_time
+                    or t - self._open_since >= cfg.liftoff_confirm_s - 1e-9):
+                # The flight began when the sensors opened (its clock: the WBIC's flight plan).
+                motion.liftoff_at = self._open_since
+                return self._switch(FLIGHT, 'all four contact sensors open', self._open_since)
             if (in_phase >= motion.liftoff_time
                     and sum(inputs.normal_forces) < cfg.liftoff_force_n):
                 # A foot dragging off the ground last (lateral jump) keeps a sensor closed
@@ -316,6 +333,7 @@ class PhaseMachine:
         self.phase, self.phase_start, self.cause = phase, time, cause
         self._partial_since = None
         self._settled_since = None
+        self._open_since = None
         self.history.append(transition)
         return transition
 
