@@ -15,7 +15,7 @@ phase_manager_node:
     liftoff_early_s: 0.1
     # Sensors all open before the planned lift-off count only after staying open this long
     # (s; 5 ticks), from when they opened: a flip's feet bounce off for 4-8 ms in its last push
-    # (a front flip switched to FLIGHT 18 ms early and left with 76 % of its momentum). At or
+    # (a front flip switched to FLIGHT 14 ms early and left with 90 % of its momentum). At or
     # after the planned lift-off time the switch is immediate.
     liftoff_confirm_s: 0.01
     # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
