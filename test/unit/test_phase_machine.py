@@ -96,6 +96,17 @@ def test_a_bounce_in_the_last_push_is_not_a_liftoff():
     assert script.machine.phase_start == pytest.approx(0.396)
 
 
+def test_sensors_open_since_the_crouch_do_not_date_the_flight_into_it():
+    script = Script()
+    script.execute(liftoff=0.4)
+    script.tick(100, contacts=FULL, normal_forces=(150.0,) * 4)    # to 0.2 s
+    script.tick(54, contacts=OPEN, normal_forces=(0.0,) * 4)       # open from 0.202 s
+    assert script.machine.phase == pm.TAKEOFF                      # 0.308 s; window 0.3 s
+    script.tick(1, contacts=OPEN, normal_forces=(0.0,) * 4)
+    assert script.machine.phase == pm.FLIGHT                       # 10 ms into the window
+    assert script.machine.motion.liftoff_at == pytest.approx(0.3)
+
+
 def test_open_sensors_after_the_planned_liftoff_switch_at_once():
     script = Script()
     script.execute(liftoff=0.1)

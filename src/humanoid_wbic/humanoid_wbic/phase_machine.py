@@ -198,12 +198,17 @@ class PhaseMachine:
             # stance the plan may unload the feet (the crouch drops the body at nearly 1 g).
             # Before the planned lift-off they must stay open liftoff_confirm_s: the feet of a
             # flip's last push can bounce off for a few ms while the plan still pushes.
+            # The opening counts from the window's start at the earliest: sensors open since
+            # the crouch must not date the flight back into it.
+            window_start = self.phase_start + motion.liftoff_time - cfg.liftoff_early_s
             all_open = not any(contacts)
             if not all_open:
                 self._open_since = None
             elif self._open_since is None:
                 self._open_since = t
-            if all_open and in_phase >= motion.liftoff_time - cfg.liftoff_early_s and (
+            if all_open and t >= window_start:
+                self._open_since = max(self._open_since, window_start)
+            if all_open and t >= window_start and (
                     in_phase >= motion.liftoff_time
                     or t - self._open_since >= cfg.liftoff_confirm_s - 1e-9):
                 # The flight began when the sensors opened (its clock: the WBIC's flight plan).
