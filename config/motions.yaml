@@ -26,6 +26,11 @@
 #                       torque_margin otherwise)
 #   min_contact_force:  optional, N, the floor of each stance contact's f_z for this motion
 #                       (planner.yaml's min_contact_force otherwise)
+#   dt:                 optional, s, this motion's knot spacing (the file's dt otherwise)
+#   capture_time_scale: optional, this motion's terminal capture-time share (terminal's
+#                       otherwise)
+#   landing_turn:       optional, rad >= 0: the turn the landing makes after touchdown; the
+#                       plan touches down this much short of the rotation (its sign)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -91,6 +96,20 @@ motions:
     stance_duration: 0.45
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: 6.283185307179586
+    # 15 ms knots: at 25 ms the backward-Euler push (vertical CoM acceleration 18-31 m/s^2
+    # changing knot to knot) was not trackable; the robot fell a knot behind and left with
+    # 0.01-0.10 of the planned 0.22 m/s forward. At 15 ms: 0.13-0.24 of 0.23 m/s, the CoM
+    # 1-2 cm (not 3.5 cm) under the plan at lift-off, 8.47-8.81 of 8.51 kg m^2/s.
+    dt: 0.015
+    # The landing stops the 9 rad/s pitch rate of touchdown within ~50 ms: w T / 2 = 0.2 rad
+    # more turn (measured: 13-17 deg past a 360 deg touchdown); touching down at 360 deg, the
+    # flips went on over their toes (385-430 deg).
+    landing_turn: 0.2
+    # The feet touch down 3-8 cm nearer the CoM than the plan's (the robot's CoM flies 2-4 cm
+    # high, and the feet sweep back at ~3.5 m/s relative to it in the last knots: the body's
+    # 9 rad/s turn); 0.8 (not 0.7) puts them 2.3 cm further ahead. 0.7: fell forward in 6 of
+    # 11 closed-loop trials; 0.9: fell back in 1 of 11, 1.0 (box +-0.3 m): 6 of 11.
+    capture_time_scale: 0.8
     displacement: [0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06

@@ -9,6 +9,14 @@ mpc_node:
     dt: 0.1
     horizon: 15
     rate_hz: 10.0
+    # s: the second solve of a landing comes this long after the touchdown's, then every
+    # 1/rate_hz (0 or >= a period: no extra solve). The touchdown's solve plans from the
+    # velocity before the impact (a front flip: vz -1.9 m/s, pitch momentum 8.4 kg m^2/s),
+    # which the ground and the legs take out within 30-50 ms (vz ~0, 1.3 kg m^2/s 50 ms after
+    # touchdown); held for a whole 0.1 s step, its force lifted the robot off again (vz +0.5 to
+    # +1.0 m/s 0.1 s after touchdown, the landing hop) and the flips fell. 30 ms: once the
+    # impact's fall is stopped.
+    impact_resolve_s: 0.03
 
     # Friction pyramid |f_x|, |f_y| <= mu f_z. The pyramid's corners reach sqrt(2) mu f_z, so
     # 0.6 stays inside a true cone of ~0.85 (rubber feet on a floor); MuJoCo's default

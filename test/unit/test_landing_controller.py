@@ -4,6 +4,7 @@ States are RobotState messages of the MuJoCo simulator standing still (humanoid_
 robot_state_message), stamped as the sim would stamp them.
 """
 import copy
+import dataclasses
 import math
 import os
 
@@ -46,6 +47,10 @@ def at(state, seconds, tick):
 
 def test_latches_on_the_first_state_and_solves_at_rate_hz_of_sim_time(controller,
                                                                         standing_state):
+    # The second solve comes impact_resolve_s after the touchdown's, then one every period.
+    impact = controller.config.impact_resolve_s
+    assert 0.0 < impact < 1.0 / controller.config.rate_hz
+    controller.config = dataclasses.replace(controller.config, impact_resolve_s=0.0)
     period = 1.0 / controller.config.rate_hz
     solved = []
     for tick in range(int(0.35 / 0.002)):
@@ -62,6 +67,26 @@ def test_latches_on_the_first_state_and_solves_at_rate_hz_of_sim_time(controller
     assert len(solved) == 4                 # 1.0, 1.1, 1.2, 1.3
     assert controller.reference.height == pytest.approx(
         controller.estimator.estimate(standing_state)[0][5] + controller.config.height_offset)
+
+
+def test_the_second_solve_follows_the_impact(controller, standing_state):
+    period = 1.0 / controller.config.rate_hz
+    impact = controller.config.impact_resolve_s
+    solved = []
+    for tick in range(int(0.35 / 0.002)):
+        step = controller.on_state(at(standing_state, 1.0 + 0.002 * tick, tick))
+        if step.solution is not None:
+            assert step.solution.success, step.solution.status
+            solved.append(0.002 * tick)
+    assert solved[:2] == pytest.approx([0.0, impact])
+    assert np.allclose(np.diff(solved[1:]), period)
+    # One period or more: no extra solve (the configured value is then the period).
+    for value in (period, 2 * period):
+        controller.restart()
+        controller.config = dataclasses.replace(controller.config, impact_resolve_s=value)
+        times = [0.002 * tick for tick in range(int(0.25 / 0.002))
+                 if controller.on_state(at(standing_state, 2.0 + 0.002 * tick, tick)).solution]
+        assert times == pytest.approx([0.0, period, 2 * period])
 
 
 def test_plan_yaw_and_tilt_enter_the_set_point(controller, standing_state):

@@ -589,6 +589,24 @@ def test_infeasible_problem_returns_last_good_solution_shifted(config, bounds, e
     assert recovered.success and not recovered.from_fallback
 
 
+def test_fallback_shift_counts_the_time_of_the_calls(config):
+    # The impact's early re-solve (LandingController) calls the MPC after 30 ms, not a period:
+    # a failure there keeps the last good solution's first step, the next one shifts by one.
+    mpc = _BrokenBoundsMpc(config)
+    state = touchdown_state(down_speed=2.0, pitch_rate=3.0)
+    reference = LandingReference(state, 0.05, 0.8).setpoint(CONTACTS)
+    good = mpc.solve(state, CONTACTS, ALL_IN_CONTACT, reference)
+    mpc.broken_bounds = (-2.0, -1.0)
+    early = mpc.solve(state, CONTACTS, ALL_IN_CONTACT, reference, elapsed_s=0.03)
+    assert early.from_fallback and 'shifted by 0 step' in early.status
+    assert np.array_equal(early.forces, good.forces)
+    later = mpc.solve(state, CONTACTS, ALL_IN_CONTACT, reference, elapsed_s=config.dt)
+    assert later.from_fallback and np.array_equal(later.forces[:-1], good.forces[1:])
+    for bad in (float('nan'), -0.01):
+        with pytest.raises(ValueError, match='elapsed_s'):
+            mpc.solve(state, CONTACTS, ALL_IN_CONTACT, reference, elapsed_s=bad)
+
+
 def test_not_converged_without_history_returns_gravity_compensation(config):
     mpc = LandingMpc(dataclasses.replace(config, osqp_max_iter=1))
     state = touchdown_state(down_speed=4.0, pitch_rate=6.0)

@@ -110,7 +110,10 @@ def test_library_has_the_seven_motions(library):
     assert set(SEVEN) <= set(library.names())
     flip = library.task('backflip')
     assert flip.sequence == 'yxz' and flip.rotation == pytest.approx(-2 * math.pi)
-    assert library.task('frontflip').rotation == pytest.approx(2 * math.pi)
+    # The front flip touches down short of its turn by the turn its landing makes.
+    front = library.task('frontflip')
+    assert front.rotation == pytest.approx(2 * math.pi - library.spec('frontflip').landing_turn)
+    assert 0.0 < library.spec('frontflip').landing_turn < 0.5
     assert library.task('spin180').rotation == pytest.approx(math.pi)
     assert library.task('forward_jump', ['distance'], [0.5]).displacement[0] == 0.5
     assert library.task('lateral_jump').displacement[1] == pytest.approx(0.3)
@@ -163,6 +166,32 @@ def test_stance_rotation_range_bounds_the_stance_knots(planner):
     raw['motions']['backflip']['stance_rotation_range'] = [0.2, -0.5]
     with pytest.raises(ValueError, match='low < high'):
         MotionLibrary(raw)
+
+
+def test_a_motion_may_set_its_own_knot_spacing_capture_time_and_landing_turn():
+    import yaml
+    from humanoid_planner.motions import default_motions_path
+    raw = yaml.safe_load(open(default_motions_path()))
+    spin = raw['motions']['spin180']
+    for key in ('dt', 'capture_time_scale', 'landing_turn'):
+        spin.pop(key, None)
+    plain = MotionLibrary(raw).task('spin180')
+    assert plain.dt == raw['dt']
+    assert plain.capture_time_scale == raw['terminal']['capture_time_scale']
+    assert plain.rotation == pytest.approx(math.pi)
+    spin.update(dt=0.02, capture_time_scale=0.5, landing_turn=0.1)
+    own = MotionLibrary(raw).task('spin180')
+    assert own.dt == 0.02 and own.n_stance == round(spin['stance_duration'] / 0.02)
+    assert own.capture_time_scale == 0.5
+    assert own.rotation == pytest.approx(math.pi - 0.1)
+    # A negative turn (a back flip) touches down short of it too.
+    raw['motions']['backflip']['landing_turn'] = 0.1
+    assert MotionLibrary(raw).task('backflip').rotation == pytest.approx(-2 * math.pi + 0.1)
+    for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1)):
+        broken = yaml.safe_load(open(default_motions_path()))
+        broken['motions']['spin180'][key] = bad
+        with pytest.raises(ValueError, match=f'spin180.{key}'):
+            MotionLibrary(broken)
 
 
 def test_flips_are_sagittally_symmetric(library):

@@ -28,6 +28,7 @@ class MpcConfig:
     dt: float
     horizon: int
     rate_hz: float
+    impact_resolve_s: float
     mu: float
     f_z_min: float
     f_z_max: float
@@ -56,7 +57,8 @@ class MpcConfig:
         for name in ('dt', 'rate_hz', 'mu', 'f_z_max', 'r_weight', 'mass', 'gravity',
                      'osqp_eps_abs'):
             _require_finite(self, name, lower_exclusive=0.0)
-        for name in ('f_z_min', 'height_offset', 'osqp_eps_rel', 'osqp_time_limit_s'):
+        for name in ('f_z_min', 'height_offset', 'osqp_eps_rel', 'osqp_time_limit_s',
+                     'impact_resolve_s'):
             _require_finite(self, name, lower_inclusive=0.0)
         _require_finite(self, 'pitch_limit', lower_exclusive=0.0)
         _require(self.pitch_limit < math.pi / 2, 'pitch_limit', self.pitch_limit, '< pi/2')

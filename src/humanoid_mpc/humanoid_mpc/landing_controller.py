@@ -108,6 +108,7 @@ class LandingController:
         self.mpc = None
         self.reference = None
         self.next_solve_time = None
+        self.last_solve_call = None    # stamp of the last call of the MPC's solve
         self.last_euler = None
 
     def set_landing_orientation(self, orientation):
@@ -122,6 +123,7 @@ class LandingController:
         """Forget the touchdown set-point: the next state latches a new one."""
         self.reference = None
         self.next_solve_time = None
+        self.last_solve_call = None
 
     def on_state(self, state):
         """One RobotState of LANDING (or of STAND with the MPC kept on) -> LandingStep."""
@@ -145,7 +147,10 @@ class LandingController:
             mask[:] = True
         period = 1.0 / self.config.rate_hz
         if self.next_solve_time is None:
-            self.next_solve_time = now + period
+            # The touchdown's solve plans for the velocity before the impact, which the ground
+            # stops within ~30 ms; a period of its force lifted the robot off again (the hop).
+            impact = self.config.impact_resolve_s
+            self.next_solve_time = now + (impact if 0.0 < impact < period else period)
         else:
             # The next boundary after now (a boundary missed for lack of states is skipped,
             # not caught up with a burst of solves).
@@ -155,7 +160,9 @@ class LandingController:
         try:
             # The paper's set-point: the CoM over the centre of all four contact points.
             reference = self.reference.trajectory(contacts, self.config.horizon)
-            step.solution = self.mpc.solve(x, contacts, mask, reference)
+            elapsed = None if self.last_solve_call is None else now - self.last_solve_call
+            self.last_solve_call = now
+            step.solution = self.mpc.solve(x, contacts, mask, reference, elapsed)
         except NoContactError as error:
             step.note = f'no solve: {error}'
             return step

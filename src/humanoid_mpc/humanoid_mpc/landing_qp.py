@@ -195,7 +195,7 @@ class LandingMpc:
                            **settings)
         self._last_good = None
         self._last_dual = np.zeros(self._num_constraints)
-        self._calls_since_good = 0
+        self._time_since_good = 0.0
 
     @property
     def config(self):
@@ -226,7 +226,7 @@ class LandingMpc:
         """Forget the last good solution and the warm start (call at every new touchdown)."""
         self._last_good = None
         self._last_dual = np.zeros(self._num_constraints)
-        self._calls_since_good = 0
+        self._time_since_good = 0.0
         self._solver.warm_start(x=np.zeros(self._num_variables),
                                 y=np.zeros(self._num_constraints))
 
@@ -261,7 +261,7 @@ class LandingMpc:
             force_weight=self._config.r_weight, contact_mask=mask,
             normal_force_lower=fz_lower, normal_force_upper=fz_upper)
 
-    def solve(self, state, contacts, contact_mask, reference):
+    def solve(self, state, contacts, contact_mask, reference, elapsed_s=None):
         """Solve the landing MPC from ``state``; call it at ``rate_hz``.
 
         state: (12,) [Theta, p, omega (world), p_dot]. contacts: (NUM_CONTACTS, 3) world contact
@@ -271,15 +271,20 @@ class LandingMpc:
         Raises ValueError for NaN/inf or a wrong shape (or a pitch near gimbal lock),
         NoContactError if no contact point is in contact at step 0. A solver failure
         (infeasible, not converged, time limit, solver error) is never raised: the solution is
-        then the last good one shifted by the time since it was computed (one call = 1 / rate_hz),
-        with success=False, from_fallback=True and the reason in ``status``.
+        then the last good one shifted by the time since it was computed (the sum of the calls'
+        elapsed_s: s since the previous call, 1 / rate_hz when None), with success=False,
+        from_fallback=True and the reason in ``status``.
         """
         start = time.perf_counter()
         state, contacts, mask, reference = self._checked_inputs(state, contacts, contact_mask,
                                                                 reference)
         state_matrix, input_matrix, gravity_offset = self._dynamics(state, contacts)
         fz_lower, fz_upper = self._force_bounds(mask)
-        self._calls_since_good += 1
+        period = 1.0 / self._config.rate_hz
+        elapsed_s = period if elapsed_s is None else float(elapsed_s)
+        if not (math.isfinite(elapsed_s) and elapsed_s >= 0.0):
+            raise ValueError(f'elapsed_s must be a finite time >= 0, not {elapsed_s}')
+        self._time_since_good += elapsed_s
         failure, raw, iterations = self._run_osqp(state, state_matrix, input_matrix,
                                                   gravity_offset, reference, fz_lower, fz_upper)
         reference_states = np.vstack([reference[:1], reference])
@@ -304,8 +309,8 @@ class LandingMpc:
             max_constraint_violation=violation,
             dt=self.dt)
         self._last_good = solution
-        self._calls_since_good = 0
-        self._warm_start_from(solution, self._steps_after(1))
+        self._time_since_good = 0.0
+        self._warm_start_from(solution, self._steps_after(period))
         return solution
 
     # ----------------------------------------------------------------------------------------
@@ -474,9 +479,8 @@ class LandingMpc:
             x=primal, y=np.concatenate([dynamics_dual[index].ravel(),
                                         force_dual[index].ravel()]))
 
-    def _steps_after(self, calls):
-        """Whole horizon steps elapsed after ``calls`` calls at rate_hz (rounded down)."""
-        elapsed = calls / self._config.rate_hz
+    def _steps_after(self, elapsed):
+        """Whole horizon steps in ``elapsed`` s (rounded down)."""
         return int(math.floor(elapsed / self.dt + _STEP_ROUNDING))
 
     def _constraint_violation(self, raw, fz_lower, fz_upper):
@@ -503,7 +507,7 @@ class LandingMpc:
                   reference_states, reason, iterations, start):
         """The last good solution shifted in time, or gravity compensation if there is none."""
         if self._last_good is not None:
-            shift = self._steps_after(self._calls_since_good)
+            shift = self._steps_after(self._time_since_good)
             forces, states = self._shifted(self._last_good, shift)
             status = (f'{reason}; returned the last good solution shifted by {shift} '
                       f'step(s)')

@@ -25,7 +25,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
-                         'torque_margin', 'min_contact_force')
+                         'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
+                         'landing_turn')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -81,6 +82,11 @@ class MotionSpec:
     min_touchdown_knee_height: float = 0.0
     torque_margin: float = None  # optional: the AAKD margin of this motion (planner default)
     min_contact_force: float = None  # optional: N, its stance f_z floor (planner default)
+    dt: float = None                 # optional: s, its knot spacing (the file's dt otherwise)
+    capture_time_scale: float = None  # optional: its terminal capture-time share
+    # rad (optional): the turn its landing makes after touchdown; the plan touches down this
+    # much short of the rotation
+    landing_turn: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,7 @@ class MotionTask:
     dt: float
     n_stance: int
     n_flight: int
-    rotation: float
+    rotation: float  # rad, the main angle at touchdown (the motion's, less its landing turn)
     displacement: tuple
     displacement_tolerance: tuple
     rotation_tolerance: float
@@ -233,6 +239,9 @@ def _parse_motion(name, raw):
                                                    0.0, 0.5, 0.0),
         torque_margin=_optional_number(raw, 'torque_margin', where, 0.3, 1.0),
         min_contact_force=_optional_number(raw, 'min_contact_force', where, 0.0, 100.0),
+        dt=_optional_number(raw, 'dt', where, 0.005, 0.1),
+        capture_time_scale=_optional_number(raw, 'capture_time_scale', where, 0.0, 1.0),
+        landing_turn=_optional_number(raw, 'landing_turn', where, 0.0, 0.5, 0.0),
     )
 
 
@@ -299,7 +308,7 @@ class MotionLibrary:
         for pname, value in params.items():
             values[spec.parameters[pname].sets] = value
         height = scene_surface_height(spec.scene, values['scene_height'])
-        dt = self.dt
+        dt = self.dt if spec.dt is None else spec.dt
         n_stance = max(2, int(round(spec.stance_duration / dt)))
         n_flight = max(2, int(round(values['flight_duration'] / dt)))
         margin = self.terminal['edge_margin']
@@ -317,13 +326,14 @@ class MotionLibrary:
             motion=name, scene=spec.scene, scene_height=height if spec.scene != 'flat' else 0.0,
             start_surface=start_surface, landing_surface=landing_surface,
             sequence=spec.sequence, dt=dt, n_stance=n_stance, n_flight=n_flight,
-            rotation=values['rotation'],
+            rotation=values['rotation'] - math.copysign(spec.landing_turn, values['rotation']),
             displacement=(values['distance_x'], values['distance_y']),
             displacement_tolerance=spec.displacement_tolerance,
             rotation_tolerance=self.terminal['rotation_tolerance'],
             secondary_angle_tolerance=self.terminal['secondary_angle_tolerance'],
             capture_point_over_feet=self.terminal['capture_point_over_feet'],
-            capture_time_scale=self.terminal['capture_time_scale'],
+            capture_time_scale=(self.terminal['capture_time_scale']
+                                if spec.capture_time_scale is None else spec.capture_time_scale),
             min_touchdown_com_height=self.terminal['min_touchdown_com_height'],
             liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,
