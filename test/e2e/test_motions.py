@@ -16,7 +16,8 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
 # Motions that succeed end to end today (see the README's status table); the others are
 # planned but do not yet land and stand, and are not claimed here.
-WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump']
+WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
+                   'frontflip']
 
 
 def run_motion(motion, out, *extra, timeout=1500):

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import free_domain_id, running_graph, spin_until
+from graph_harness import ROOT, free_domain_id, running_graph, spin_until
 from humanoid_msgs.msg import ControlPhase, MpcSolution, RobotState
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -15,6 +15,7 @@ from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES
 from humanoid_description.model import load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+from humanoid_mpc.config import load_mpc_config
 
 DOMAIN = free_domain_id(200) - 16 if free_domain_id(200) >= 216 else free_domain_id(200) + 8
 
@@ -78,15 +79,19 @@ def test_mpc_node_solves_at_10_hz_of_sim_time_and_refuses_bad_input(probe, tmp_p
                 rclpy.spin_once(probe, timeout_sec=0.0)
                 time.sleep(0.004)  # about half real time, as the lock-step graph runs
         feed(10.0, 250)  # 0.5 s of sim time
-        spin_until(probe, lambda: len(solutions) >= 5, 10.0)
+        spin_until(probe, lambda: len(solutions) >= 6, 10.0)
         stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in solutions]
-        assert 5 <= len(solutions) <= 6, stamps
-        # On the 10 Hz grid of sim time: each solve on the first state at or after its due
-        # time, within 3 ticks of it (on a loaded machine a best-effort state can be dropped;
-        # the schedule keeps to the grid, it does not slip by the late tick).
+        assert 6 <= len(solutions) <= 7, stamps
+        # The touchdown's solve, one impact_resolve_s later, then the 10 Hz grid of sim time:
+        # each solve on the first state at or after its due time, within 3 ticks of it (on a
+        # loaded machine a best-effort state can be dropped; the schedule keeps to the grid, it
+        # does not slip by the late tick).
+        impact = load_mpc_config(os.path.join(ROOT, 'config', 'mpc.yaml')).impact_resolve_s
         offsets = np.array(stamps) - stamps[0]
-        assert np.array_equal(np.round(offsets / 0.1), np.arange(len(stamps))), stamps
-        assert np.all(np.abs(offsets - 0.1 * np.arange(len(stamps))) <= 0.0061), stamps
+        assert abs(offsets[1] - impact) <= 0.0061, stamps
+        grid = offsets[1:] - offsets[1]
+        assert np.array_equal(np.round(grid / 0.1), np.arange(len(grid))), stamps
+        assert np.all(np.abs(grid - 0.1 * np.arange(len(grid))) <= 0.0061), stamps
         first = solutions[0]
         assert first.success and first.horizon == 15 and first.dt == pytest.approx(0.1)
         forces = np.array(first.contact_force).reshape(15, 4, 3)
