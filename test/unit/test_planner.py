@@ -187,6 +187,10 @@ def test_a_motion_may_set_its_own_knot_spacing_capture_time_and_landing_turn():
     # A negative turn (a back flip) touches down short of it too.
     raw['motions']['backflip']['landing_turn'] = 0.1
     assert MotionLibrary(raw).task('backflip').rotation == pytest.approx(-2 * math.pi + 0.1)
+    # A landing turn needs a turn to shorten.
+    raw['motions']['vertical_jump']['landing_turn'] = 0.1
+    with pytest.raises(ValueError, match='landing_turn 0.1 rad must be under its rotation'):
+        MotionLibrary(raw).task('vertical_jump')
     for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1)):
         broken = yaml.safe_load(open(default_motions_path()))
         broken['motions']['spin180'][key] = bad

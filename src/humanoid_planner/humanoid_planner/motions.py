@@ -307,6 +307,9 @@ class MotionLibrary:
                   'scene_height': None}
         for pname, value in params.items():
             values[spec.parameters[pname].sets] = value
+        if spec.landing_turn and not spec.landing_turn < abs(values['rotation']):
+            raise ValueError(f'motion {name!r}: landing_turn {spec.landing_turn:g} rad must be '
+                             f'under its rotation, |{values["rotation"]:g}| rad')
         height = scene_surface_height(spec.scene, values['scene_height'])
         dt = self.dt if spec.dt is None else spec.dt
         n_stance = max(2, int(round(spec.stance_duration / dt)))
