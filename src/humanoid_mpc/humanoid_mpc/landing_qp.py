@@ -276,14 +276,14 @@ class LandingMpc:
         from_fallback=True and the reason in ``status``.
         """
         start = time.perf_counter()
-        state, contacts, mask, reference = self._checked_inputs(state, contacts, contact_mask,
-                                                                reference)
-        state_matrix, input_matrix, gravity_offset = self._dynamics(state, contacts)
-        fz_lower, fz_upper = self._force_bounds(mask)
         period = 1.0 / self._config.rate_hz
         elapsed_s = period if elapsed_s is None else float(elapsed_s)
         if not (math.isfinite(elapsed_s) and elapsed_s >= 0.0):
             raise ValueError(f'elapsed_s must be a finite time >= 0, not {elapsed_s}')
+        state, contacts, mask, reference = self._checked_inputs(state, contacts, contact_mask,
+                                                                reference)
+        state_matrix, input_matrix, gravity_offset = self._dynamics(state, contacts)
+        fz_lower, fz_upper = self._force_bounds(mask)
         self._time_since_good += elapsed_s
         failure, raw, iterations = self._run_osqp(state, state_matrix, input_matrix,
                                                   gravity_offset, reference, fz_lower, fz_upper)
