@@ -181,6 +181,20 @@ motions:
     # for the turn) and the shins struck the ground 8 ms after the feet. 0.25 m: the stand's
     # knees are 0.30 m up; the flat back flip cannot meet it within its 0.45 s flight.
     min_touchdown_knee_height: 0.25
+    # The landing's approach (session 14). Unbounded, the plan kicked the legs out of the tuck
+    # in its last knot (feet 7-10 m/s down, 4-5 m/s along, relative to the CoM): the robot
+    # touched down 20-30 ms late with its feet sweeping, they slid 9-18 cm towards the CoM,
+    # and the flip went on to -291..-502 deg (0/11 closed loop). At 2 m/s over the last two
+    # knot intervals the feet land where planned and stay; bounding the feet alone, the plan
+    # held the legs still under a torso whipping at 15 rad/s (-470 deg, hips at their 68 N m
+    # peak), hence the turn rate too (8 rad/s: infeasible).
+    max_touchdown_foot_speed: 2.0
+    max_touchdown_turn_rate: 10.0
+    # Touch down 0.4 rad short: the landing turns the torso on, past the touchdown, by the
+    # hips' give (closed loop, 25 ms knots: turn 0 ended at -471..-478 deg, 0.5 at
+    # -303..-458, 0.8: arms to the ground; 20 ms knots: 0.3 -330..-382, 0.4 -339..-427).
+    landing_turn: 0.4
+    dt: 0.02                # 20 ms knots: at 15 ms it does not solve (IPOPT: infeasible)
     torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)
     # 10 N per point in stance (the planner's default is the paper's f_z >= 0): closed loop,
     # the flip then turns -359 deg, lands and stands (0.15 m short of its spot: the feet slide

@@ -168,7 +168,7 @@ def test_stance_rotation_range_bounds_the_stance_knots(planner):
         MotionLibrary(raw)
 
 
-def test_a_motion_may_set_its_own_knot_spacing_capture_time_and_landing_turn():
+def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_approach():
     import yaml
     from humanoid_planner.motions import default_motions_path
     raw = yaml.safe_load(open(default_motions_path()))
@@ -191,7 +191,12 @@ def test_a_motion_may_set_its_own_knot_spacing_capture_time_and_landing_turn():
     raw['motions']['vertical_jump']['landing_turn'] = 0.1
     with pytest.raises(ValueError, match='landing_turn 0.1 rad must be under its rotation'):
         MotionLibrary(raw).task('vertical_jump')
-    for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1)):
+    assert own.max_touchdown_foot_speed is None and own.max_touchdown_turn_rate is None
+    spin.update(max_touchdown_foot_speed=2.0, max_touchdown_turn_rate=10.0)
+    bounded = MotionLibrary(raw).task('spin180')
+    assert (bounded.max_touchdown_foot_speed, bounded.max_touchdown_turn_rate) == (2.0, 10.0)
+    for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1),
+                     ('max_touchdown_foot_speed', 0.0), ('max_touchdown_turn_rate', -1.0)):
         broken = yaml.safe_load(open(default_motions_path()))
         broken['motions']['spin180'][key] = bad
         with pytest.raises(ValueError, match=f'spin180.{key}'):
@@ -318,6 +323,16 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         for frame in ('left_lower_leg', 'right_lower_leg'):
             knee = data.oMf[model.getFrameId(frame)].translation[2]
             assert knee >= task.landing_surface + task.min_touchdown_knee_height - 1e-5, frame
+    if task.max_touchdown_foot_speed is not None:
+        # Backward differences, as the continuity rows: feet relative to the CoM.
+        from humanoid_planner.optimizer import FOOT_APPROACH_KNOTS
+        for k in range(plan.n_knots - FOOT_APPROACH_KNOTS, plan.n_knots):
+            feet = (plan.contact_position[k] - plan.contact_position[k - 1]) / plan.dt
+            relative = feet - plan.com_velocity[k]
+            assert np.abs(relative).max() <= task.max_touchdown_foot_speed + 1e-4, (k, relative)
+    if task.max_touchdown_turn_rate is not None:
+        rate = (plan.base_angles[-1, 0] - plan.base_angles[-2, 0]) / plan.dt
+        assert abs(rate) <= task.max_touchdown_turn_rate + 1e-4, rate
     if task.sagittal_symmetry:
         from humanoid_planner.optimizer import MIRRORED_JOINTS
         from humanoid_planner.planner import SYMMETRY_TOLERANCE

@@ -26,7 +26,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
-                         'landing_turn')
+                         'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -87,6 +87,9 @@ class MotionSpec:
     # rad (optional): the turn its landing makes after touchdown; the plan touches down this
     # much short of the rotation
     landing_turn: float = 0.0
+    # m/s (optional): the contact points' speed relative to the CoM in the flight's last knots
+    max_touchdown_foot_speed: float = None
+    max_touchdown_turn_rate: float = None  # rad/s (optional): the main angle's at touchdown
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,8 @@ class MotionTask:
     min_touchdown_knee_height: float = 0.0  # m above the landing surface (0: unbounded)
     torque_margin: float = None  # the motion's AAKD margin; None: the planner's setting
     min_contact_force: float = None  # N, the motion's stance f_z floor; None: the planner's
+    max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
+    max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
 
     @property
     def n_knots(self):
@@ -242,6 +247,10 @@ def _parse_motion(name, raw):
         dt=_optional_number(raw, 'dt', where, 0.005, 0.1),
         capture_time_scale=_optional_number(raw, 'capture_time_scale', where, 0.0, 1.0),
         landing_turn=_optional_number(raw, 'landing_turn', where, 0.0, 0.5, 0.0),
+        max_touchdown_foot_speed=_optional_number(raw, 'max_touchdown_foot_speed', where,
+                                                  0.1, 20.0),
+        max_touchdown_turn_rate=_optional_number(raw, 'max_touchdown_turn_rate', where,
+                                                 0.1, 30.0),
     )
 
 
@@ -345,4 +354,6 @@ class MotionLibrary:
             sagittal_symmetry=spec.sagittal_symmetry,
             min_touchdown_knee_height=spec.min_touchdown_knee_height,
             torque_margin=spec.torque_margin, min_contact_force=spec.min_contact_force,
+            max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
+            max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             **extra)

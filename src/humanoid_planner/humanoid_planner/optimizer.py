@@ -31,7 +31,11 @@ Constraints (every knot unless stated):
                       stance box (bounds), mean contact xy (the landing spot)
                       in the motion's box and under the capture point r + s rd sqrt(h / g)
                       (h: the reference's touchdown CoM height); optionally (per motion) the
-                      knee joints above a height over the landing surface
+                      knee joints above a height over the landing surface, the main angle's
+                      rate under a bound, and (not in the paper) the contact points' velocity
+                      relative to the CoM over the flight's last FOOT_APPROACH_KNOTS knot
+                      intervals under a bound (the 'foot_approach' group, built only for the
+                      problems of motions that set it)
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
                       intercept, tau the partially linearised -S J_c^T f (kinematics.py)
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
@@ -66,6 +70,9 @@ MIRRORED_JOINTS = tuple((JOINT_NAMES.index(name), JOINT_NAMES.index('right_' + n
                         for name in JOINT_NAMES if name.startswith('left_'))
 # URDF links whose origin is the knee joint (the touchdown knee-height bound).
 KNEE_FRAMES = ('left_lower_leg', 'right_lower_leg')
+# Knot intervals before touchdown over which a motion's max_touchdown_foot_speed holds: the last
+# two (30-50 ms), the time the flight's joint PD needs to follow a leg that stops moving.
+FOOT_APPROACH_KNOTS = 2
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 
 
@@ -127,11 +134,12 @@ class KinoDynamicProblem:
     """The NLP of one motion shape (see module doc); build once, solve many times."""
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
-                 jit=False):
+                 jit=False, foot_approach=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
         self.aakd = bool(aakd)
+        self.foot_approach = bool(foot_approach)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
         self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
@@ -242,6 +250,21 @@ class KinoDynamicProblem:
         return cs.Function('knee_height', [x], [heights], ['x'], ['z'])
 
     @staticmethod
+    def _foot_approach_function():
+        # Each contact point's velocity relative to the CoM over one knot interval (backward
+        # difference). Unbounded, a flip's plan kicks the legs out of the tuck in its last
+        # knot (feet 7-14 m/s down and 3-8 m/s along, relative to the body): the flight's
+        # joint PD lags it, the robot touches down 20-50 ms late, and the feet land sweeping:
+        # off the platform they slid 9-18 cm towards the CoM and the flip went over.
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
+        dt = cs.SX.sym('dt')
+        rows = [(x[lay.C][3 * i:3 * i + 3] - prev[lay.C][3 * i:3 * i + 3]) / dt - x[lay.RD]
+                for i in range(NC)]
+        return cs.Function('foot_approach_velocity', [x, prev, dt], [cs.vertcat(*rows)],
+                           ['x', 'x_prev', 'dt'], ['v_rel'])
+
+    @staticmethod
     def _symmetry_function():
         # Left minus right joint positions: zero for a sagittally symmetric motion (equal
         # values mirror the legs and arms about the base x-z plane; the velocities follow from
@@ -297,6 +320,7 @@ class KinoDynamicProblem:
             'foot_separation': self._foot_separation_function(),
             'symmetry': self._symmetry_function(),
             'knee_height': self._knee_height_function(),
+            'foot_approach': self._foot_approach_function(),
             'cost': self._cost_function(),
             'smoothing': self._smoothing_function(),
         }
@@ -331,6 +355,10 @@ class KinoDynamicProblem:
         groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
         groups.append(('symmetry', fn['symmetry'].map(m)(x)))
         groups.append(('knee_height', fn['knee_height'](x[:, -1])))
+        if self.foot_approach:
+            last = min(FOOT_APPROACH_KNOTS, nf)
+            groups.append(('foot_approach', fn['foot_approach'].map(last)(
+                x[:, m - last:], prev[:, m - last:], dt)))
         if self.aakd:
             groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
                                                           p_slope)))

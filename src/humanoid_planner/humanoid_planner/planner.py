@@ -51,7 +51,8 @@ DEFAULT_WEIGHTS = {
 class PlannerSettings:
     """Tunables of the planner (the node declares each as a ROS parameter; planner.yaml)."""
 
-    friction_coefficient: float = 0.7      # mu of the pyramid |f_x|, |f_y| <= mu f_z
+    # mu of the pyramid |f_x|, |f_y| <= mu f_z: config/planner.yaml's (0.5, below the WBIC's 0.6)
+    friction_coefficient: float = 0.5
     nominal_bus_voltage: float = 60.0      # V, full battery
     bus_droop_margin: float = 12.0         # V planned below nominal for the AAKD lines
     torque_margin: float = 0.80            # AAKD uses this share of the linear limits
@@ -222,8 +223,9 @@ class Planner:
     def problem(self, task, mode, time_limit_s):
         """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
         time_limit_s = self.settings.time_limit_s
+        foot_approach = task.max_touchdown_foot_speed is not None
         key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
-               self.settings.solver_key())
+               foot_approach, self.settings.solver_key())
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
@@ -231,7 +233,8 @@ class Planner:
                    'tol': self.settings.tolerance,
                    'constr_viol_tol': self.settings.tolerance}
         problem = KinoDynamicProblem(self.kinematics(task.sequence), task.n_stance,
-                                     task.n_flight, mode == 'aakd', options)
+                                     task.n_flight, mode == 'aakd', options,
+                                     foot_approach=foot_approach)
         self._problems[key] = problem
         return problem, problem.build_time_s
 
@@ -317,6 +320,13 @@ class Planner:
         lbx[last, orient.start] = task.rotation - task.rotation_tolerance
         ubx[last, orient.start] = task.rotation + task.rotation_tolerance
         lbx[last, lay.R.start + 2] = task.landing_surface + task.min_touchdown_com_height
+        if task.max_touchdown_turn_rate is not None:
+            # The main angle's rate: a back flip that touched down turning at 15 rad/s
+            # (legs held still under a whipping torso) went on 100 deg past upright, its hip
+            # pitch at the 68 N m peak and still losing.
+            rate = lay.SLICES['base_angular_rate'].start
+            lbx[last, rate] = -task.max_touchdown_turn_rate
+            ubx[last, rate] = task.max_touchdown_turn_rate
         tol2 = task.secondary_angle_tolerance
         secondary = slice(orient.start + 1, orient.stop)
         lbx[last, secondary] = np.maximum(lbx[last, secondary], -tol2)
@@ -356,6 +366,9 @@ class Planner:
                 floor = task.min_touchdown_knee_height
                 lo = np.full(size, task.landing_surface + floor if floor > 0.0 else -np.inf)
                 hi = np.full(size, np.inf)
+            elif name == 'foot_approach':
+                speed = task.max_touchdown_foot_speed
+                lo, hi = np.full(size, -speed), np.full(size, speed)
             elif name == 'foot_separation':
                 lo = np.full(size, self.settings.min_flight_foot_separation)
                 hi = np.full(size, np.inf)
