@@ -30,7 +30,13 @@
 #   capture_time_scale: optional, this motion's terminal capture-time share (terminal's
 #                       otherwise)
 #   landing_turn:       optional, rad >= 0: the turn the landing makes after touchdown; the
-#                       plan touches down this much short of the rotation (its sign)
+#                       plan touches down this much short of the rotation
+#   max_touchdown_foot_speed: optional, m/s: each contact point's speed relative to the CoM
+#                       over the flight's last two knot intervals (the legs stop moving
+#                       before the feet touch)
+#   max_touchdown_turn_rate: optional, rad/s: the main angle's rate at touchdown
+#   min_touchdown_shoulder_pitch: optional, rad: the shoulders' lowest pitch at touchdown
+#                       (negative raises the arms forward) (its sign)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -195,6 +201,11 @@ motions:
     # -303..-458, 0.8: arms to the ground; 20 ms knots: 0.3 -330..-382, 0.4 -339..-427).
     landing_turn: 0.4
     dt: 0.02                # 20 ms knots: at 15 ms it does not solve (IPOPT: infeasible)
+    # Arms at touchdown no more than 0.8 rad raised forward: unbounded the plan landed them
+    # raised 1.3-1.6 rad, and the landing's swing put the hands on the platform's top 0.15 s
+    # after touchdown (FALLEN, 6 of 6 closed loop). At -0.5 the arms went out sideways
+    # (ab/ad 1.5 rad) and the flips over-rotated (-415..-429 deg).
+    min_touchdown_shoulder_pitch: -0.8
     torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)
     # 10 N per point in stance (the planner's default is the paper's f_z >= 0): closed loop,
     # the flip then turns -359 deg, lands and stands (0.15 m short of its spot: the feet slide

@@ -192,11 +192,14 @@ def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_app
     with pytest.raises(ValueError, match='landing_turn 0.1 rad must be under its rotation'):
         MotionLibrary(raw).task('vertical_jump')
     assert own.max_touchdown_foot_speed is None and own.max_touchdown_turn_rate is None
-    spin.update(max_touchdown_foot_speed=2.0, max_touchdown_turn_rate=10.0)
+    spin.update(max_touchdown_foot_speed=2.0, max_touchdown_turn_rate=10.0,
+                min_touchdown_shoulder_pitch=-0.8)
     bounded = MotionLibrary(raw).task('spin180')
-    assert (bounded.max_touchdown_foot_speed, bounded.max_touchdown_turn_rate) == (2.0, 10.0)
+    assert (bounded.max_touchdown_foot_speed, bounded.max_touchdown_turn_rate,
+            bounded.min_touchdown_shoulder_pitch) == (2.0, 10.0, -0.8)
     for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1),
-                     ('max_touchdown_foot_speed', 0.0), ('max_touchdown_turn_rate', -1.0)):
+                     ('max_touchdown_foot_speed', 0.0), ('max_touchdown_turn_rate', -1.0),
+                     ('min_touchdown_shoulder_pitch', 0.5)):
         broken = yaml.safe_load(open(default_motions_path()))
         broken['motions']['spin180'][key] = bad
         with pytest.raises(ValueError, match=f'spin180.{key}'):
@@ -330,6 +333,11 @@ def check_self_collision_and_landing_stance(planner, plan, task):
             feet = (plan.contact_position[k] - plan.contact_position[k - 1]) / plan.dt
             relative = feet - plan.com_velocity[k]
             assert np.abs(relative).max() <= task.max_touchdown_foot_speed + 1e-4, (k, relative)
+    if task.min_touchdown_shoulder_pitch is not None:
+        from humanoid_description.joints import joint_index
+        for side in ('left', 'right'):
+            pitch = plan.joint_position[-1, joint_index(f'{side}_shoulder_pitch')]
+            assert pitch >= task.min_touchdown_shoulder_pitch - BOUND_TOL, (side, pitch)
     if task.max_touchdown_turn_rate is not None:
         rate = (plan.base_angles[-1, 0] - plan.base_angles[-2, 0]) / plan.dt
         assert abs(rate) <= task.max_touchdown_turn_rate + 1e-4, rate

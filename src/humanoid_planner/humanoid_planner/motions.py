@@ -26,7 +26,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
-                         'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate')
+                         'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate',
+                         'min_touchdown_shoulder_pitch')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -90,6 +91,8 @@ class MotionSpec:
     # m/s (optional): the contact points' speed relative to the CoM in the flight's last knots
     max_touchdown_foot_speed: float = None
     max_touchdown_turn_rate: float = None  # rad/s (optional): the main angle's at touchdown
+    # rad (optional): lowest shoulder pitch at touchdown (negative raises the arms forward)
+    min_touchdown_shoulder_pitch: float = None
 
 
 @dataclass(frozen=True)
@@ -133,6 +136,7 @@ class MotionTask:
     min_contact_force: float = None  # N, the motion's stance f_z floor; None: the planner's
     max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
+    min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
 
     @property
     def n_knots(self):
@@ -251,6 +255,8 @@ def _parse_motion(name, raw):
                                                   0.1, 20.0),
         max_touchdown_turn_rate=_optional_number(raw, 'max_touchdown_turn_rate', where,
                                                  0.1, 30.0),
+        min_touchdown_shoulder_pitch=_optional_number(raw, 'min_touchdown_shoulder_pitch',
+                                                      where, -3.0, 0.0),
     )
 
 
@@ -356,4 +362,5 @@ class MotionLibrary:
             torque_margin=spec.torque_margin, min_contact_force=spec.min_contact_force,
             max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
+            min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,
             **extra)

@@ -139,6 +139,7 @@ class Planner:
         self._pin_data = self.pin_model.createData()
         self._hip_abad_joints = [joint_index(f'{side}_hip_abad') for side in SIDES]
         self._hip_yaw_joints = [joint_index(f'{side}_hip_yaw') for side in SIDES]
+        self._shoulder_pitch_joints = [joint_index(f'{side}_shoulder_pitch') for side in SIDES]
         self._kinematics = {}
         self._problems = {}
         self._plans = {}
@@ -340,6 +341,9 @@ class Planner:
         for joint in self._hip_abad_joints:
             lbx[last, joint_pos.start + joint] = -self.settings.max_flight_hip_adduction
             ubx[last, joint_pos.start + joint] = self.settings.touchdown_hip_abduction_limit
+        if task.min_touchdown_shoulder_pitch is not None:
+            for joint in self._shoulder_pitch_joints:
+                lbx[last, joint_pos.start + joint] = task.min_touchdown_shoulder_pitch
         for i in range(NC):
             lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
             ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
