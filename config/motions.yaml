@@ -30,13 +30,13 @@
 #   capture_time_scale: optional, this motion's terminal capture-time share (terminal's
 #                       otherwise)
 #   landing_turn:       optional, rad >= 0: the turn the landing makes after touchdown; the
-#                       plan touches down this much short of the rotation
+#                       plan touches down this much short of the rotation (its sign)
 #   max_touchdown_foot_speed: optional, m/s: each contact point's speed relative to the CoM
 #                       over the flight's last two knot intervals (the legs stop moving
 #                       before the feet touch)
 #   max_touchdown_turn_rate: optional, rad/s: the main angle's rate at touchdown
 #   min_touchdown_shoulder_pitch: optional, rad: the shoulders' lowest pitch at touchdown
-#                       (negative raises the arms forward) (its sign)
+#                       (negative raises the arms forward)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)

@@ -343,7 +343,8 @@ class Planner:
             ubx[last, joint_pos.start + joint] = self.settings.touchdown_hip_abduction_limit
         if task.min_touchdown_shoulder_pitch is not None:
             for joint in self._shoulder_pitch_joints:
-                lbx[last, joint_pos.start + joint] = task.min_touchdown_shoulder_pitch
+                lbx[last, joint_pos.start + joint] = max(lbx[last, joint_pos.start + joint],
+                                                         task.min_touchdown_shoulder_pitch)
         for i in range(NC):
             lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
             ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
