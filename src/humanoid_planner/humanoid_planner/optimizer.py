@@ -320,12 +320,13 @@ class KinoDynamicProblem:
             'foot_separation': self._foot_separation_function(),
             'symmetry': self._symmetry_function(),
             'knee_height': self._knee_height_function(),
-            'foot_approach': self._foot_approach_function(),
             'cost': self._cost_function(),
             'smoothing': self._smoothing_function(),
         }
         if self.aakd:
             self.functions['torque'] = self._torque_function().expand()
+        if self.foot_approach:
+            self.functions['foot_approach'] = self._foot_approach_function()
         fn = self.functions
         v = cs.MX.sym('V', lay.NX * m)
         p_x0 = cs.MX.sym('x0', lay.NX)
