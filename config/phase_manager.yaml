@@ -41,7 +41,12 @@ phase_manager_node:
     # Height of the surface the robot starts on (platform scene: 0.4).
     surface_height: 0.0
     plan_time_limit_s: 0.0       # 0 = the planner's default
-    plan_publish_wait_s: 0.05    # sim time for the WBIC to receive a freshly published plan
+    # Before TAKEOFF every plan consumer acknowledges the plan on /plan_ack (PlanAck): the
+    # plan, the graph's largest latched message, once reached the WBIC after the TAKEOFF phase
+    # (a forward jump stood through 0.1 s of its take-off; a fixed 50 ms wait did not cover
+    # it). No ack within plan_ack_wait_s of sim time, or a rejection: PLAN_FAILED, in STAND.
+    plan_consumers: [wbic_node, mpc_node]
+    plan_ack_wait_s: 2.0
     # s of sim time: TAKEOFF is published to start this far ahead, so the WBIC (which receives
     # it a few ticks late) starts the plan on time; 10 ms late made the vertical jump fall in
     # the in-process loop.

@@ -24,6 +24,7 @@ perturb=0
 report=1
 declare -a goal_params=()
 declare -a node_params=()
+declare -a without=()
 nodes="recorder,sim,planner,mpc,wbic,phase_manager"
 while [ $# -gt 0 ]; do
     case "$1" in
@@ -36,7 +37,7 @@ while [ $# -gt 0 ]; do
         --without) [ "$2" != recorder ] && [ "$2" != sim ] || {
                        echo "run_motion.sh: cannot run without $2" >&2; exit 2; }
                    nodes="$(echo "$nodes" | tr ',' '\n' | grep -vx "$2" | paste -sd, -)"
-                   shift 2 ;;
+                   without+=("$2"); shift 2 ;;
         --*=*) name="${1%%=*}"; goal_params+=("${name#--}=${1#*=}"); shift ;;
         --*) [ $# -ge 2 ] || { echo "run_motion.sh: $1 needs a value" >&2; exit 2; }
              goal_params+=("${1#--}=$2"); shift 2 ;;
@@ -94,6 +95,12 @@ declare -a start_args=(--run-dir "$out" --nodes "$nodes" --param "sim:scene:=$sc
 [ "$perturb" = 1 ] && start_args+=(--param "sim:perturb:=true"
                                    --param "sim:perturb_joint_noise:=0.002"
                                    --param "sim:perturb_contact_jitter_s:=0.004")
+# A deliberately bad run: the phase manager waits for no plan receipt from a node left out
+# (config/phase_manager.yaml plan_consumers), so the motion starts and fails in the air.
+consumers="$(printf '%s\n' wbic_node mpc_node | grep -vxF -f <(printf '%s_node\n' \
+             "${without[@]+"${without[@]}"}") | paste -sd, - || true)"
+[ "$consumers" != "wbic_node,mpc_node" ] && [ -n "$consumers" ] && \
+    start_args+=(--param "phase_manager:plan_consumers:=[$consumers]")
 for p in "${node_params[@]+"${node_params[@]}"}"; do start_args+=(--param "$p"); done
 
 "$root/scripts/start.sh" "${start_args[@]}" > "$out/start.out" 2>&1 &

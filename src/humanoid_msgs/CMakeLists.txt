@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MotionPlan.msg"
   "msg/MpcSolution.msg"
   "msg/ControlPhase.msg"
+  "msg/PlanAck.msg"
   "srv/PlanMotion.srv"
   "srv/ResetSim.srv"
   "srv/ApplyPush.srv"

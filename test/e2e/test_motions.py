@@ -49,6 +49,21 @@ def test_evaluation_fails_a_run_without_the_landing_controller(tmp_path):
     assert report['failed_checks'], report
 
 
+def test_no_take_off_on_a_plan_a_consumer_has_not_acknowledged(tmp_path):
+    # The phase manager waits for the plan receipt of every node in plan_consumers: with one
+    # that does not exist the goal must end PLAN_FAILED, naming it, and the robot stand.
+    out = tmp_path / 'unacknowledged'
+    result = run_motion('vertical_jump', out,
+                        '--node-param', 'phase_manager:plan_consumers:=[wbic_node,ghost_node]',
+                        '--node-param', 'phase_manager:plan_ack_wait_s:=0.5')
+    assert result.returncode == 1, result.stdout + result.stderr
+    execution = json.loads((out / 'execute_result.json').read_text())
+    assert execution['outcome'] == 'PLAN_FAILED', execution
+    assert 'ghost_node' in execution['message'] and 'wbic_node' not in execution['message']
+    report = json.loads((out / 'report.json').read_text())
+    assert not report['success'] and report['touchdown_time_s'] is None
+
+
 def test_bad_requests_fail_fast_without_starting_the_graph(tmp_path):
     result = run_motion('moonwalk', tmp_path / 'a', timeout=300)
     assert result.returncode == 2

@@ -9,7 +9,7 @@ QoS choices (documented once, used everywhere):
   newest state only (phase manager, landing MPC): a backlog there is lag, not data. At 500
   states/s the phase manager fell a full 50-deep queue (0.1 s of sim time) behind, and the
   WBIC got FLIGHT and LANDING 0.1 s late.
-- latched facts (motion_plan, control_phase): reliable, transient-local, keep-last 1, so a
+- latched facts (motion_plan, plan_ack, control_phase): reliable, transient-local, keep-last 1, so a
   node that starts late still gets the latest plan and phase.
 - /clock: best-effort is rosgraph's default for /clock publishers in rclcpp; here it is
   reliable keep-last 10 (a recorder must see every tick; rclpy's time source subscribes with
@@ -24,6 +24,7 @@ BATTERY = '/battery'
 ACTUATOR_STATE = '/actuator_state'
 CLOCK = '/clock'
 MOTION_PLAN = '/motion_plan'
+PLAN_ACK = '/plan_ack'
 MPC_SOLUTION = '/mpc_solution'
 CONTROL_PHASE = '/control_phase'
 PLAN_MOTION_SERVICE = '/plan_motion'
@@ -56,6 +57,20 @@ def latched_qos():
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def plan_ack_message(node_name, plan, stamp, reason=''):
+    """The PlanAck a plan consumer publishes on PLAN_ACK for the MotionPlan it received:
+    accepted when reason is empty (the plan is now held), else rejected with the reason."""
+    from humanoid_msgs.msg import PlanAck
+    ack = PlanAck()
+    ack.header.stamp = stamp
+    ack.node = node_name
+    ack.plan_stamp = plan.header.stamp
+    ack.motion = plan.motion
+    ack.accepted = not reason
+    ack.reason = reason
+    return ack
 
 
 def clock_qos():

@@ -19,7 +19,7 @@ from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model
 from humanoid_mpc.config import MpcConfig, load_mpc_config
 from humanoid_mpc.landing_controller import LandingController, stamp_seconds
-from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
+from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 
 # full_contact_landing: see LandingController.
 NODE_DEFAULTS = {'active_in_stand': False, 'stale_state_s': 0.02, 'full_contact_landing': True}
@@ -40,6 +40,7 @@ class MpcNode(Node):
         self.phase = None
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
+        self.plan_ack_pub = self.create_publisher(PlanAck, graph.PLAN_ACK, graph.latched_qos())
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
                                  graph.latest_state_qos())
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase,
@@ -82,10 +83,15 @@ class MpcNode(Node):
             self.landing.restart()
 
     def _on_plan(self, msg):
+        # Acknowledged so that the phase manager starts no take-off on a plan this node lacks.
+        reason = ''
         try:
             self.landing.set_landing_orientation(msg.landing_base_orientation)
         except ValueError as error:
-            self.get_logger().warn(f'plan landing orientation ignored: {error}')
+            reason = f'plan landing orientation unusable: {error}'
+            self.get_logger().warn(reason)
+        self.plan_ack_pub.publish(graph.plan_ack_message(
+            self.get_name(), msg, self.get_clock().now().to_msg(), reason))
 
     def _active(self):
         if self.phase == ControlPhase.LANDING:

@@ -4,11 +4,13 @@
   is published on /control_phase (latched) with its cause.
 * /execute_motion (ExecuteMotion.action): uses the latest /motion_plan if it matches the goal
   (motion, mode, parameters), else asks /plan_motion; publishes that plan on /motion_plan (so
-  the WBIC holds the very plan being executed), then STAND -> TAKEOFF and waits - without
+  the WBIC holds the very plan being executed), waits until every plan consumer (WBIC, MPC)
+  has acknowledged that plan on /plan_ack, then STAND -> TAKEOFF and waits - without
   blocking anything: the execute coroutine awaits futures completed by the state callback -
   until the motion ends; feedback = phase and times; cancel -> safe stand (phase_machine).
-* No plan obtainable: the goal ends PLAN_FAILED and the robot stays in STAND (damping a
-  standing robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
+* No plan obtainable, or a consumer rejects it or does not acknowledge it within
+  plan_ack_wait_s: the goal ends PLAN_FAILED and the robot stays in STAND (damping a standing
+  robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
 * A sim reset (control_tick going back) or /phase_manager/reset leaves FALLEN / DAMPING.
 EventsExecutor (graph.run_node): nothing here blocks (the execute coroutine awaits futures
 and timers), so one thread serves the 500 Hz state stream and the action. A
@@ -33,19 +35,23 @@ from std_srvs.srv import Trigger
 
 from humanoid_description import graph
 from humanoid_msgs.action import ExecuteMotion
-from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, RobotState
+from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from humanoid_msgs.srv import PlanMotion
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.messages import phase_inputs_from_msg, stamp_seconds
 
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
-NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_publish_wait_s': 0.05,
+NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_ack_wait_s': 2.0,
                  'takeoff_lead_s': 0.05,
                  'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
                  'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0,
                  'stand_still_s': 1.0, 'stand_still_wait_s': 5.0}
 
+# The nodes that must hold the plan before a take-off (their /plan_ack): the WBIC tracks it,
+# the MPC lands to its landing orientation.
+PLAN_CONSUMERS = ['wbic_node', 'mpc_node']
 STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
+PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
 
 
 def plan_matches(plan, goal):
@@ -59,11 +65,46 @@ def plan_matches(plan, goal):
     return set(wanted) <= set(held) and all(abs(held[k] - v) < 1e-9 for k, v in wanted.items())
 
 
+def plan_identity(plan):
+    """What makes two MotionPlan messages one plan whatever their stamps: the request and the
+    solve. The planner publishes a fresh plan stamped on wall time and this node re-publishes
+    it stamped on sim time; a consumer may get the two in either order and hold either."""
+    stats = plan.stats
+    return (plan.motion, plan.mode or 'aakd', tuple(plan.parameter_names),
+            tuple(plan.parameter_values), len(plan.knots), plan.liftoff_time,
+            plan.touchdown_time, stats.solve_time_s, stats.iterations, stats.max_torque_ratio,
+            stats.max_dynamics_residual)
+
+
+def stamp_key(stamp):
+    """A builtin_interfaces/Time as a hashable (sec, nanosec)."""
+    return (int(stamp.sec), int(stamp.nanosec))
+
+
+def plan_receipt(acks, identity, identities_by_stamp, consumers):
+    """Do the consumers hold the plan of this identity? -> (held, refusal).
+
+    acks: {node: its latest PlanAck}; identities_by_stamp: {stamp_key: plan_identity} of the
+    plans seen on /motion_plan. held: every consumer's latest ack is of such a plan and
+    accepts it. refusal: non-empty when a consumer rejected it (waiting longer cannot help).
+    """
+    held = True
+    for name in consumers:
+        ack = acks.get(name)
+        if ack is None or identities_by_stamp.get(stamp_key(ack.plan_stamp)) != identity:
+            held = False
+            continue
+        if not ack.accepted:
+            return False, f'{name} rejected the plan: {ack.reason}'
+    return held, ''
+
+
 class PhaseManagerNode(Node):
     def __init__(self):
         super().__init__('phase_manager_node')
         for name, value in {**MACHINE_PARAMETERS, **NODE_DEFAULTS}.items():
             self.declare_parameter(name, value)
+        self.declare_parameter('plan_consumers', PLAN_CONSUMERS)
         self.machine = pm.PhaseMachine(self._machine_config())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._lock = threading.Lock()
@@ -73,6 +114,8 @@ class PhaseManagerNode(Node):
         self._last_tick = None
         self._mpc_time = None
         self._plan = None
+        self._plan_identities = {}
+        self._plan_acks = {}
         self._goal = None
         self._done = None
         self._last_feedback = -np.inf
@@ -87,6 +130,10 @@ class PhaseManagerNode(Node):
         self.create_subscription(MpcSolution, graph.MPC_SOLUTION, self._on_mpc, stream,
                                  callback_group=state_group)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched,
+                                 callback_group=state_group)
+        # Latched and keep-last 1 per publisher: one ack per consumer, also from a consumer
+        # that acknowledged before this node started.
+        self.create_subscription(PlanAck, graph.PLAN_ACK, self._on_plan_ack, latched,
                                  callback_group=state_group)
         self.create_timer(self.get_parameter('watchdog_period_s').value, self._on_watchdog,
                           callback_group=state_group)
@@ -112,6 +159,9 @@ class PhaseManagerNode(Node):
             for change in changes:
                 if change.name in NODE_DEFAULTS and not float(change.value) >= 0.0:
                     raise ValueError(f'{change.name} must be >= 0')
+                if change.name == 'plan_consumers' and not all(
+                        isinstance(name, str) and name for name in change.value):
+                    raise ValueError('plan_consumers must be a list of node names')
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.machine.config = config
@@ -168,6 +218,10 @@ class PhaseManagerNode(Node):
 
     def _on_plan(self, msg):
         self._plan = msg
+        self._plan_identities[stamp_key(msg.header.stamp)] = plan_identity(msg)
+
+    def _on_plan_ack(self, msg):
+        self._plan_acks[msg.node] = msg
 
     def _on_reset(self, request, response):
         with self._lock:
@@ -266,10 +320,31 @@ class PhaseManagerNode(Node):
         # The planner runs on wall time (config/planner.yaml): the plan enters the graph
         # stamped with the sim time it is published at.
         response.plan.header.stamp = self.get_clock().now().to_msg()
+        with self._lock:
+            self._on_plan(response.plan)
         self.plan_pub.publish(response.plan)
-        self._plan = response.plan
-        await self._pause(self.get_parameter('plan_publish_wait_s').value)
         return response.plan, ''
+
+    async def _wait_for_plan_receipt(self, plan):
+        """'' once every plan consumer holds plan, else why not (a rejection, or no receipt
+        within plan_ack_wait_s of sim time; the wall bound: a sim that stops)."""
+        consumers = list(self.get_parameter('plan_consumers').value)
+        wait = self.get_parameter('plan_ack_wait_s').value
+        deadline = self._now() + wait
+        wall_deadline = time.monotonic() + PLAN_ACK_WALL_LIMIT_S
+        identity = plan_identity(plan)
+        while True:
+            with self._lock:
+                held, refusal = plan_receipt(self._plan_acks, identity,
+                                             self._plan_identities, consumers)
+            if held or refusal:
+                return refusal
+            if self._now() > deadline or time.monotonic() > wall_deadline:
+                missing = [name for name in consumers if not plan_receipt(
+                    self._plan_acks, identity, self._plan_identities, [name])[0]]
+                return (f'no acknowledgement of the plan on {graph.PLAN_ACK} from '
+                        f'{", ".join(missing)} within {wait:.2f} s of sim time')
+            await self._pause(0.005, wall=True)
 
     async def _wait_standing_still(self):
         # A plan starts from rest: with a cached plan the goal can arrive while the robot is
@@ -294,6 +369,11 @@ class PhaseManagerNode(Node):
         try:
             plan, reason = await self._get_plan(request)
             if plan is None:
+                self.get_logger().error(f'{request.motion}: {reason}')
+                goal_handle.abort()
+                return self._result(pm.PLAN_FAILED, reason)
+            reason = await self._wait_for_plan_receipt(plan)
+            if reason:
                 self.get_logger().error(f'{request.motion}: {reason}')
                 goal_handle.abort()
                 return self._result(pm.PLAN_FAILED, reason)

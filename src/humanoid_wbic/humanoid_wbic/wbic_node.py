@@ -18,7 +18,7 @@ from sensor_msgs.msg import BatteryState  # noqa: E402
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
 from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
-                               MpcSolution, RobotState)
+                               MpcSolution, PlanAck, RobotState)
 from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
 from humanoid_wbic.controller import WbicController  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
@@ -50,6 +50,7 @@ class WbicNode(Node):
         self._last_report = time.monotonic()
         stream, latched = graph.stream_qos(), graph.latched_qos()
         self.command_pub = self.create_publisher(JointCommand, graph.JOINT_COMMAND, stream)
+        self.plan_ack_pub = self.create_publisher(PlanAck, graph.PLAN_ACK, latched)
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state, stream)
         self.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase, latched)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched)
@@ -115,10 +116,16 @@ class WbicNode(Node):
         self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
 
     def _on_plan(self, msg):
+        # The receipt tells the phase manager this plan is held before it starts a take-off
+        # on it (the plan, the graph's largest message, can arrive after a later phase).
+        reason = ''
         try:
             self.controller.set_plan(plan_from_msg(msg))
         except (ValueError, TypeError) as error:
-            self.get_logger().error(f'ignoring a malformed motion plan: {error}')
+            reason = f'malformed motion plan: {error}'
+            self.get_logger().error(f'ignoring a {reason}')
+        self.plan_ack_pub.publish(graph.plan_ack_message(
+            self.get_name(), msg, self.get_clock().now().to_msg(), reason))
 
     def _on_mpc(self, msg):
         try:
