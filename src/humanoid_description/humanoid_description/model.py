@@ -77,6 +77,13 @@ def _contact_offsets(model_pin=None):
     return offsets
 
 
+# Contact stiffness: MuJoCo's solref time constant (s, critically damped) of every geom. Its
+# default, 0.02 s, let the feet sink 5-7 cm into the ground at a flip's 2.2 m/s touchdown (the
+# lower legs then reached the floor); a floor under a rubber foot pad gives a few mm. 0.005 s
+# (5 physics steps; MuJoCo wants >= 2 for stability) sinks them <= 1 cm there, 1 mm standing.
+CONTACT_TIME_CONSTANT_S = 0.005
+
+
 def build_mujoco_spec(scene='flat', scene_height=None, actuator_params=None, ground_friction=0.8,
                       timestep=0.001):
     """MjSpec of the robot in a scene.
@@ -103,6 +110,7 @@ def build_mujoco_spec(scene='flat', scene_height=None, actuator_params=None, gro
         geom.contype, geom.conaffinity = _geom_collision_bits(body_name)
         geom.friction = [ground_friction, 0.02, 0.002]
         geom.condim = 3
+        geom.solref = [CONTACT_TIME_CONSTANT_S, 1.0]
 
     _add_touch_sites(spec)
     _add_scene(spec, scene, scene_height, ground_friction)
@@ -151,7 +159,8 @@ def _add_scene(spec, scene, scene_height, ground_friction):
     friction = [ground_friction, 0.02, 0.002]
     world.add_geom(name='ground', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 0.1],
                    contype=_WORLD_BIT, conaffinity=_LEFT_LEG_BIT | _RIGHT_LEG_BIT | _BODY_BIT,
-                   friction=friction, rgba=[0.55, 0.6, 0.65, 1])
+                   friction=friction, solref=[CONTACT_TIME_CONSTANT_S, 1.0],
+                   rgba=[0.55, 0.6, 0.65, 1])
     height = scene_surface_height(scene, scene_height)
     if scene == 'platform':
         # Back edge 0.12 m behind the base origin (heels at -0.05 m): a back flip clears it.
@@ -159,14 +168,16 @@ def _add_scene(spec, scene, scene_height, ground_friction):
                        pos=[0.5 - 0.12, 0, height / 2], size=[0.5, 0.6, height / 2],
                        contype=_WORLD_BIT,
                        conaffinity=_LEFT_LEG_BIT | _RIGHT_LEG_BIT | _BODY_BIT,
-                       friction=friction, rgba=[0.45, 0.35, 0.3, 1])
+                       friction=friction, solref=[CONTACT_TIME_CONSTANT_S, 1.0],
+                       rgba=[0.45, 0.35, 0.3, 1])
     elif scene == 'table':
         edge = table_front_edge()
         world.add_geom(name='table', type=mujoco.mjtGeom.mjGEOM_BOX,
                        pos=[edge + 0.4, 0, height / 2], size=[0.4, 0.6, height / 2],
                        contype=_WORLD_BIT,
                        conaffinity=_LEFT_LEG_BIT | _RIGHT_LEG_BIT | _BODY_BIT,
-                       friction=friction, rgba=[0.45, 0.35, 0.3, 1])
+                       friction=friction, solref=[CONTACT_TIME_CONSTANT_S, 1.0],
+                       rgba=[0.45, 0.35, 0.3, 1])
     world.add_light(pos=[0, -1, 3], dir=[0, 0.3, -1], diffuse=[0.8, 0.8, 0.8])
 
 

@@ -334,6 +334,12 @@ class WbicController:
 
     def _stand(self, state, contacts, now):
         cfg, dyn = self.config, self.dyn
+        # A foot with a point down stands flat: both its points count. On the stiff floor a
+        # foot set down after a push read its toe at 2-4 N (under the 5 N sensor threshold),
+        # the CoM target below moved over the other three points, and the toe stayed off.
+        down = set(contacts)
+        contacts = tuple(point for points in self._leg_contacts if down.intersection(points)
+                         for point in points)
         yaw_rotation, _, ground = self._entry(contacts)
         # The centre of the points in contact: a foot lifted by a push leaves the CoM target
         # over the other one.
