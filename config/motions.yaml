@@ -82,9 +82,11 @@ motions:
     torque_margin: 0.85     # infeasible at the default 0.80 within the 0.45 s flight
     scene: flat
     sequence: yxz
-    stance_duration: 0.45
+    stance_duration: 0.6
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
+    landing_turn: 0.2
+    min_touchdown_knee_height: 0.25
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06

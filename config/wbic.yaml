@@ -28,6 +28,12 @@ wbic_node:
     # closed or was within this time (s): 30 ms bridges a heel's impact rebound (a few ms);
     # a foot up for longer is driven back down to the ground by the foot position task.
     landing_contact_hold_s: 0.03
+    # Take-off: the plan's contact schedule holds every point down to its lift-off knot, but
+    # within this time (s) of the planned lift-off a point whose sensor is open has left:
+    # it is released from the contact constraint. Held, the back flip's toes (off 30 ms early,
+    # the feet rolling onto the heels) made the QP ask 230-580 N m beyond the knees' limits
+    # (5 % of take-off steps clipped). Earlier, open sensors are the crouch unloading them.
+    takeoff_release_s: 0.05
     # |q_des - q| per joint is clipped to this (rad): a bad task cannot slam a joint.
     max_delta_q: 0.5
     # Joint torque rows in the reaction-force QP (force_qp.py): tau_ff plus the joint PD stays

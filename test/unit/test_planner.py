@@ -109,8 +109,10 @@ def test_quaternion_of_rotation():
 def test_library_has_the_seven_motions(library):
     assert set(SEVEN) <= set(library.names())
     flip = library.task('backflip')
-    assert flip.sequence == 'yxz' and flip.rotation == pytest.approx(-2 * math.pi)
-    # The front flip touches down short of its turn by the turn its landing makes.
+    # The flips touch down short of their turn by the turn their landing makes.
+    assert flip.sequence == 'yxz'
+    assert flip.rotation == pytest.approx(-2 * math.pi + library.spec('backflip').landing_turn)
+    assert 0.0 < library.spec('backflip').landing_turn < 0.5
     front = library.task('frontflip')
     assert front.rotation == pytest.approx(2 * math.pi - library.spec('frontflip').landing_turn)
     assert 0.0 < library.spec('frontflip').landing_turn < 0.5
@@ -119,7 +121,8 @@ def test_library_has_the_seven_motions(library):
     assert library.task('lateral_jump').displacement[1] == pytest.approx(0.3)
     platform = library.task('platform_backflip')
     assert platform.start_surface == pytest.approx(0.4) and platform.landing_surface == 0.0
-    assert platform.min_touchdown_knee_height > 0.0 and flip.min_touchdown_knee_height == 0.0
+    assert platform.min_touchdown_knee_height > 0.0 and flip.min_touchdown_knee_height > 0.0
+    assert library.task('frontflip').min_touchdown_knee_height == 0.0
     # The back flips keep their own AAKD torque margin; the others use the planner's.
     assert flip.torque_margin == pytest.approx(0.85)
     assert library.task('frontflip').torque_margin is None
@@ -404,7 +407,8 @@ def test_backflip_aakd_within_limits_kd_not(planner):
     aakd = planner.plan('backflip', 'aakd')
     check_plan(planner, aakd, task)
     assert aakd.stats.max_torque_ratio <= 1.0
-    assert aakd.base_angles[-1, 0] == pytest.approx(-2 * math.pi, abs=0.051)
+    assert aakd.base_angles[-1, 0] == pytest.approx(task.rotation, abs=0.051)
+    assert task.rotation > -2 * math.pi       # the landing turns on to the full flip
     kd = planner.plan('backflip', 'kd')
     check_plan(planner, kd, task)
     assert kd.stats.max_torque_ratio > 1.0

@@ -56,6 +56,7 @@ DEFAULTS = {
     'flight.turn_sync_min_angle': 4.0,
     'flight.feedforward_share': 1.0,
     'landing_contact_hold_s': 0.03,
+    'takeoff_release_s': 0.05,
     'stand.com_height': 0.0,
     'stand.com_height_rate': 0.05,
     'stand.posture_rate': 0.5,
@@ -105,6 +106,7 @@ class ControllerConfig:
     flight_turn_sync_min_angle: float
     flight_feedforward_share: float
     landing_contact_hold_s: float
+    takeoff_release_s: float
     stand_com_height: float
     stand_com_height_rate: float
     stand_posture_rate: float
@@ -187,6 +189,7 @@ def controller_config(params):
         flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
         flight_feedforward_share=_share(merged, 'flight.feedforward_share'),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
+        takeoff_release_s=_scalar(merged, 'takeoff_release_s'),
         stand_com_height=float(merged['stand.com_height']),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
         stand_posture_rate=_scalar(merged, 'stand.posture_rate', 0, True),

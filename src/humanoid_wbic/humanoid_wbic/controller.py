@@ -374,10 +374,14 @@ class WbicController:
         if self.phase_motion and self.plan.motion != self.phase_motion:
             return self.damping(f'TAKEOFF of {self.phase_motion!r} but the plan is for '
                                 f'{self.plan.motion!r}', state)
-        sample = self.plan.sample(now - self.phase_start)
+        plan_time = now - self.phase_start
+        sample = self.plan.sample(plan_time)
         # The plan's contact schedule, not the sensors: in the crouch the plan unloads the feet
-        # to a few newtons, below the touch sensors' threshold, while they are still down.
-        active = tuple(i for i in range(NUM_CONTACTS) if sample.in_contact[i])
+        # to a few newtons, below the touch sensors' threshold, while they are still down. In
+        # the last push a point whose sensor opened has left the ground (takeoff_release_s).
+        releasing = plan_time >= self.plan.liftoff_time - self.config.takeoff_release_s
+        active = tuple(i for i in range(NUM_CONTACTS) if sample.in_contact[i]
+                       and (i in contacts or not releasing))
         refs = dict(rotation=sample.rotation, omega=sample.angular_velocity,
                     omega_dot=sample.angular_acceleration,
                     h=sample.angular_momentum, com=sample.com_position,
