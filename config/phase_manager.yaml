@@ -47,6 +47,8 @@ phase_manager_node:
     # it). No ack within plan_ack_wait_s of sim time, or a rejection: PLAN_FAILED, in STAND.
     plan_consumers: [wbic_node, mpc_node]
     plan_ack_wait_s: 2.0
+    # s of sim time without every receipt before the plan is published again (same stamp).
+    plan_republish_s: 0.2
     # s of sim time: TAKEOFF is published to start this far ahead, so the WBIC (which receives
     # it a few ticks late) starts the plan on time; 10 ms late made the vertical jump fall in
     # the in-process loop.

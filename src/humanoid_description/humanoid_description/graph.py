@@ -51,10 +51,13 @@ def stream_qos():
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def latched_qos():
-    """QoS of latched facts (plan, phase)."""
+def latched_qos(depth=1):
+    """QoS of latched facts (plan, phase). A subscription to a topic with several latched
+    publishers (/plan_ack: one per consumer) needs a depth of at least their number: keep-last
+    1 at the reader keeps only the newest sample, and the phase manager lost one of two acks
+    that arrived 10 ms apart (2 of 6 graph runs)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

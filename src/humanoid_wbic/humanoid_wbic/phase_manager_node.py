@@ -42,7 +42,7 @@ from humanoid_wbic.messages import phase_inputs_from_msg, stamp_seconds
 
 MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
 NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_ack_wait_s': 2.0,
-                 'takeoff_lead_s': 0.05,
+                 'plan_republish_s': 0.2, 'takeoff_lead_s': 0.05,
                  'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
                  'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0,
                  'stand_still_s': 1.0, 'stand_still_wait_s': 5.0}
@@ -50,6 +50,7 @@ NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_ack_wait
 # The nodes that must hold the plan before a take-off (their /plan_ack): the WBIC tracks it,
 # the MPC lands to its landing orientation.
 PLAN_CONSUMERS = ['wbic_node', 'mpc_node']
+PLAN_ACK_DEPTH = 10                # /plan_ack subscription history: > the consumers
 STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
 PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
 
@@ -131,9 +132,10 @@ class PhaseManagerNode(Node):
                                  callback_group=state_group)
         self.create_subscription(MotionPlan, graph.MOTION_PLAN, self._on_plan, latched,
                                  callback_group=state_group)
-        # Latched and keep-last 1 per publisher: one ack per consumer, also from a consumer
-        # that acknowledged before this node started.
-        self.create_subscription(PlanAck, graph.PLAN_ACK, self._on_plan_ack, latched,
+        # Latched, one ack per consumer, also from a consumer that acknowledged before this
+        # node started; deep enough to keep the acks of every consumer (graph.latched_qos).
+        self.create_subscription(PlanAck, graph.PLAN_ACK, self._on_plan_ack,
+                                 graph.latched_qos(depth=PLAN_ACK_DEPTH),
                                  callback_group=state_group)
         self.create_timer(self.get_parameter('watchdog_period_s').value, self._on_watchdog,
                           callback_group=state_group)
@@ -333,12 +335,21 @@ class PhaseManagerNode(Node):
         deadline = self._now() + wait
         wall_deadline = time.monotonic() + PLAN_ACK_WALL_LIMIT_S
         identity = plan_identity(plan)
+        republish = self.get_parameter('plan_republish_s').value
+        published = self._now()
         while True:
             with self._lock:
                 held, refusal = plan_receipt(self._plan_acks, identity,
                                              self._plan_identities, consumers)
             if held or refusal:
                 return refusal
+            if republish > 0.0 and self._now() - published >= republish:
+                # A plan or an ack lost (or a consumer not up yet): the same plan again, with
+                # the same stamp; each consumer acknowledges it again.
+                self.get_logger().warn(f'no plan receipt from all of {consumers} after '
+                                       f'{republish:.2f} s: publishing the plan again')
+                self.plan_pub.publish(plan)
+                published = self._now()
             if self._now() > deadline or time.monotonic() > wall_deadline:
                 missing = [name for name in consumers if not plan_receipt(
                     self._plan_acks, identity, self._plan_identities, [name])[0]]
