@@ -77,7 +77,10 @@ def test_sim_answers_commands_and_stops_on_sigterm(probe, tmp_path):
         ticks = [s.control_tick for s in rec.states]
         # Ticks only go forward, one at a time (a state may be said twice while unanswered).
         assert all(0 <= b - a <= 1 for a, b in zip(ticks, ticks[1:]))
-        assert last.joint_position[knee] == pytest.approx(target[knee], abs=0.1)
+        # Bent by the command, within the PD's static give under the weight the bent leg takes
+        # (kp 300: 0.15 rad = 45 N m; on the stiff ground the knee settles 0.10 rad past).
+        assert last.joint_position[knee] - pose_joint_positions('stand')[knee] > 0.2
+        assert last.joint_position[knee] == pytest.approx(target[knee], abs=0.15)
         assert len(rec.joints[-1].effort) == NUM_JOINTS
         # /clock comes at clock_rate_hz (config/sim.yaml, 100 Hz: every 5th tick): the last one
         # is at most one clock period behind the last state (two, if this probe took the
