@@ -51,6 +51,7 @@ NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_ack_wait
 # the MPC lands to its landing orientation.
 PLAN_CONSUMERS = ['wbic_node', 'mpc_node']
 PLAN_ACK_DEPTH = 10                # /plan_ack subscription history: > the consumers
+PLAN_IDENTITIES_KEPT = 16          # plans seen on /motion_plan whose acks can still count
 STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
 PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
 
@@ -221,6 +222,8 @@ class PhaseManagerNode(Node):
     def _on_plan(self, msg):
         self._plan = msg
         self._plan_identities[stamp_key(msg.header.stamp)] = plan_identity(msg)
+        while len(self._plan_identities) > PLAN_IDENTITIES_KEPT:
+            del self._plan_identities[next(iter(self._plan_identities))]     # the oldest
 
     def _on_plan_ack(self, msg):
         self._plan_acks[msg.node] = msg
