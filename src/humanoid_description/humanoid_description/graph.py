@@ -9,8 +9,9 @@ QoS choices (documented once, used everywhere):
   newest state only (phase manager, landing MPC): a backlog there is lag, not data. At 500
   states/s the phase manager fell a full 50-deep queue (0.1 s of sim time) behind, and the
   WBIC got FLIGHT and LANDING 0.1 s late.
-- latched facts (motion_plan, plan_ack, control_phase): reliable, transient-local, keep-last 1, so a
-  node that starts late still gets the latest plan and phase.
+- latched facts (motion_plan, plan_ack, control_phase): reliable, transient-local, keep-last 1
+  (the phase manager reads plan_ack deeper: one ack per consumer), so a node that starts late
+  still gets the latest plan and phase.
 - /clock: best-effort is rosgraph's default for /clock publishers in rclcpp; here it is
   reliable keep-last 10 (a recorder must see every tick; rclpy's time source subscribes with
   a compatible profile).
