@@ -21,9 +21,10 @@ phase_manager_node:
     # No touchdown 0.5 s after the planned one: something is badly wrong -> DAMPING.
     flight_timeout_s: 0.5
     touchdown_earliest_fraction: 0.5   # of the planned flight: earlier contacts are a dragging foot
-    # Touchdown: the paper waits for full contact; we also start LANDING after >= 2 contacts
-    # have been closed for 20 ms (10 ticks), so a late heel does not leave the robot landing
-    # on joint PD alone.
+    # Touchdown: the paper waits for full contact; we also start LANDING once >= 2 contact
+    # points have touched, the first 20 ms (10 ticks) ago, so a late heel does not leave the
+    # robot landing on joint PD alone. A point that touched counts although its sensor opened
+    # again: on impact the toes chatter (a back flip waited 66 ms for two closed together).
     landing_min_contacts: 2
     landing_partial_s: 0.02
     # Landing needs the MPC: no solution for 2.5 MPC periods -> DAMPING.

@@ -150,6 +150,24 @@ def test_partial_touchdown_after_timeout():
     assert script.machine.cause.startswith('2 contacts')
 
 
+def test_chattering_contacts_land_once_two_points_have_touched():
+    # On impact a back flip's toes closed and opened every few ms: no two sensors were closed
+    # together for 20 ms, yet the feet were on the ground.
+    script = Script()
+    script.execute(liftoff=0.05)
+    script.tick(200, contacts=OPEN)                       # past half the planned flight
+    first_touch = script.t + DT
+    left_toe, right_toe = (True, False, False, False), (False, False, True, False)
+    for _ in range(5):                                    # 20 ms of alternating toes
+        script.tick(1, contacts=left_toe)
+        script.tick(1, contacts=right_toe)
+    assert script.machine.phase == pm.FLIGHT              # 18 ms after the first touch
+    script.tick(1, contacts=OPEN)
+    assert script.machine.phase == pm.LANDING
+    assert script.machine.phase_start == pytest.approx(first_touch + 0.02)
+    assert script.machine.cause.startswith('2 contacts touched')
+
+
 def test_single_contact_does_not_land():
     script = Script()
     script.execute(liftoff=0.05)

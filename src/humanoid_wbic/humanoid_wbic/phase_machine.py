@@ -2,7 +2,7 @@
 
     STAND ──execute──► TAKEOFF ──all 4 contacts open, or lift-off time passed and no
                                  contact force──► FLIGHT
-    FLIGHT ──full contact (or >= 2 contacts for landing_partial_s)──► LANDING
+    FLIGHT ──full contact (or >= 2 points touched, the first landing_partial_s ago)──► LANDING
     LANDING ──settled (slow for settle_time_s)──► STAND
     any ──torso down / non-foot contact──► FALLEN          any ──missing input──► DAMPING
 
@@ -10,8 +10,9 @@ Choices where the paper is silent (all parameters of ``PhaseMachineConfig``):
 
 * Touchdown: the paper waits for full contact. A heel that lands late would then leave the
   robot in FLIGHT (joint PD only) while it is already on the ground, so LANDING also starts
-  when at least ``landing_min_contacts`` (2) sensors have been closed for
-  ``landing_partial_s`` (20 ms, 10 ticks).
+  once at least ``landing_min_contacts`` (2) points have touched, the first of them
+  ``landing_partial_s`` (20 ms, 10 ticks) ago. A point that touched counts although its
+  sensor opened again: on impact toes and heels chatter.
 * Touchdown is not accepted in the first ``touchdown_earliest_fraction`` (0.5) of the planned
   flight: a foot dragging off the ground last touches again for a few ms after lift-off.
 * Lift-off before the plan's lift-off time needs the four sensors open for
@@ -137,7 +138,8 @@ class PhaseMachine:
     history: list = field(default_factory=list)
 
     def __post_init__(self):
-        self._partial_since = None
+        self._partial_since = None     # first touch of the flight's touchdown
+        self._touched = set()          # contact points that have touched since
         self._settled_since = None
         self._open_since = None
 
@@ -263,13 +265,18 @@ class PhaseMachine:
             count = sum(contacts)
         if count == 4:
             return self._touchdown(t, 'full contact')
-        if count >= cfg.landing_min_contacts:
+        if count:
+            # Points that have touched stay counted: an impact makes toes and heels chatter
+            # (a back flip's toes closed and opened every few ms for 66 ms, two never closed
+            # together for 20 ms, and the robot stood on the ground under flight joint PD).
+            self._touched.update(i for i, closed in enumerate(contacts) if closed)
             if self._partial_since is None:
                 self._partial_since = t
-            if t - self._partial_since >= cfg.landing_partial_s - 1e-9:
-                return self._touchdown(t, f'{count} contacts for {cfg.landing_partial_s:.3f} s')
-        else:
-            self._partial_since = None
+        touched = len(self._touched)
+        if (touched >= cfg.landing_min_contacts
+                and t - self._partial_since >= cfg.landing_partial_s - 1e-9):
+            return self._touchdown(t, f'{touched} contacts touched, the first '
+                                      f'{cfg.landing_partial_s:.3f} s ago')
         flight_end = motion.start_time + motion.touchdown_time + cfg.flight_timeout_s
         if t > flight_end:
             return self.fail(f'no touchdown {cfg.flight_timeout_s:.2f} s after the planned '
@@ -337,6 +344,7 @@ class PhaseMachine:
         transition = Transition(phase, self.phase, cause, time)
         self.phase, self.phase_start, self.cause = phase, time, cause
         self._partial_since = None
+        self._touched = set()
         self._settled_since = None
         self._open_since = None
         self.history.append(transition)
