@@ -8,6 +8,7 @@ import pytest
 pytest.importorskip('casadi')
 pytest.importorskip('pinocchio')
 
+from scipy.spatial.transform import Rotation  # noqa: E402
 from humanoid_planner import layout as lay  # noqa: E402
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,  # noqa: E402
                                          rotation_matrix, rotation_to_quaternion_xyzw)
@@ -409,6 +410,12 @@ def test_backflip_aakd_within_limits_kd_not(planner):
     assert aakd.stats.max_torque_ratio <= 1.0
     assert aakd.base_angles[-1, 0] == pytest.approx(task.rotation, abs=0.051)
     assert task.rotation > -2 * math.pi       # the landing turns on to the full flip
+    # ... and its set-point is where that turn ends: the touchdown turned by it about y.
+    assert task.landing_turn == pytest.approx(-planner.library.spec('backflip').landing_turn)
+    touchdown = Rotation.from_quat(aakd.base_orientation[-1])
+    landing = Rotation.from_quat(aakd.landing_base_orientation)
+    turn = (landing * touchdown.inv()).as_rotvec()
+    assert turn == pytest.approx([0.0, task.landing_turn, 0.0], abs=1e-6)
     kd = planner.plan('backflip', 'kd')
     check_plan(planner, kd, task)
     assert kd.stats.max_torque_ratio > 1.0

@@ -12,7 +12,7 @@ float64 liftoff_time                # s from the start
 float64 touchdown_time              # predicted, s from the start
 float64[] flight_joint_position     # posture held by joint PD in flight
 float64[] landing_joint_position    # posture at touchdown
-geometry_msgs/Quaternion landing_base_orientation
+geometry_msgs/Quaternion landing_base_orientation  # the landing ends in it (touchdown + landing turn)
 geometry_msgs/Point landing_com_position
 float64 target_rotation             # rad about target_axis (e.g. -2 pi for a back flip)
 geometry_msgs/Vector3 target_axis

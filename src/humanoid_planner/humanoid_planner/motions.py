@@ -137,6 +137,10 @@ class MotionTask:
     max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
     min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
+    # rad, signed as the rotation: the turn the landing makes after touchdown (rotation is
+    # short of the motion's by this much); the landing ends in the touchdown's orientation
+    # turned on by it about the main axis
+    landing_turn: float = 0.0
 
     @property
     def n_knots(self):
@@ -363,4 +367,5 @@ class MotionLibrary:
             max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,
+            landing_turn=math.copysign(spec.landing_turn, values['rotation']),
             **extra)

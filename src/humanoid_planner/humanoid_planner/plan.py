@@ -63,7 +63,9 @@ class MotionPlan:
     touchdown_time: float              # s, predicted
     flight_joint_position: np.ndarray  # (16,) posture held by joint PD in flight (mid-flight)
     landing_joint_position: np.ndarray  # (16,) posture at touchdown
-    landing_base_orientation: np.ndarray  # (4,) quaternion xyzw at touchdown
+    # (4,) quaternion xyzw the landing ends in: the touchdown's, turned on by the motion's
+    # landing turn about its main axis (the touchdown's when it has none)
+    landing_base_orientation: np.ndarray
     landing_com_position: np.ndarray   # (3,) CoM at touchdown
     target_rotation: float             # rad about target_axis
     target_axis: np.ndarray            # (3,) unit axis of the main rotation

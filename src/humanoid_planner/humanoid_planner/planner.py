@@ -480,6 +480,13 @@ class Planner:
         axis = np.zeros(3)
         axis['xyz'.index(task.main_axis)] = 1.0
         mid = task.n_stance + max(1, task.n_flight // 2)
+        # The landing's orientation (the landing MPC's set-point): the touchdown's, turned on
+        # by the landing turn. Held at the touchdown's, a flip's landing fought the last
+        # 0.2 rad of its turn and the robot stood leaning 0.25 rad the wrong way.
+        landing_angles = angles[-1].copy()
+        landing_angles[task.sequence.index(task.main_axis)] += task.landing_turn
+        landing_orientation = rotation_to_quaternion_xyzw(
+            rotation_matrix(task.sequence, landing_angles))
         plan = MotionPlan(
             motion=task.motion, mode=mode, parameters=dict(task.parameters), scene=task.scene,
             scene_height=task.scene_height, dt=task.dt, orientation_sequence=task.sequence,
@@ -499,7 +506,7 @@ class Planner:
             touchdown_time=task.touchdown_time,
             flight_joint_position=knots[mid, lay.SLICES['joint_position']].copy(),
             landing_joint_position=knots[-1, lay.SLICES['joint_position']].copy(),
-            landing_base_orientation=quats[-1].copy(),
+            landing_base_orientation=landing_orientation,
             landing_com_position=knots[-1, lay.R].copy(),
             target_rotation=task.rotation, target_axis=axis,
             exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats)
