@@ -142,9 +142,14 @@ wbic_node:
       # 2.08-2.14 m/s against the plan's ~2.0) and the turn's momentum spread 8.43-9.17 kg m²/s
       # (plan 8.70) over ten perturbed trials; at 200 / 50 in x, z: 2.05-2.12 m/s, 8.69-8.87
       # in 8 of 10 and the closed loop's front flip 2/10 -> 6/10 (README, session 8).
+      # x 400 / 40 (3.2 Hz, damping ratio 1.0; session 16): at 200 / 30 the front flip left
+      # the ground 0.03-0.11 m/s slower forward than planned (0.12 of 0.23 m/s), touched down
+      # with its CoM 7-8 cm behind the heels and sat back (the CI run's 270 deg fall; closed
+      # loop at graph-like latencies 8/9); at 400 / 40 9/9 there and 4/4 at the default
+      # latencies, the jumps and spin unchanged (3/3 each); the flat back flip 2/6 -> 0/9.
       com_position:
-        kp: [200.0, 100.0, 50.0]
-        kd: [30.0, 20.0, 15.0]
+        kp: [400.0, 100.0, 50.0]
+        kd: [40.0, 20.0, 15.0]
       foot_position:
         kp: [100.0, 100.0, 100.0]
         kd: [20.0, 20.0, 20.0]

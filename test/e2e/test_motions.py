@@ -15,9 +15,10 @@ RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
 # Motions that succeed end to end today (see the README's status table); the others are
-# planned but do not yet land and stand, and are not claimed here.
-WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
-                   'frontflip']
+# planned but do not yet land and stand, and are not claimed here. The front flip lands in
+# most graph runs but not in all (its landing is marginal at some latencies): it is kept
+# working at fixed latencies in test_closed_loop_motions.py.
+WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump']
 
 
 def run_motion(motion, out, *extra, timeout=1500):

@@ -1,0 +1,43 @@
+"""End to end at fixed latencies: scripts/closed_loop.py runs the planner, the sim, the phase
+machine, the WBIC and the landing MPC (the graph's libraries and messages, in one process) with
+the graph's latencies made fixed (a phase switch PHASE_DELAY ticks, an MPC solution MPC_DELAY
+ticks after the state that caused it), and the bag is judged by the checks of
+scripts/evaluate.py.
+
+Why the front flip is here and not in test_motions.py: in the graph those latencies vary from
+run to run with the machine's load, and the front flip's landing is marginal at some of them.
+Session 15's code fell back off its heels (270 deg) in 1 of ~14 graph runs, one of them a CI
+run; closed loop it fell the same way on perturbation seed 3 at a phase delay of 2 ticks and an
+MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is kept here as a
+regression test, with the default latencies unperturbed. These runs are deterministic: a change
+that breaks them fails every time, not one time in ten.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+CLOSED_LOOP = os.path.join(ROOT, 'scripts', 'closed_loop.py')
+
+pytestmark = [pytest.mark.slow]
+
+
+@pytest.mark.parametrize('seed, phase_delay, mpc_delay', [(0, 1, 2), (3, 2, 8)])
+def test_frontflip_lands_in_closed_loop(seed, phase_delay, mpc_delay, tmp_path_factory):
+    out = tmp_path_factory.mktemp('frontflip') / 'run'
+    command = [sys.executable, CLOSED_LOOP, 'frontflip', '--out', str(out),
+               '--phase-delay', str(phase_delay), '--mpc-delay', str(mpc_delay),
+               '--plan-cache', str(tmp_path_factory.getbasetemp() / 'closed_loop_plans')]
+    if seed:
+        command += ['--perturb', '--seed', str(seed)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    report_path = out / 'report.json'
+    assert report_path.exists(), result.stdout + result.stderr
+    report = json.loads(report_path.read_text())
+    assert result.returncode == 0, (result.stdout[-2000:], report['failed_checks'])
+    assert report['success'] and report['closed_loop']['outcome'] == 'STAND'
+    assert abs(report['rotation_achieved_deg'] - 360.0) < 15.0
+    assert report['max_tilt_after_touchdown_rad'] < 0.6
