@@ -138,7 +138,7 @@ class PhaseMachine:
     history: list = field(default_factory=list)
 
     def __post_init__(self):
-        self._partial_since = None     # first touch of the flight's touchdown
+        self._first_touch = None       # the flight's first touch (after its earliest)
         self._touched = set()          # contact points that have touched since
         self._settled_since = None
         self._open_since = None
@@ -270,12 +270,12 @@ class PhaseMachine:
             # (a back flip's toes closed and opened every few ms for 66 ms, two never closed
             # together for 20 ms, and the robot stood on the ground under flight joint PD).
             self._touched.update(i for i, closed in enumerate(contacts) if closed)
-            if self._partial_since is None:
-                self._partial_since = t
+            if self._first_touch is None:
+                self._first_touch = t
         touched = len(self._touched)
         if (touched >= cfg.landing_min_contacts
-                and t - self._partial_since >= cfg.landing_partial_s - 1e-9):
-            return self._touchdown(t, f'{touched} contacts touched, the first '
+                and t - self._first_touch >= cfg.landing_partial_s - 1e-9):
+            return self._touchdown(t, f'{touched} contacts touched, the first at least '
                                       f'{cfg.landing_partial_s:.3f} s ago')
         flight_end = motion.start_time + motion.touchdown_time + cfg.flight_timeout_s
         if t > flight_end:
@@ -343,7 +343,7 @@ class PhaseMachine:
     def _switch(self, phase, cause, time):
         transition = Transition(phase, self.phase, cause, time)
         self.phase, self.phase_start, self.cause = phase, time, cause
-        self._partial_since = None
+        self._first_touch = None
         self._touched = set()
         self._settled_since = None
         self._open_since = None
