@@ -15,7 +15,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from humanoid_actuators import load_default_battery, load_default_model
-from humanoid_description.joints import JOINT_NAMES, LEG_JOINTS, NUM_JOINTS
+from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
@@ -82,7 +82,9 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
         stamp(phase, start)
         write('/control_phase', start, phase, 1)
     base = sim.model.body('base').id
-    record = {'time': [], 'qd': [], 'bus': [], 'tau': [], 'com': [], 'angmom': []}
+    record = {'time': [], 'qd': [], 'bus': [], 'tau': [], 'com': [], 'angmom': [],
+              'com_velocity': [], 'feet': []}
+    points = [sim.model.site(f'{name}_point').id for name in CONTACT_NAMES]
     for k in range(TICKS):
         sim.step_tick()
         t = sim.time
@@ -91,7 +93,9 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
         qd, bus = sim.joint_velocities, sim.bus_voltage
         for key, value in (('time', t), ('qd', qd), ('bus', bus), ('tau', sim.tau_applied),
                            ('com', sim.com_position), ('angmom',
-                                                       sim.data.subtree_angmom[base].copy())):
+                                                       sim.data.subtree_angmom[base].copy()),
+                           ('com_velocity', sim.data.subtree_linvel[base].copy()),
+                           ('feet', sim.data.site_xpos[points].mean(axis=0))):
             record[key].append(np.array(value, dtype=float))
         state = RobotState(control_tick=k, joint_name=list(JOINT_NAMES),
                            joint_position=sim.joint_positions.tolist(),
@@ -214,6 +218,25 @@ def test_centroidal_quantities_agree_with_mujoco(full_run):
     np.testing.assert_allclose(tracking.plan_time, 0.02 + 0.05 * np.arange(5))  # TAKEOFF start
     assert report.joints.q_des.shape == (TICKS, NUM_JOINTS)
     assert report.forces.mpc_force.shape[1:] == (4, 3)
+
+
+def test_touchdown_momentum_about_the_feet_agrees_with_mujoco(full_run):
+    run_dir, record, report = full_run
+    touchdown = report.touchdown
+    before = int(np.argmin(np.abs(record['time'] - touchdown.time)))
+    planted = int(np.flatnonzero(record['time'] >= report.run.touchdown + 0.02)[0])
+    mass = float(np.sum(HumanoidSimulator(load_default_model(), load_default_battery(),
+                                          'flat').model.body_mass))
+    # MuJoCo's subtree momentum of the root (about the CoM) moved to the settled feet's centre.
+    offset = record['com'][before] - record['feet'][planted]
+    expected = record['angmom'][before] + np.cross(offset, mass * record['com_velocity'][before])
+    assert abs(record['com_velocity'][before][2]) > 1.0      # it is the impact's state
+    np.testing.assert_allclose(touchdown.measured, expected, atol=0.01)   # cross term: 0.085
+    np.testing.assert_allclose(touchdown.feet_offset, -offset, atol=5e-3)
+    # The test plan's last knot: L_G (0, 0.4, 0) at rest, so L_c is L_G.
+    np.testing.assert_allclose(touchdown.planned, [0.0, 0.4, 0.0], atol=1e-9)
+    page = (run_dir / 'report' / 'index.html').read_text()
+    assert 'Touchdown: angular momentum about the feet' in page
 
 
 def test_video_falls_back_to_gif_without_ffmpeg(full_run, tmp_path, monkeypatch):

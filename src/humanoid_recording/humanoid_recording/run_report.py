@@ -399,20 +399,86 @@ def centroidal_momentum(states: StateArrays, pin_model=None) -> tuple[np.ndarray
     from humanoid_description.model import load_pinocchio_model
     model = pin_model if pin_model is not None else load_pinocchio_model()
     data = model.createData()
-    rotations = quaternion_to_matrix(*states.quat_wxyz.T)
     count = len(states.time)
     com = np.full((count, 3), np.nan)
     momentum = np.full((count, 6), np.nan)
     for i in range(count):
-        if not (np.all(np.isfinite(states.q[i])) and np.all(np.isfinite(states.qd[i]))):
+        configuration = _pinocchio_state(states, i)
+        if configuration is None:
             continue
-        quat = states.quat_wxyz[i] / np.linalg.norm(states.quat_wxyz[i])
-        q = np.concatenate([states.position[i], quat[[1, 2, 3, 0]], states.q[i]])
-        v = np.concatenate([rotations[i].T @ states.linear[i], rotations[i].T @ states.angular[i],
-                            states.qd[i]])
-        momentum[i] = pin.computeCentroidalMomentum(model, data, q, v).vector
+        momentum[i] = pin.computeCentroidalMomentum(model, data, *configuration).vector
         com[i] = data.com[0]
     return com, momentum
+
+
+def _pinocchio_state(states: StateArrays, i: int):
+    """(q, v) of recorded state i for Pinocchio's free flyer; None if it is not finite."""
+    if not (np.all(np.isfinite(states.q[i])) and np.all(np.isfinite(states.qd[i]))):
+        return None
+    rotation = quaternion_to_matrix(*states.quat_wxyz[i])
+    quat = states.quat_wxyz[i] / np.linalg.norm(states.quat_wxyz[i])
+    q = np.concatenate([states.position[i], quat[[1, 2, 3, 0]], states.q[i]])
+    v = np.concatenate([rotation.T @ states.linear[i], rotation.T @ states.angular[i],
+                        states.qd[i]])
+    return q, v
+
+
+@dataclass
+class TouchdownMomentum:
+    """Whole-body angular momentum about the feet at the first touchdown, world axes.
+
+    The ground's impulse acts at the feet, so L_c = L_G + (r_G - r_c) x m v_G about the feet's
+    centre r_c carries through the impact to the landing; with a touchdown speed v_z each
+    centimetre of the feet's offset from the CoM moves it by m v_z / 100 (~0.45 kg m^2/s for a
+    flip). In 36 closed-loop back flips (three plans) its pitch part told the outcome: the
+    landings that stood had -4.2..-7.1 kg m^2/s, those that went on over -7.2..-9.2, those
+    that fell forward -0.1..-3.9 (README, session 17).
+    """
+
+    time: float                    # s, the pre-impact state's
+    measured: np.ndarray           # (3,) kg m^2/s about the feet's centre where they came down
+    planned: np.ndarray            # (3,) the plan's touchdown knot's, about its contacts
+    feet_offset: np.ndarray        # (3,) m, feet's centre - CoM, measured
+    planned_feet_offset: np.ndarray
+
+
+def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
+                       settle_s: float = 0.02) -> TouchdownMomentum | None:
+    """TouchdownMomentum of the first touchdown: the last state before it (CoM, velocity,
+    centroidal momentum) about the feet's centre settle_s after it (the feet come down heel or
+    toe first and then flat); None without a touchdown, a plan or states around it."""
+    if run.touchdown is None or run.plan is None or not run.plan.knots:
+        return None
+    before = np.flatnonzero(states.time < run.touchdown)
+    after = np.flatnonzero(states.time >= run.touchdown + settle_s)
+    if before.size == 0 or after.size == 0:
+        return None
+    import pinocchio as pin
+
+    from humanoid_description.model import load_pinocchio_model
+    model = pin_model if pin_model is not None else load_pinocchio_model()
+    data = model.createData()
+    mass = pin.computeTotalMass(model)
+    planted = _pinocchio_state(states, after[0])
+    moving = _pinocchio_state(states, before[-1])
+    if planted is None or moving is None:
+        return None
+    pin.framesForwardKinematics(model, data, planted[0])
+    feet = np.mean([data.oMf[model.getFrameId(name)].translation for name in CONTACT_NAMES],
+                   axis=0)
+    momentum = pin.computeCentroidalMomentum(model, data, *moving)
+    com = data.com[0].copy()
+    measured = momentum.angular + np.cross(com - feet, momentum.linear)
+    knot = run.plan.knots[-1]     # the plan ends at its touchdown knot
+    plan_com = np.array([knot.com_position.x, knot.com_position.y, knot.com_position.z])
+    plan_velocity = np.array([knot.com_velocity.x, knot.com_velocity.y, knot.com_velocity.z])
+    plan_feet = np.mean([[p.x, p.y, p.z] for p in knot.contact_position], axis=0)
+    plan_angular = np.array([knot.centroidal_angular_momentum.x,
+                             knot.centroidal_angular_momentum.y,
+                             knot.centroidal_angular_momentum.z])
+    planned = plan_angular + np.cross(plan_com - plan_feet, mass * plan_velocity)
+    return TouchdownMomentum(float(states.time[before[-1]]), measured, planned, feet - com,
+                             plan_feet - plan_com)
 
 
 def centroidal_tracking(run: RunData, states: StateArrays, pin_model=None) -> CentroidalTracking:
@@ -995,6 +1061,7 @@ class Report:
     joints: JointTracking | None = None
     centroidal: CentroidalTracking | None = None
     forces: ForceCurves | None = None
+    touchdown: TouchdownMomentum | None = None
     keyframe_times: np.ndarray | None = None
     keyframes: list[np.ndarray] = field(default_factory=list)
     run: RunData | None = None
@@ -1051,6 +1118,8 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
             report.files['tracking_centroidal.png'] = out / 'tracking_centroidal.png'
         else:
             report.skipped['tracking_centroidal.png'] = 'the /motion_plan has no knots'
+    if states is not None:
+        report.touchdown = touchdown_momentum(run, states)
     report.forces = force_curves(run, states)
     plot_timeline(run, report.forces, out / 'timeline.png')  # its panels name what they lack
     report.files['timeline.png'] = out / 'timeline.png'
@@ -1134,6 +1203,21 @@ def _numbers_html(numbers: dict) -> str:
     return '\n'.join(parts)
 
 
+def _touchdown_html(touchdown: TouchdownMomentum | None) -> str:
+    if touchdown is None:
+        return '<p>no touchdown in the recording (or no plan)</p>'
+    rows = [('about the feet L_c (kg m&sup2;/s)', touchdown.measured, touchdown.planned),
+            ('feet - CoM (m)', touchdown.feet_offset, touchdown.planned_feet_offset)]
+    cells = ''.join(
+        f'<tr><td>{label}</td><td>{" ".join(f"{x:+.3f}" for x in measured)}</td>'
+        f'<td>{" ".join(f"{x:+.3f}" for x in planned)}</td></tr>'
+        for label, measured, planned in rows)
+    return ('<p>What the impact hands to the landing: L_c = L_G + (r_G - r_c) &times; m v_G '
+            f'of the state at {touchdown.time:.3f} s about the feet\'s centre once down, '
+            'x y z in the world.</p><table><tr><th></th><th>measured</th><th>plan</th></tr>'
+            + cells + '</table>')
+
+
 def write_index(report: Report, numbers: dict | None, path: Path) -> None:
     """One page with the numbers, the missing topics, every picture and the video."""
     run = report.run
@@ -1180,6 +1264,8 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
          'normal forces: measured (touch sensors) against the landing MPC (first step) and '
          'the take-off plan.'),
     )
+    body.append('<h2>Touchdown: angular momentum about the feet</h2>'
+                + _touchdown_html(report.touchdown))
     for name, heading, text in sections:
         body.append(f'<h2>{html.escape(heading)}</h2><p>{text}</p>')
         if name in report.files:
