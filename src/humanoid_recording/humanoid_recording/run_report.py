@@ -430,9 +430,9 @@ class TouchdownMomentum:
     The ground's impulse acts at the feet, so L_c = L_G + (r_G - r_c) x m v_G about the feet's
     centre r_c carries through the impact to the landing; with a touchdown speed v_z each
     centimetre of the feet's offset from the CoM moves it by m v_z / 100 (~0.45 kg m^2/s for a
-    flip). Its pitch part told the outcome of 32 of 36 closed-loop back flips (two plans):
-    the landings that stood had -4.2..-7.1 kg m^2/s, the flips that went on over -7.2..-11.8,
-    those that fell forward -0.1..-4.1 (README, session 17).
+    flip). Its pitch part told the outcome of 33 of 36 closed-loop back flips (two plans):
+    landings that stood upright -4.2..-7.1 kg m^2/s, flips that went on over -7.2..-11.8,
+    those that fell forward or knelt -0.1..-4.1 (README, session 17).
     """
 
     time: float                    # s, the pre-impact state's
