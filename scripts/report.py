@@ -55,6 +55,8 @@ def main(argv=None):
         print(line, file=sys.stderr)
     for note in report.notes:
         print(f'report: note: {note}')
+    if report.touchdown is not None:
+        print(f'report: {report.touchdown.summary()}')
     made = [n for n in report.files if n != 'index.html']
     print(f'report: {os.path.join(out, "index.html")} ({len(made)} files: {", ".join(made)})')
     return 0

@@ -237,6 +237,7 @@ def test_touchdown_momentum_about_the_feet_agrees_with_mujoco(full_run):
     np.testing.assert_allclose(touchdown.planned, [0.0, 0.4, 0.0], atol=1e-9)
     page = (run_dir / 'report' / 'index.html').read_text()
     assert 'Touchdown: angular momentum about the feet' in page
+    assert touchdown.summary().endswith('kg m^2/s, plan +0.00 +0.40 +0.00')
 
 
 def test_video_falls_back_to_gif_without_ffmpeg(full_run, tmp_path, monkeypatch):

@@ -441,6 +441,12 @@ class TouchdownMomentum:
     feet_offset: np.ndarray        # (3,) m, feet's centre - CoM, measured
     planned_feet_offset: np.ndarray
 
+    def summary(self) -> str:
+        def vector(values):
+            return ' '.join(f'{x:+.2f}' for x in values)
+        return (f'touchdown angular momentum about the feet (x y z) {vector(self.measured)} '
+                f'kg m^2/s, plan {vector(self.planned)}')
+
 
 def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
                        settle_s: float = 0.02) -> TouchdownMomentum | None:
