@@ -233,11 +233,12 @@ def test_touchdown_momentum_about_the_feet_agrees_with_mujoco(full_run):
     assert abs(record['com_velocity'][before][2]) > 1.0      # it is the impact's state
     np.testing.assert_allclose(touchdown.measured, expected, atol=0.01)   # cross term: 0.085
     np.testing.assert_allclose(touchdown.feet_offset, -offset, atol=5e-3)
-    # The test plan's last knot: L_G (0, 0.4, 0) at rest, so L_c is L_G.
-    np.testing.assert_allclose(touchdown.planned, [0.0, 0.4, 0.0], atol=1e-9)
+    # The test plan's knot nearest its touchdown time (0.14 s: 0.15 s): L_G (0, 0.3, 0) at
+    # rest, so L_c is L_G.
+    np.testing.assert_allclose(touchdown.planned, [0.0, 0.3, 0.0], atol=1e-9)
     page = (run_dir / 'report' / 'index.html').read_text()
     assert 'Touchdown: angular momentum about the feet' in page
-    assert touchdown.summary().endswith('kg m^2/s, plan +0.00 +0.40 +0.00')
+    assert touchdown.summary().endswith('kg m^2/s, plan +0.00 +0.30 +0.00')
 
 
 def test_video_falls_back_to_gif_without_ffmpeg(full_run, tmp_path, monkeypatch):

@@ -475,7 +475,7 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
     momentum = pin.computeCentroidalMomentum(model, data, *moving)
     com = data.com[0].copy()
     measured = momentum.angular + np.cross(com - feet, momentum.linear)
-    knot = run.plan.knots[-1]     # the plan ends at its touchdown knot
+    knot = min(run.plan.knots, key=lambda k: abs(k.time - run.plan.touchdown_time))
     plan_com = np.array([knot.com_position.x, knot.com_position.y, knot.com_position.z])
     plan_velocity = np.array([knot.com_velocity.x, knot.com_velocity.y, knot.com_velocity.z])
     plan_feet = np.mean([[p.x, p.y, p.z] for p in knot.contact_position], axis=0)
