@@ -125,12 +125,20 @@ wbic_node:
       com_offset_x: 0.0
 
     takeoff:
-      # Body orientation, CoM, posture: NOT the paper's centroidal momentum task here. With
+      # CoM, body orientation, posture: NOT the paper's centroidal momentum task here. With
       # both feet held, the CM task's only free directions are the 0.2 kg arms: it whipped them
       # to their torque limits (spin: elbows 2 rad off the plan, 16 % of take-off steps
       # clipped) and the plan's arm motion was lost. The plan's momentum is still tracked
       # through its joint trajectory (posture) and body rate; the landing keeps the CM task.
-      tasks: [body_orientation, com_position, joint_posture]
+      # The CoM first (session 17; was body orientation first): in the push's last 125 ms, with
+      # the hips and knees at their torque rows, the CoM task under the body's left the back
+      # flip 0.23 m/s faster backwards than planned (-0.47 against -0.24 m/s; m h dv = 3 kg
+      # m^2/s more turn about the feet at touchdown). CoM first: -0.13 against -0.09 at
+      # lift-off, the momentum -9.66 against -9.52 kg m^2/s. Closed loop (seeds 0-10): back
+      # flip 0-1/11 -> 5/11; front flip 6/6 at the default delays and 6/6 at phase / MPC delay
+      # 2 / 8 (seeds 0-5); vertical, forward, lateral, spin and table jumps 3/3 each (seeds
+      # 0-2); take-off clipped 0.0 % in all of them.
+      tasks: [com_position, body_orientation, joint_posture]
       body_orientation:
         kp: [150.0, 150.0, 100.0]
         kd: [25.0, 25.0, 20.0]

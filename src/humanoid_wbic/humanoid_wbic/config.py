@@ -69,7 +69,7 @@ for _phase in WBIC_PHASES:
 DEFAULTS.update({'stand.force_weight': 0.01, 'stand.floating_base_weight': [1000.0] * 6,
                  'takeoff.force_weight': 0.1, 'takeoff.floating_base_weight': [100.0] * 6,
                  'landing.force_weight': 1.0, 'landing.floating_base_weight': [10.0] * 6})
-DEFAULTS['takeoff.tasks'] = ['body_orientation', 'com_position', 'joint_posture']
+DEFAULTS['takeoff.tasks'] = ['com_position', 'body_orientation', 'joint_posture']
 DEFAULTS['landing.tasks'] = ['foot_position', 'body_orientation', 'centroidal_momentum',
                              'com_position', 'joint_posture']
 
