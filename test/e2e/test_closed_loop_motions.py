@@ -11,6 +11,11 @@ run; closed loop it fell the same way on perturbation seed 3 at a phase delay of
 MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is kept here as a
 regression test, with the default latencies unperturbed. These runs are deterministic: a change
 that breaks them fails every time, not one time in ten.
+
+The flat back flip is here as a regression test of its first landings, not as a claim that it
+works: with the CoM task above the body orientation in take-off (session 17) it lands in 5 of 11
+closed-loop runs at the default latencies (seeds 0-10) and 3 of 11 at the graph's 2 / 8, and not
+yet in the graph. Kept: seed 0 unperturbed at the default latencies, seed 6 at 2 / 8.
 """
 import json
 import os
@@ -25,10 +30,13 @@ CLOSED_LOOP = os.path.join(ROOT, 'scripts', 'closed_loop.py')
 pytestmark = [pytest.mark.slow]
 
 
-@pytest.mark.parametrize('seed, phase_delay, mpc_delay', [(0, 1, 2), (3, 2, 8)])
-def test_frontflip_lands_in_closed_loop(seed, phase_delay, mpc_delay, tmp_path_factory):
-    out = tmp_path_factory.mktemp('frontflip') / 'run'
-    command = [sys.executable, CLOSED_LOOP, 'frontflip', '--out', str(out),
+@pytest.mark.parametrize('motion, rotation_deg, seed, phase_delay, mpc_delay', [
+    ('frontflip', 360.0, 0, 1, 2), ('frontflip', 360.0, 3, 2, 8),
+    ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 6, 2, 8)])
+def test_flip_lands_in_closed_loop(motion, rotation_deg, seed, phase_delay, mpc_delay,
+                                   tmp_path_factory):
+    out = tmp_path_factory.mktemp(motion) / 'run'
+    command = [sys.executable, CLOSED_LOOP, motion, '--out', str(out),
                '--phase-delay', str(phase_delay), '--mpc-delay', str(mpc_delay),
                '--plan-cache', str(tmp_path_factory.getbasetemp() / 'closed_loop_plans')]
     if seed:
@@ -39,5 +47,5 @@ def test_frontflip_lands_in_closed_loop(seed, phase_delay, mpc_delay, tmp_path_f
     report = json.loads(report_path.read_text())
     assert result.returncode == 0, (result.stdout[-2000:], report['failed_checks'])
     assert report['success'] and report['closed_loop']['outcome'] == 'STAND'
-    assert abs(report['rotation_achieved_deg'] - 360.0) < 15.0
+    assert abs(report['rotation_achieved_deg'] - rotation_deg) < 15.0
     assert report['max_tilt_after_touchdown_rad'] < 0.6
