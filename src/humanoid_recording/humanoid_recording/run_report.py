@@ -395,9 +395,7 @@ def centroidal_momentum(states: StateArrays, pin_model=None) -> tuple[np.ndarray
     R^T omega_world, qd]; ``pin.computeCentroidalMomentum`` is about the CoM, world-aligned.
     """
     import pinocchio as pin
-
-    from humanoid_description.model import load_pinocchio_model
-    model = pin_model if pin_model is not None else load_pinocchio_model()
+    model = _pinocchio_model(pin_model)
     data = model.createData()
     count = len(states.time)
     com = np.full((count, 3), np.nan)
@@ -409,6 +407,21 @@ def centroidal_momentum(states: StateArrays, pin_model=None) -> tuple[np.ndarray
         momentum[i] = pin.computeCentroidalMomentum(model, data, *configuration).vector
         com[i] = data.com[0]
     return com, momentum
+
+
+def _pinocchio_model(pin_model=None):
+    """pin_model, or the robot's (parsed from its URDF, ~0.1 s) when None."""
+    from humanoid_description.model import load_pinocchio_model
+    return pin_model if pin_model is not None else load_pinocchio_model()
+
+
+def _xyz(vector) -> np.ndarray:
+    """(3,) of a geometry_msgs Vector3 / Point."""
+    return np.array([vector.x, vector.y, vector.z], dtype=float)
+
+
+def _signed(values, digits: int) -> str:
+    return ' '.join(f'{x:+.{digits}f}' for x in values)
 
 
 def _pinocchio_state(states: StateArrays, i: int):
@@ -442,10 +455,8 @@ class TouchdownMomentum:
     planned_feet_offset: np.ndarray
 
     def summary(self) -> str:
-        def vector(values):
-            return ' '.join(f'{x:+.2f}' for x in values)
-        return (f'touchdown angular momentum about the feet (x y z) {vector(self.measured)} '
-                f'kg m^2/s, plan {vector(self.planned)}')
+        return (f'touchdown angular momentum about the feet (x y z) {_signed(self.measured, 2)} '
+                f'kg m^2/s, plan {_signed(self.planned, 2)}')
 
 
 def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
@@ -460,9 +471,7 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
     if before.size == 0 or after.size == 0:
         return None
     import pinocchio as pin
-
-    from humanoid_description.model import load_pinocchio_model
-    model = pin_model if pin_model is not None else load_pinocchio_model()
+    model = _pinocchio_model(pin_model)
     data = model.createData()
     mass = pin.computeTotalMass(model)
     planted = _pinocchio_state(states, after[0])
@@ -476,13 +485,10 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
     com = data.com[0].copy()
     measured = momentum.angular + np.cross(com - feet, momentum.linear)
     knot = min(run.plan.knots, key=lambda k: abs(k.time - run.plan.touchdown_time))
-    plan_com = np.array([knot.com_position.x, knot.com_position.y, knot.com_position.z])
-    plan_velocity = np.array([knot.com_velocity.x, knot.com_velocity.y, knot.com_velocity.z])
-    plan_feet = np.mean([[p.x, p.y, p.z] for p in knot.contact_position], axis=0)
-    plan_angular = np.array([knot.centroidal_angular_momentum.x,
-                             knot.centroidal_angular_momentum.y,
-                             knot.centroidal_angular_momentum.z])
-    planned = plan_angular + np.cross(plan_com - plan_feet, mass * plan_velocity)
+    plan_com, plan_feet = _xyz(knot.com_position), np.mean(
+        [_xyz(p) for p in knot.contact_position], axis=0)
+    planned = (_xyz(knot.centroidal_angular_momentum)
+               + np.cross(plan_com - plan_feet, mass * _xyz(knot.com_velocity)))
     return TouchdownMomentum(float(states.time[before[-1]]), measured, planned, feet - com,
                              plan_feet - plan_com)
 
@@ -493,11 +499,8 @@ def centroidal_tracking(run: RunData, states: StateArrays, pin_model=None) -> Ce
     knots = run.plan.knots
     start = run.plan_start if run.plan_start is not None else 0.0
     plan_time = np.asarray([k.time for k in knots], dtype=float) + start
-    plan_com = np.asarray([[k.com_position.x, k.com_position.y, k.com_position.z]
-                           for k in knots], dtype=float).reshape(-1, 3)
-    plan_h = np.asarray([[k.centroidal_angular_momentum.x, k.centroidal_angular_momentum.y,
-                          k.centroidal_angular_momentum.z] for k in knots],
-                        dtype=float).reshape(-1, 3)
+    plan_com = np.asarray([_xyz(k.com_position) for k in knots]).reshape(-1, 3)
+    plan_h = np.asarray([_xyz(k.centroidal_angular_momentum) for k in knots]).reshape(-1, 3)
     return CentroidalTracking(states.time, com, momentum[:, 3:], plan_time, plan_com, plan_h)
 
 
@@ -539,7 +542,7 @@ def force_curves(run: RunData, states: StateArrays | None) -> ForceCurves:
     if run.plan is not None and run.plan.knots:
         start = run.plan_start if run.plan_start is not None else 0.0
         plan_time = np.asarray([k.time for k in run.plan.knots], dtype=float) + start
-        plan_force = np.asarray([[[f.x, f.y, f.z] for f in k.contact_force]
+        plan_force = np.asarray([[_xyz(f) for f in k.contact_force]
                                  for k in run.plan.knots], dtype=float).reshape(-1, 4, 3)
     return ForceCurves(mpc_time, mpc_force, mpc_ok, time, measured, plan_time, plan_force)
 
@@ -1117,15 +1120,16 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
         plot_joint_tracking(run, report.joints, out / 'tracking_joints.png')
         report.files['tracking_joints.png'] = out / 'tracking_joints.png'
     states = state_arrays(run) if run.has('/robot_state') else None
+    pin_model = _pinocchio_model() if states is not None else None
     if skip_unless('tracking_centroidal.png'):
         if run.plan.knots:
-            report.centroidal = centroidal_tracking(run, states)
+            report.centroidal = centroidal_tracking(run, states, pin_model)
             plot_centroidal(run, report.centroidal, out / 'tracking_centroidal.png')
             report.files['tracking_centroidal.png'] = out / 'tracking_centroidal.png'
         else:
             report.skipped['tracking_centroidal.png'] = 'the /motion_plan has no knots'
     if states is not None:
-        report.touchdown = touchdown_momentum(run, states)
+        report.touchdown = touchdown_momentum(run, states, pin_model)
     report.forces = force_curves(run, states)
     plot_timeline(run, report.forces, out / 'timeline.png')  # its panels name what they lack
     report.files['timeline.png'] = out / 'timeline.png'
@@ -1214,10 +1218,8 @@ def _touchdown_html(touchdown: TouchdownMomentum | None) -> str:
         return '<p>no touchdown in the recording (or no plan)</p>'
     rows = [('about the feet L_c (kg m&sup2;/s)', touchdown.measured, touchdown.planned),
             ('feet - CoM (m)', touchdown.feet_offset, touchdown.planned_feet_offset)]
-    cells = ''.join(
-        f'<tr><td>{label}</td><td>{" ".join(f"{x:+.3f}" for x in measured)}</td>'
-        f'<td>{" ".join(f"{x:+.3f}" for x in planned)}</td></tr>'
-        for label, measured, planned in rows)
+    cells = ''.join(f'<tr><td>{label}</td><td>{_signed(measured, 3)}</td>'
+                    f'<td>{_signed(planned, 3)}</td></tr>' for label, measured, planned in rows)
     return ('<p>What the impact hands to the landing: L_c = L_G + (r_G - r_c) &times; m v_G '
             f'of the state at {touchdown.time:.3f} s about the feet\'s centre once down, '
             'x y z in the world.</p><table><tr><th></th><th>measured</th><th>plan</th></tr>'

@@ -138,7 +138,7 @@ class PhaseMachine:
     history: list = field(default_factory=list)
 
     def __post_init__(self):
-        self._first_touch = None       # the flight's first touch (after its earliest)
+        self._first_touch = None       # first touch of the flight that can count as touchdown
         self._touched = set()          # contact points that have touched since
         self._settled_since = None
         self._open_since = None
