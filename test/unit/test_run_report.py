@@ -19,9 +19,9 @@ from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, 
 from humanoid_description.poses import pose_joint_positions
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.run_report import (RunRenderer, load_run, planner_table,
-                                           state_arrays, write_planner_table, write_report,
-                                           write_video)
+from humanoid_recording.run_report import (RunRenderer, impact_capture_point, load_run,
+                                           planner_table, state_arrays, write_planner_table,
+                                           write_report, write_video)
 from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
@@ -236,9 +236,30 @@ def test_touchdown_momentum_about_the_feet_agrees_with_mujoco(full_run):
     # The test plan's knot nearest its touchdown time (0.14 s: 0.15 s): L_G (0, 0.3, 0) at
     # rest, so L_c is L_G.
     np.testing.assert_allclose(touchdown.planned, [0.0, 0.3, 0.0], atol=1e-9)
+    # The capture point of that momentum, from MuJoCo's figures: L_c as CoM speed at the
+    # CoM's height over the feet, carried for the pendulum's time sqrt(h / g).
+    height = offset[2]
+    speed = np.array([expected[1], -expected[0]]) / (mass * height)
+    np.testing.assert_allclose(touchdown.capture_point,
+                               offset[:2] + speed * np.sqrt(height / 9.81), atol=2e-3)
     page = (run_dir / 'report' / 'index.html').read_text()
     assert 'Touchdown: angular momentum about the feet' in page
-    assert touchdown.summary().endswith('kg m^2/s, plan +0.00 +0.30 +0.00')
+    assert 'capture point from the feet' in page
+    assert 'kg m^2/s, plan +0.00 +0.30 +0.00; capture point (x y) ' in touchdown.summary()
+
+
+def test_impact_capture_point_signs():
+    # CoM 0.1 m ahead of the feet at 0.6 m, moving back at 0.5 m/s and left at 0.3 m/s, no
+    # turn: L_c = (r - c) x m v about the feet; it stops 0.0237 m behind them, 0.0742 m left.
+    mass, height = 20.0, 0.6
+    offset = np.array([0.1, 0.0, height])
+    momentum = np.cross(offset, mass * np.array([-0.5, 0.3, 0.0]))
+    xi = impact_capture_point(momentum, -offset, mass)
+    lip_time = np.sqrt(height / 9.81)
+    np.testing.assert_allclose(xi, [0.1 - 0.5 * lip_time, 0.3 * lip_time], atol=1e-12)
+    assert xi[0] == pytest.approx(-0.0237, abs=1e-4)
+    with pytest.raises(ValueError):
+        impact_capture_point(momentum, offset, mass)   # CoM under the feet
 
 
 def test_video_falls_back_to_gif_without_ffmpeg(full_run, tmp_path, monkeypatch):

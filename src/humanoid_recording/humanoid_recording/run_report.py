@@ -446,6 +446,14 @@ class TouchdownMomentum:
     flip). Its pitch part told the outcome of 33 of 36 closed-loop back flips (two plans):
     landings that stood upright -4.2..-7.1 kg m^2/s, flips that went on over -7.2..-11.8,
     those that fell forward or knelt -0.1..-4.1 (README, session 17).
+
+    The capture point turns it into a place: once the turn is stopped L_c is the CoM moving at
+    v = (L_c,y, -L_c,x) / (m h) at the height h over the feet, and the linear inverted
+    pendulum stops over xi = (r_G - r_c) + v sqrt(h / g) (horizontal, from the feet's centre).
+    Inside the feet (heel to toe -0.067..+0.067 m from their centre) the landing can stop the
+    CoM; outside it cannot without a step. It sorted 55 closed-loop flat back flips on four
+    plans: the 19 that stood had -0.054..+0.040 m, the ones that went on over had less, the
+    ones that fell forward more, with seven failures inside the band (README, session 18).
     """
 
     time: float                    # s, the pre-impact state's
@@ -453,10 +461,28 @@ class TouchdownMomentum:
     planned: np.ndarray            # (3,) the plan's touchdown knot's, about its contacts
     feet_offset: np.ndarray        # (3,) m, feet's centre - CoM, measured
     planned_feet_offset: np.ndarray
+    capture_point: np.ndarray      # (2,) m, x y of xi from the feet's centre, measured
+    planned_capture_point: np.ndarray
 
     def summary(self) -> str:
         return (f'touchdown angular momentum about the feet (x y z) {_signed(self.measured, 2)} '
-                f'kg m^2/s, plan {_signed(self.planned, 2)}')
+                f'kg m^2/s, plan {_signed(self.planned, 2)}; capture point (x y) '
+                f'{_signed(self.capture_point, 3)} m from the feet, plan '
+                f'{_signed(self.planned_capture_point, 3)}')
+
+
+def impact_capture_point(momentum_about_feet, feet_offset, mass: float,
+                         gravity: float = 9.81) -> np.ndarray:
+    """(2,) m: where the linear inverted pendulum of the landing stops, from the feet's centre
+    (x y, world), when the momentum about the feet L_c is the CoM's horizontal motion at the
+    height h = -feet_offset_z over them (TouchdownMomentum). feet_offset: feet's centre - CoM."""
+    momentum = np.asarray(momentum_about_feet, dtype=float)
+    offset = np.asarray(feet_offset, dtype=float)
+    height = -offset[2]
+    if not (mass > 0.0 and height > 0.0):
+        raise ValueError(f'need a positive mass and the CoM over the feet, got {mass}, {height}')
+    speed = np.array([momentum[1], -momentum[0]]) / (mass * height)
+    return -offset[:2] + speed * math.sqrt(height / gravity)
 
 
 def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
@@ -490,7 +516,9 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
     planned = (_xyz(knot.centroidal_angular_momentum)
                + np.cross(plan_com - plan_feet, mass * _xyz(knot.com_velocity)))
     return TouchdownMomentum(float(states.time[before[-1]]), measured, planned, feet - com,
-                             plan_feet - plan_com)
+                             plan_feet - plan_com,
+                             impact_capture_point(measured, feet - com, mass),
+                             impact_capture_point(planned, plan_feet - plan_com, mass))
 
 
 def centroidal_tracking(run: RunData, states: StateArrays, pin_model=None) -> CentroidalTracking:
@@ -1217,12 +1245,17 @@ def _touchdown_html(touchdown: TouchdownMomentum | None) -> str:
     if touchdown is None:
         return '<p>no touchdown in the recording (or no plan)</p>'
     rows = [('about the feet L_c (kg m&sup2;/s)', touchdown.measured, touchdown.planned),
-            ('feet - CoM (m)', touchdown.feet_offset, touchdown.planned_feet_offset)]
+            ('feet - CoM (m)', touchdown.feet_offset, touchdown.planned_feet_offset),
+            ('capture point from the feet, x y (m)', touchdown.capture_point,
+             touchdown.planned_capture_point)]
     cells = ''.join(f'<tr><td>{label}</td><td>{_signed(measured, 3)}</td>'
                     f'<td>{_signed(planned, 3)}</td></tr>' for label, measured, planned in rows)
     return ('<p>What the impact hands to the landing: L_c = L_G + (r_G - r_c) &times; m v_G '
             f'of the state at {touchdown.time:.3f} s about the feet\'s centre once down, '
-            'x y z in the world.</p><table><tr><th></th><th>measured</th><th>plan</th></tr>'
+            'x y z in the world; the capture point is where the linear inverted pendulum with '
+            'that momentum as CoM speed stops: the landing can stop it only inside the feet '
+            '(heel to toe about -0.067..+0.067 m).</p>'
+            '<table><tr><th></th><th>measured</th><th>plan</th></tr>'
             + cells + '</table>')
 
 
