@@ -451,9 +451,11 @@ class TouchdownMomentum:
     v = (L_c,y, -L_c,x) / (m h) at the height h over the feet, and the linear inverted
     pendulum stops over xi = (r_G - r_c) + v sqrt(h / g) (horizontal, from the feet's centre).
     Inside the feet (heel to toe -0.067..+0.067 m from their centre) the landing can stop the
-    CoM; outside it cannot without a step. It sorted 55 closed-loop flat back flips on four
-    plans: the 19 that stood had -0.054..+0.040 m, the ones that went on over had less, the
-    ones that fell forward more, with seven failures inside the band (README, session 18).
+    CoM; outside it cannot without a step. It sorted 55 closed-loop flat back flips on five
+    plans: the 18 that stood had -0.054..+0.040 m, the ones that went on over had less, the
+    ones that fell forward more; eight failures fell inside that band, four of them on one plan
+    that landed with its knees bent 1.3 rad (README, session 18). NaN where the CoM is not
+    over the feet.
     """
 
     time: float                    # s, the pre-impact state's
@@ -517,8 +519,17 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
                + np.cross(plan_com - plan_feet, mass * _xyz(knot.com_velocity)))
     return TouchdownMomentum(float(states.time[before[-1]]), measured, planned, feet - com,
                              plan_feet - plan_com,
-                             impact_capture_point(measured, feet - com, mass),
-                             impact_capture_point(planned, plan_feet - plan_com, mass))
+                             _capture_point_or_nan(measured, feet - com, mass),
+                             _capture_point_or_nan(planned, plan_feet - plan_com, mass))
+
+
+def _capture_point_or_nan(momentum, feet_offset, mass: float) -> np.ndarray:
+    # A run that came down on anything but its feet has its CoM beside or under them: the
+    # report shows NaN there rather than failing.
+    try:
+        return impact_capture_point(momentum, feet_offset, mass)
+    except ValueError:
+        return np.full(2, np.nan)
 
 
 def centroidal_tracking(run: RunData, states: StateArrays, pin_model=None) -> CentroidalTracking:
