@@ -198,13 +198,14 @@ motions:
     # peak), hence the turn rate too (8 rad/s: infeasible).
     max_touchdown_foot_speed: 2.0
     max_touchdown_turn_rate: 10.0
-    # Touch down 0.5 rad short: the landing turns the torso on, past the touchdown, by the
+    # Touch down 0.4 rad short: the landing turns the torso on, past the touchdown, by the
     # hips' give (closed loop, 25 ms knots: turn 0 ended at -471..-478 deg, 0.5 at
     # -303..-458, 0.8: arms to the ground; 20 ms knots: 0.3 -330..-382, 0.4 -339..-427).
-    # Session 18, with the take-off's CoM task first (config/wbic.yaml), closed loop seeds
-    # 0-10: 0.4 0/11 (all over-rotate, -418..-454 deg), 0.45 2/11, 0.5 3/11, 0.55 3/11,
-    # 0.6 1/11 (README, session 18).
-    landing_turn: 0.5
+    # Session 18, with the take-off's CoM task first (config/wbic.yaml): closed loop (seeds
+    # 0-10) 0.4 0/11, 0.45 2/11, 0.5 3/11, 0.55 3/11, 0.6 1/11, but in the graph (ten
+    # perturbed trials each) 0.5 0/10 and 0.4 2/10: the closed loop does not predict the
+    # graph here (README, session 18).
+    landing_turn: 0.4
     dt: 0.02                # 20 ms knots: at 15 ms it does not solve (IPOPT: infeasible)
     # Arms at touchdown no more than 0.8 rad raised forward: unbounded the plan landed them
     # raised 1.3-1.6 rad, and the landing's swing put the hands on the platform's top 0.15 s
