@@ -502,6 +502,7 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
     model = _pinocchio_model(pin_model)
     data = model.createData()
     mass = pin.computeTotalMass(model)
+    gravity = float(np.linalg.norm(model.gravity.linear))   # the model's own, not a literal
     planted = _pinocchio_state(states, after[0])
     moving = _pinocchio_state(states, before[-1])
     if planted is None or moving is None:
@@ -519,15 +520,15 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
                + np.cross(plan_com - plan_feet, mass * _xyz(knot.com_velocity)))
     return TouchdownMomentum(float(states.time[before[-1]]), measured, planned, feet - com,
                              plan_feet - plan_com,
-                             _capture_point_or_nan(measured, feet - com, mass),
-                             _capture_point_or_nan(planned, plan_feet - plan_com, mass))
+                             _capture_point_or_nan(measured, feet - com, mass, gravity),
+                             _capture_point_or_nan(planned, plan_feet - plan_com, mass, gravity))
 
 
-def _capture_point_or_nan(momentum, feet_offset, mass: float) -> np.ndarray:
+def _capture_point_or_nan(momentum, feet_offset, mass: float, gravity: float) -> np.ndarray:
     # A run that came down on anything but its feet has its CoM beside or under them: the
     # report shows NaN there rather than failing.
     try:
-        return impact_capture_point(momentum, feet_offset, mass)
+        return impact_capture_point(momentum, feet_offset, mass, gravity)
     except ValueError:
         return np.full(2, np.nan)
 
