@@ -53,10 +53,12 @@ def test_evaluation_fails_a_run_without_the_landing_controller(tmp_path):
 def test_no_take_off_on_a_plan_a_consumer_has_not_acknowledged(tmp_path):
     # The phase manager waits for the plan receipt of every node in plan_consumers: with one
     # that does not exist the goal must end PLAN_FAILED, naming it, and the robot stand.
+    # The default 2 s wait: at 0.5 s a loaded CI machine (session 18) had not yet delivered
+    # the plan to the real wbic_node either, and the message named both.
     out = tmp_path / 'unacknowledged'
     result = run_motion('vertical_jump', out,
                         '--node-param', 'phase_manager:plan_consumers:=[wbic_node,ghost_node]',
-                        '--node-param', 'phase_manager:plan_ack_wait_s:=0.5')
+                        '--node-param', 'phase_manager:plan_ack_wait_s:=2.0')
     assert result.returncode == 1, result.stdout + result.stderr
     execution = json.loads((out / 'execute_result.json').read_text())
     assert execution['outcome'] == 'PLAN_FAILED', execution
