@@ -37,6 +37,8 @@
 #   max_touchdown_turn_rate: optional, rad/s: the main angle's rate at touchdown
 #   min_touchdown_shoulder_pitch: optional, rad: the shoulders' lowest pitch at touchdown
 #                       (negative raises the arms forward)
+#   min_flight_knee_separation: optional, m: the knees' least lateral (base-frame y) distance
+#                       in flight (the model has no self-collision; see backflip)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -87,6 +89,13 @@ motions:
     rotation: -6.283185307179586
     landing_turn: 0.2
     min_touchdown_knee_height: 0.25
+    # Knees >= 0.11 m apart in flight: the thigh cylinders are 0.035 m in radius (0.07 m
+    # touching) + 0.04 m for the knot spacing and the tracking error, as the feet's 0.08 m.
+    # Plans with a larger landing turn or slower feet (session 19) tucked forward, hip pitch
+    # past -1.6 rad at ab/ad 0.6: past 90 deg of hip flexion that ab/ad brings the raised
+    # thighs together; the knees crossed by 0.13 m and the sim's legs collided (FALLEN in
+    # flight). The kept plan is unchanged by it (knees >= 0.158 m apart; 1e-5 rad).
+    min_flight_knee_separation: 0.11
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06

@@ -62,6 +62,13 @@ def test_symbolic_kinematics_match_pinocchio():
     contacts = np.array(kin.contact_function()(q)).reshape(NC, 3)
     for i, name in enumerate(CONTACT_NAMES):
         assert np.allclose(contacts[i], data.oMf[model.getFrameId(name)].translation, atol=1e-9)
+    # Frames in the base frame (the flight's knee separation): base pose taken out.
+    knees = ('left_lower_leg', 'right_lower_leg')
+    in_base = np.array(kin.base_frame_position_function(knees)(q)).T
+    oMb = pin.SE3(rot, q[:3])
+    for i, name in enumerate(knees):
+        expected = oMb.actInv(data.oMf[model.getFrameId(name)].translation)
+        assert np.allclose(in_base[i], expected, atol=1e-9)
     # eq. (14) at the reference is exactly -S J^T f.
     force = rng.normal(size=12) * 80
     pin.computeJointJacobians(model, data, q_pin)
@@ -337,6 +344,20 @@ def check_self_collision_and_landing_stance(planner, plan, task):
             feet = (plan.contact_position[k] - plan.contact_position[k - 1]) / plan.dt
             relative = feet - plan.com_velocity[k]
             assert np.abs(relative).max() <= task.max_touchdown_foot_speed + 1e-4, (k, relative)
+    if task.min_flight_knee_separation is not None:
+        from humanoid_description.model import load_pinocchio_model
+        model = load_pinocchio_model()
+        data = model.createData()
+        for k in np.nonzero(~stance)[0]:
+            q = np.concatenate([plan.base_position[k], plan.base_orientation[k],
+                                plan.joint_position[k]])
+            pin.framesForwardKinematics(model, data, q)
+            left_knee, right_knee = (data.oMf[model.getFrameId(f)].translation
+                                     for f in ('left_lower_leg', 'right_lower_leg'))
+            x, y, z, w = plan.base_orientation[k]
+            base_y_axis = pin.Quaternion(w, x, y, z).matrix()[:, 1]
+            apart = (left_knee - right_knee) @ base_y_axis
+            assert apart >= task.min_flight_knee_separation - 1e-5, (k, apart)
     if task.min_touchdown_shoulder_pitch is not None:
         from humanoid_description.joints import joint_index
         for side in ('left', 'right'):

@@ -193,6 +193,14 @@ class RobotKinematics:
                    for name in frames]
         return cs.Function('frame_heights', [q], [cs.vertcat(*heights)], ['q'], ['z'])
 
+    def base_frame_position_function(self, frames):
+        """Origins of the named URDF frames in the base frame, (3, len(frames)), from the joints."""
+        q = self._q
+        base = cs.SX.eye(4)
+        points = [self._kindyn.forward_kinematics_fun(name)(base, q[6:])[0:3, 3]
+                  for name in frames]
+        return cs.Function('base_frame_positions', [q], [cs.horzcat(*points)], ['q'], ['p'])
+
     def cam_function(self):
         """h = A_CAM(q) qd, eq. (9): angular rows of adam's centroidal momentum matrix."""
         q, qd = self._q, self._qd

@@ -27,7 +27,7 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
                          'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate',
-                         'min_touchdown_shoulder_pitch')
+                         'min_touchdown_shoulder_pitch', 'min_flight_knee_separation')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -93,6 +93,7 @@ class MotionSpec:
     max_touchdown_turn_rate: float = None  # rad/s (optional): the main angle's at touchdown
     # rad (optional): lowest shoulder pitch at touchdown (negative raises the arms forward)
     min_touchdown_shoulder_pitch: float = None
+    min_flight_knee_separation: float = None
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,7 @@ class MotionTask:
     max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
     min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
+    min_flight_knee_separation: float = None  # m, knees apart (base y) in flight; None: free
     # rad, signed as the rotation: the turn the landing makes after touchdown (rotation is
     # short of the motion's by this much); the landing ends in the touchdown's orientation
     # turned on by it about the main axis
@@ -261,6 +263,8 @@ def _parse_motion(name, raw):
                                                  0.1, 30.0),
         min_touchdown_shoulder_pitch=_optional_number(raw, 'min_touchdown_shoulder_pitch',
                                                       where, -3.0, 0.0),
+        min_flight_knee_separation=_optional_number(raw, 'min_flight_knee_separation', where,
+                                                    0.0, 0.3),
     )
 
 
@@ -367,5 +371,6 @@ class MotionLibrary:
             max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,
+            min_flight_knee_separation=spec.min_flight_knee_separation,
             landing_turn=math.copysign(spec.landing_turn, values['rotation']),
             **extra)

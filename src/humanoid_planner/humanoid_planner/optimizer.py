@@ -134,12 +134,13 @@ class KinoDynamicProblem:
     """The NLP of one motion shape (see module doc); build once, solve many times."""
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
-                 jit=False, foot_approach=False):
+                 jit=False, foot_approach=False, knee_separation=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
         self.aakd = bool(aakd)
         self.foot_approach = bool(foot_approach)
+        self.knee_separation = bool(knee_separation)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
         self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
@@ -242,6 +243,15 @@ class KinoDynamicProblem:
             rows.append(cs.mtimes(rot[:, 1].T, points[:, left] - points[:, right]))
         return cs.Function('foot_separation', [x], [cs.vertcat(*rows)], ['x'], ['dy'])
 
+    def _knee_separation_function(self):
+        # Lateral (base-frame y) distance of the left knee from the right one. A back flip's
+        # forward tuck (hip pitch past -1.6 rad, ab/ad 0.6 rad) crossed the knees by 0.13 m:
+        # past 90 deg of hip flexion the ab/ad that spreads hanging legs brings raised thighs
+        # together, and the feet's separation (the other end of the shanks) did not see it.
+        x = cs.SX.sym('x', lay.NX)
+        knees = self.kin.base_frame_position_function(KNEE_FRAMES)(x[lay.Q])
+        return cs.Function('knee_separation', [x], [knees[1, 0] - knees[1, 1]], ['x'], ['dy'])
+
     def _knee_height_function(self):
         # Knee joints' height at touchdown: a back flip off the platform planned its knees
         # 0.17 m over the ground (feet behind the CoM for the turn) and the shins struck it.
@@ -327,6 +337,8 @@ class KinoDynamicProblem:
             self.functions['torque'] = self._torque_function().expand()
         if self.foot_approach:
             self.functions['foot_approach'] = self._foot_approach_function()
+        if self.knee_separation:
+            self.functions['knee_separation'] = self._knee_separation_function()
         fn = self.functions
         v = cs.MX.sym('V', lay.NX * m)
         p_x0 = cs.MX.sym('x0', lay.NX)
@@ -354,6 +366,8 @@ class KinoDynamicProblem:
             groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
                                                                      height)))
         groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
+        if self.knee_separation:
+            groups.append(('knee_separation', fn['knee_separation'].map(m - ns)(x[:, ns:])))
         groups.append(('symmetry', fn['symmetry'].map(m)(x)))
         groups.append(('knee_height', fn['knee_height'](x[:, -1])))
         if self.foot_approach:

@@ -225,8 +225,9 @@ class Planner:
         """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
         time_limit_s = self.settings.time_limit_s
         foot_approach = task.max_touchdown_foot_speed is not None
+        knee_separation = task.min_flight_knee_separation is not None
         key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
-               foot_approach, self.settings.solver_key())
+               foot_approach, knee_separation, self.settings.solver_key())
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
@@ -235,7 +236,8 @@ class Planner:
                    'constr_viol_tol': self.settings.tolerance}
         problem = KinoDynamicProblem(self.kinematics(task.sequence), task.n_stance,
                                      task.n_flight, mode == 'aakd', options,
-                                     foot_approach=foot_approach)
+                                     foot_approach=foot_approach,
+                                     knee_separation=knee_separation)
         self._problems[key] = problem
         return problem, problem.build_time_s
 
@@ -374,6 +376,9 @@ class Planner:
             elif name == 'foot_approach':
                 speed = task.max_touchdown_foot_speed
                 lo, hi = np.full(size, -speed), np.full(size, speed)
+            elif name == 'knee_separation':
+                lo = np.full(size, task.min_flight_knee_separation)
+                hi = np.full(size, np.inf)
             elif name == 'foot_separation':
                 lo = np.full(size, self.settings.min_flight_foot_separation)
                 hi = np.full(size, np.inf)
