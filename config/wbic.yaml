@@ -77,6 +77,37 @@ wbic_node:
       # flip's knees lagged their extension by 0.2 rad (kp 60 x 0.2 = the 12 N m the swing
       # needs) and the feet touched down 7 cm nearer the CoM than planned; with it 0.1 rad.
       feedforward_share: 1.0
+      # The back flip's touchdown timing (touchdown_timing.py; README "Session 19"). Its outcome
+      # is set by the impact's capture point xi (the momentum about the feet), which spreads
+      # -0.17..+0.21 m over perturbed seeds where the feet reach +-0.067 m: the plan's legs
+      # sweep forward at ~6 m/s relative to the CoM at touchdown, so a few ms of turn or flight
+      # move the feet centimetres. xi is predicted in flight from the state (L_G conserved, the
+      # CoM ballistic, the feet at the plan's offset at the plan time of touchdown, turned by
+      # body_turn_share of the attitude the body will have): over closed-loop seeds 0-10 the
+      # prediction at 0.1-0.25 s after lift-off correlated 0.97-0.99 with the measured xi at
+      # body_turn_share 0.5 (0.32-0.70 at 0, 0.94-0.96 at 1). Averaged over 0.06-0.1 s, the
+      # flips that stood had it at -0.075..-0.099 m along the turn (xi x +0.075..+0.099 m for
+      # a back flip), those that went on over at -0.033..+0.015: target_m -0.075 is the edge
+      # of the first. Past the target the plan time is advanced
+      # once, at decision_time_s (its mean over the window), by gain_s_per_m per m (the tuck
+      # opens sooner: the larger inertia slows the turn): 0.6 s/m, with 0.8 s/m some went on
+      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Never delayed: a
+      # delay of 0.01 s turned two standing flips into falls, and 0.02-0.04 s kept the legs
+      # tucked until a foot touched in the air. Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
+      # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
+      # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
+      # advance_rate 0.2: 7/11, 3/11, 5/15. In the graph (ten perturbed trials, the same day):
+      # 3/10 -> 4/10. In 2 of ~40 advanced runs the heels touched each other in the tuck and
+      # the phase manager took it for the touchdown. ['']: off for every motion.
+      touchdown_timing:
+        motions: ['backflip']
+        decision_time_s: 0.1
+        window_s: 0.04
+        target_m: -0.075
+        gain_s_per_m: 0.6
+        max_advance_s: 0.05
+        advance_rate: 0.4       # s/s: the joint rates rise by at most 40 % while it ramps
+        body_turn_share: 0.5
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

@@ -12,10 +12,12 @@ MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is 
 regression test, with the default latencies unperturbed. These runs are deterministic: a change
 that breaks them fails every time, not one time in ten.
 
-The flat back flip is here as a regression test of its first landings, not as a claim that it
-works: with the CoM task above the body orientation in take-off (session 17) it lands in 5 of 11
-closed-loop runs at the default latencies (seeds 0-10) and 3 of 11 at the graph's 2 / 8, and not
-yet in the graph. Kept: seed 0 unperturbed at the default latencies, seed 6 at 2 / 8.
+The flat back flip is here as a regression test of its landings, not as a claim that it always
+lands: with the CoM task above the body orientation in take-off (session 17) it landed in 5 of 11
+closed-loop runs at the default latencies (seeds 0-10) and 3 of 11 at the graph's 2 / 8; with
+the flight's touchdown timing (session 19, humanoid_wbic/touchdown_timing.py) in 8 of 11 and 5 of
+11. Kept: seed 0 unperturbed at the default latencies, and seed 4 at 2 / 8, a flip that went on
+over (-445 deg) without the timing and stands with it.
 """
 import json
 import os
@@ -32,7 +34,7 @@ pytestmark = [pytest.mark.slow]
 
 @pytest.mark.parametrize('motion, rotation_deg, seed, phase_delay, mpc_delay', [
     ('frontflip', 360.0, 0, 1, 2), ('frontflip', 360.0, 3, 2, 8),
-    ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 6, 2, 8)])
+    ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 4, 2, 8)])
 def test_flip_lands_in_closed_loop(motion, rotation_deg, seed, phase_delay, mpc_delay,
                                    tmp_path_factory):
     out = tmp_path_factory.mktemp(motion) / 'run'

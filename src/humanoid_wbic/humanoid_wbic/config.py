@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from humanoid_description.joints import NUM_JOINTS
+from humanoid_wbic.touchdown_timing import TimingSettings
 from humanoid_wbic.wbic import WbicSettings
 
 TASK_NAMES = ('body_orientation', 'centroidal_momentum', 'com_position', 'foot_position',
@@ -55,6 +56,14 @@ DEFAULTS = {
     'flight.turn_sync_window_s': 0.06,
     'flight.turn_sync_min_angle': 4.0,
     'flight.feedforward_share': 1.0,
+    'flight.touchdown_timing.motions': ['backflip'],
+    'flight.touchdown_timing.decision_time_s': 0.1,
+    'flight.touchdown_timing.window_s': 0.04,
+    'flight.touchdown_timing.target_m': -0.075,
+    'flight.touchdown_timing.gain_s_per_m': 0.6,
+    'flight.touchdown_timing.max_advance_s': 0.05,
+    'flight.touchdown_timing.advance_rate': 0.4,
+    'flight.touchdown_timing.body_turn_share': 0.5,
     'landing_contact_hold_s': 0.03,
     'takeoff_release_s': 0.05,
     'stand.com_height': 0.0,
@@ -105,6 +114,7 @@ class ControllerConfig:
     flight_turn_sync_window_s: float
     flight_turn_sync_min_angle: float
     flight_feedforward_share: float
+    touchdown_timing: TimingSettings
     landing_contact_hold_s: float
     takeoff_release_s: float
     stand_com_height: float
@@ -137,6 +147,24 @@ def _share(params, name):
     if not (np.isfinite(value) and 0.0 <= value <= 1.0):
         raise ValueError(f'{name}: must be in [0, 1] (0: no torque rows), got {value}')
     return value
+
+
+def _touchdown_timing(params):
+    prefix = 'flight.touchdown_timing.'
+    motions = tuple(str(name) for name in params[prefix + 'motions'] if str(name))
+    decision = _scalar(params, prefix + 'decision_time_s', 0.0, strict=True)
+    window = _scalar(params, prefix + 'window_s')
+    if window > decision:
+        raise ValueError(f'{prefix}window_s: {window} is longer than decision_time_s '
+                         f'{decision} (the window ends at the decision)')
+    target = float(params[prefix + 'target_m'])
+    if not np.isfinite(target):
+        raise ValueError(f'{prefix}target_m: must be finite, got {target}')
+    return TimingSettings(motions, decision, window, target,
+                          _scalar(params, prefix + 'gain_s_per_m'),
+                          _scalar(params, prefix + 'max_advance_s'),
+                          _scalar(params, prefix + 'advance_rate', 0.0, strict=True),
+                          _share(params, prefix + 'body_turn_share'))
 
 
 def _phase(params, phase):
@@ -188,6 +216,7 @@ def controller_config(params):
         flight_turn_sync_window_s=_scalar(merged, 'flight.turn_sync_window_s'),
         flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
         flight_feedforward_share=_share(merged, 'flight.feedforward_share'),
+        touchdown_timing=_touchdown_timing(merged),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         takeoff_release_s=_scalar(merged, 'takeoff_release_s'),
         stand_com_height=float(merged['stand.com_height']),

@@ -7,8 +7,9 @@
   angular momentum, CoM position / velocity / acceleration, joints, f_ref = planned forces.
   Stance contacts = sensor closed and planned in contact.
 * FLIGHT: joint PD along the plan's flight joint trajectory (no contact, no QP), in a flip
-  followed by the angle turned; tau_ff = the free-floating inverse dynamics of the plan's joint
-  accelerations (times flight.feedforward_share).
+  followed by the angle turned and, for the motions of flight.touchdown_timing, run ahead by the
+  capture point predicted for the impact (touchdown_timing.py); tau_ff = the free-floating
+  inverse dynamics of the plan's joint accelerations (times flight.feedforward_share).
 * LANDING: f_ref = first step's forces of the latest MPC solution; body orientation, ω and CoM
   from the MPC's predicted state at the solution's age; centroidal momentum I_G ω_MPC; posture
   = the plan's landing posture. For the first mpc_grace_s of landing with no solution yet:
@@ -35,6 +36,7 @@ from humanoid_wbic.task_centroidal import CentroidalMomentumTask
 from humanoid_wbic.task_com import ComPositionTask
 from humanoid_wbic.task_foot import FramePositionTask
 from humanoid_wbic.task_posture import JointPostureTask
+from humanoid_wbic.touchdown_timing import TouchdownTiming, flight_geometry, predict_touchdown
 from humanoid_wbic.wbic import TorqueLimits, WbicSolver
 
 MODE_TRACK, MODE_DAMPING = 0, 1      # JointCommand constants
@@ -111,6 +113,9 @@ class WbicController:
         self.plan = None
         self._flight_turn = None       # the plan's FlightTurn (None: no turn to follow)
         self._flight_sync = None       # FlightSync of the present flight
+        self._flight_geometry = None   # the plan's touchdown_timing.FlightGeometry (or None)
+        self._touchdown_timing = None  # TouchdownTiming of the present flight (or None)
+        self._flight_time_rate = 1.0   # d(plan time)/dt of the latest flight tick
         self.mpc = None
         self.phase_motion = ''
         self.last_result = None
@@ -135,6 +140,8 @@ class WbicController:
             'joint_posture': JointPostureTask(dyn.nv),
         }
         self.foot_tasks = [FramePositionTask(dyn, name) for name in dyn.contact_frames]
+        if self.plan is not None:
+            self.set_plan(self.plan)     # the touchdown timing's motions may have changed
 
     # ----- inputs -----
     def set_phase(self, phase, start_time, motion=''):
@@ -147,10 +154,14 @@ class WbicController:
             self._posture_ref = None
             self._last_time = None     # the rate limits' dt restarts with the phase
             self._flight_sync = None
+            self._touchdown_timing = None
 
     def set_plan(self, plan):
         self.plan = plan
         self._flight_turn = None if plan is None else flight_turn(plan)
+        self._flight_geometry = (None if plan is None or plan.motion not in
+                                 self.config.touchdown_timing.motions
+                                 else flight_geometry(plan, self._flight_turn))
 
     def set_bus_voltage(self, volts, stamp):
         """The measured bus voltage (V) at sim time stamp (s), for the torque rows."""
@@ -239,7 +250,7 @@ class WbicController:
         plan_time = self.flight_plan_time(state, now)
         sample = self.plan.sample(plan_time)
         # d(plan time)/dt: the targets' rates are the plan's times it (1 by the clock).
-        time_rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
+        time_rate = self._flight_time_rate
         target = sample.joint_position.copy()
         velocity = time_rate * sample.joint_velocity
         target += self._foot_placement_correction(q, sample)
@@ -255,7 +266,39 @@ class WbicController:
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
     def flight_plan_time(self, state, now):
-        """The plan time to follow in flight: the clock's, or in a large turn the turn's.
+        """The plan time to follow in flight: the turn's (flight_turn_time), run ahead by the
+        touchdown timing's advance for its motions; sets d(plan time)/dt for _flight."""
+        plan_time = self.flight_turn_time(state, now)
+        turn_rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
+        advance, advance_rate = self._touchdown_advance(state, now, plan_time)
+        self._flight_time_rate = turn_rate + advance_rate
+        return plan_time + advance
+
+    def _touchdown_advance(self, state, now, plan_time):
+        """(advance s, its rate) of touchdown_timing for this flight; (0, 0) when it is off."""
+        geometry = self._flight_geometry
+        if geometry is None or self.plan is None or self.phase_motion != self.plan.motion:
+            return 0.0, 0.0
+        if self._touchdown_timing is None:
+            self._touchdown_timing = TouchdownTiming(self.config.touchdown_timing)
+        timing = self._touchdown_timing
+        time_in_flight = now - self.phase_start
+        along_turn = None
+        if timing.wants_prediction(time_in_flight):
+            q, v = state_from_world_twist(state.base_position, state.base_quat,
+                                          state.base_linear_velocity,
+                                          state.base_angular_velocity, state.joint_position,
+                                          state.joint_velocity)
+            com, com_velocity, momentum = self.dyn.free_flight_momentum(q, v)
+            prediction = predict_touchdown(
+                geometry, plan_time, com, com_velocity, momentum, state.base_quat,
+                self.dyn.mass, GRAVITY, self.config.touchdown_timing.body_turn_share)
+            if prediction is not None:
+                along_turn = prediction.along_turn(geometry.turn_axis)
+        return timing.update(now, time_in_flight, along_turn)
+
+    def flight_turn_time(self, state, now):
+        """The plan time by the turn: the clock's, or in a large turn the turn's.
 
         By the clock, the plan time is the plan's lift-off plus the time since the actual
         lift-off. In a turn of at least flight.turn_sync_min_angle (the flips), it is the time

@@ -174,6 +174,14 @@ class RobotDynamics:
                                       mass[base, joints] @ accel_joints + bias[base])
         return mass[joints, base] @ accel_base + mass[joints, joints] @ accel_joints + bias[joints]
 
+    def free_flight_momentum(self, q, v):
+        """CoM (3,), its velocity (3,) and the centroidal angular momentum (3,), world, at
+        (q, v), on the flight's data (the per-tick terms stay as they are)."""
+        model, data = self.model, self._flight_data
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        momentum = pin.computeCentroidalMomentum(model, data, q, v)
+        return data.com[0].copy(), data.vcom[0].copy(), np.array(momentum.angular)
+
     def placement_at(self, q, joint_ids):
         """CoM (3,), contact positions (n_contacts, 3) and the given Pinocchio joints' world
         positions (len, 3) at configuration q, on a data of its own: the per-tick terms stay
