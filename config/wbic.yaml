@@ -97,8 +97,10 @@ wbic_node:
       # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
       # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
       # advance_rate 0.2: 7/11, 3/11, 5/15. In the graph (ten perturbed trials, the same day):
-      # 3/10 -> 4/10. In 2 of ~40 advanced runs the heels touched each other in the tuck and
-      # the phase manager took it for the touchdown. ['']: off for every motion.
+      # 3/10 -> 4/10. In 2 of ~40 advanced runs the heels touched each other in the tuck,
+      # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
+      # flip lands and stands, but the checks (evaluate.py) take that contact for the first
+      # touchdown and fail the run on its tilt. ['']: off for every motion.
       touchdown_timing:
         motions: ['backflip']
         decision_time_s: 0.1
