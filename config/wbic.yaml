@@ -92,12 +92,13 @@ wbic_node:
       # once, at decision_time_s (its mean over the window), by gain_s_per_m per m (the tuck
       # opens sooner: the larger inertia slows the turn): 0.6 s/m, with 0.8 s/m some went on
       # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Never delayed: a
-      # delay of 0.01 s turned two standing flips into falls, and 0.02-0.04 s kept the legs
-      # tucked until a foot touched in the air. Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
+      # delay of 0.01 s turned two standing flips into falls; up to 0.02 s saved none of eight
+      # forward falls, up to 0.04 s kept three tucked until their feet touched in the air.
+      # Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
       # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
       # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
-      # advance_rate 0.2: 7/11, 3/11, 5/15. In the graph (ten perturbed trials, the same day):
-      # 3/10 -> 4/10. In 2 of ~40 advanced runs the heels touched each other in the tuck,
+      # advance_rate 0.2: 7/11, 3/11, 5/15. In the graph (20 perturbed trials, the same day):
+      # 5/20 -> 8/20. In 3 of ~50 advanced runs the heels touched each other in the tuck,
       # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
       # flip lands and stands, but the checks (evaluate.py) take that contact for the first
       # touchdown and fail the run on its tilt. ['']: off for every motion.
