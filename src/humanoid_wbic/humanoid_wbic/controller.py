@@ -247,7 +247,7 @@ class WbicController:
             return Command(MODE_TRACK, np.clip(self.stand_joints, self.lower, self.upper),
                            zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
                            'wbic/FLIGHT (no plan: stand posture)')
-        plan_time = self.flight_plan_time(state, now)
+        plan_time = self.flight_plan_time(state, now, q, v)
         sample = self.plan.sample(plan_time)
         # d(plan time)/dt: the targets' rates are the plan's times it (1 by the clock).
         time_rate = self._flight_time_rate
@@ -265,16 +265,17 @@ class WbicController:
         return Command(MODE_TRACK, np.clip(target, self.lower, self.upper), velocity, tau_ff,
                        cfg.flight_kp.copy(), cfg.flight_kd.copy(), 'wbic/FLIGHT')
 
-    def flight_plan_time(self, state, now):
+    def flight_plan_time(self, state, now, q=None, v=None):
         """The plan time to follow in flight: the turn's (flight_turn_time), run ahead by the
-        touchdown timing's advance for its motions; sets d(plan time)/dt for _flight."""
+        touchdown timing's advance for its motions; sets d(plan time)/dt for _flight. q, v:
+        the state's Pinocchio configuration and velocity when the caller has them."""
         plan_time = self.flight_turn_time(state, now)
         turn_rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
-        advance, advance_rate = self._touchdown_advance(state, now, plan_time)
+        advance, advance_rate = self._touchdown_advance(state, now, plan_time, q, v)
         self._flight_time_rate = turn_rate + advance_rate
         return plan_time + advance
 
-    def _touchdown_advance(self, state, now, plan_time):
+    def _touchdown_advance(self, state, now, plan_time, q, v):
         """(advance s, its rate) of touchdown_timing for this flight; (0, 0) when it is off."""
         geometry = self._flight_geometry
         if geometry is None or self.plan is None or self.phase_motion != self.plan.motion:
@@ -285,10 +286,11 @@ class WbicController:
         time_in_flight = now - self.phase_start
         along_turn = None
         if timing.wants_prediction(time_in_flight):
-            q, v = state_from_world_twist(state.base_position, state.base_quat,
-                                          state.base_linear_velocity,
-                                          state.base_angular_velocity, state.joint_position,
-                                          state.joint_velocity)
+            if q is None or v is None:
+                q, v = state_from_world_twist(state.base_position, state.base_quat,
+                                              state.base_linear_velocity,
+                                              state.base_angular_velocity,
+                                              state.joint_position, state.joint_velocity)
             com, com_velocity, momentum = self.dyn.free_flight_momentum(q, v)
             prediction = predict_touchdown(
                 geometry, plan_time, com, com_velocity, momentum, state.base_quat,

@@ -99,11 +99,10 @@ def flight_geometry(plan, turn, step=0.001):
 @dataclass
 class TouchdownPrediction:
     """The predicted impact: time from now (s), the feet's offset from the CoM then (world,
-    m), the CoM velocity then (m/s) and the capture point xi from the feet's centre (xy, m)."""
+    m) and the capture point xi from the feet's centre (xy, m)."""
 
     time_to_touchdown: float
     feet_offset: np.ndarray
-    com_velocity: np.ndarray
     capture_point: np.ndarray
 
     def along_turn(self, axis):
@@ -116,7 +115,11 @@ class TouchdownPrediction:
 def impact_capture_point(feet_offset, com_velocity, angular_momentum, mass, gravity):
     """xi (xy, m from the feet's centre) of an impact with the feet at feet_offset from the CoM
     (world, m; below it), the CoM at com_velocity and the centroidal momentum angular_momentum
-    (world): L_c = L_G + (r_G - r_c) x m v, v_capture = (L_c,y, -L_c,x) / (m h)."""
+    (world): L_c = L_G + (r_G - r_c) x m v, v_capture = (L_c,y, -L_c,x) / (m h).
+
+    run_report.impact_capture_point is the same pendulum, from L_c measured after the fact: it
+    is not called here so that the checks' package and the controllers' stay apart (the judge
+    does not import the judged); test_touchdown_timing ties the two."""
     height = -float(feet_offset[2])
     if not height > 0.0:
         raise ValueError(f'the feet are not below the CoM (offset z {feet_offset[2]:.3f} m)')
@@ -160,7 +163,7 @@ def predict_touchdown(geometry, plan_time, com, com_velocity, angular_momentum, 
     time = float(ahead[first])
     velocity = com_velocity + np.array([0.0, 0.0, -gravity * time])
     feet = offset[first]
-    return TouchdownPrediction(time, feet.copy(), velocity,
+    return TouchdownPrediction(time, feet.copy(),
                                impact_capture_point(feet, velocity, angular_momentum, mass,
                                                     gravity))
 
