@@ -105,6 +105,33 @@ def test_takeoff_follows_plan_and_flight_follows_the_plan_joints(controller, mod
     assert np.allclose((feet - com)[:, :2], (feet_plan - com_plan)[:, :2], atol=0.01)
 
 
+def test_take_off_announced_ahead_starts_at_its_start_not_on_arrival(controller, model):
+    # The phase manager publishes TAKEOFF takeoff_lead_s before its start; in the graph it
+    # arrives 1-2 ticks after the state that caused it. Until the start the controller must do
+    # what it did before, so that the arrival tick does not change the motion.
+    plan = static_plan(controller, stand_state(model))
+    reference = WbicController(model, controller.config)
+    commands = {}
+    for name, ctrl in (('announced', controller), ('not yet', reference)):
+        ctrl.set_plan(plan)
+        ctrl.set_phase(pm.STAND, 0.0)
+        ctrl.compute(stand_state(model, 0.998), 0.998)
+    controller.set_phase(pm.TAKEOFF, 1.004, 'forward_jump')
+    for name, ctrl in (('announced', controller), ('not yet', reference)):
+        commands[name] = [ctrl.compute(stand_state(model, t), t) for t in (1.0, 1.002)]
+    for announced, not_yet in zip(commands['announced'], commands['not yet']):
+        assert announced.source == not_yet.source == 'wbic/STAND'
+        assert np.array_equal(announced.tau_ff, not_yet.tau_ff)
+        assert np.array_equal(announced.q_des, not_yet.q_des)
+    assert controller.phase == pm.STAND
+    command = controller.compute(stand_state(model, 1.004), 1.004)
+    assert command.source == 'wbic/TAKEOFF', command.reason
+    assert controller.phase == pm.TAKEOFF and controller.phase_start == pytest.approx(1.004)
+    # A phase whose start has passed (every switch but the take-off) is entered at once.
+    controller.set_phase(pm.FLIGHT, 1.003, 'forward_jump')
+    assert controller.phase == pm.FLIGHT
+
+
 def test_landing_tracks_mpc_forces(controller, model):
     state = stand_state(model)
     controller.set_phase(pm.LANDING, 0.9, 'forward_jump')

@@ -39,6 +39,10 @@ from humanoid_wbic.task_posture import JointPostureTask
 from humanoid_wbic.touchdown_timing import TouchdownTiming, flight_geometry, predict_touchdown
 from humanoid_wbic.wbic import TorqueLimits, WbicSolver
 
+# s: a phase start this close to a state's stamp counts as reached (sim times are sums of
+# 2 ms ticks; the take-off's start is the manager's now + a lead).
+PHASE_START_TOLERANCE_S = 1e-6
+
 MODE_TRACK, MODE_DAMPING = 0, 1      # JointCommand constants
 GRAVITY = 9.81
 
@@ -126,6 +130,8 @@ class WbicController:
         self._posture_ref = None
         self._last_time = None
         self._last_closed = {}         # contact -> last sim time its sensor was closed
+        self._pending_phase = None     # (phase, start, motion) announced ahead of its start
+        self._last_now = None          # sim time of the latest state computed
         self.configure(config)
 
     def configure(self, config):
@@ -145,7 +151,22 @@ class WbicController:
 
     # ----- inputs -----
     def set_phase(self, phase, start_time, motion=''):
-        """The phase manager's phase, its start (s of sim time) and the motion executed."""
+        """The phase manager's phase, its start (s of sim time) and the motion executed.
+
+        A phase announced ahead of its start (the take-off, published takeoff_lead_s early so
+        that it is here in time) is entered at the first state at or after its start: until
+        then the controller goes on as before. So the tick on which the message happens to
+        arrive does not change what the robot does (in the graph it arrives 1-2 ticks after
+        the state that caused it, and each tick earlier in the take-off's first-knot hold
+        changed the back flip's momentum at lift-off by ~0.2 kg m^2/s).
+        """
+        if self._last_now is not None and start_time > self._last_now + PHASE_START_TOLERANCE_S:
+            self._pending_phase = (int(phase), float(start_time), motion)
+            return
+        self._pending_phase = None
+        self._enter_phase(phase, start_time, motion)
+
+    def _enter_phase(self, phase, start_time, motion):
         self.phase_motion = motion
         if phase != self.phase or start_time != self.phase_start:
             self.phase, self.phase_start = int(phase), float(start_time)
@@ -199,6 +220,11 @@ class WbicController:
 
     def compute(self, state, now):
         """The command for one state at sim time now. Never raises."""
+        pending = self._pending_phase
+        if pending is not None and now >= pending[1] - PHASE_START_TOLERANCE_S:
+            self._pending_phase = None
+            self._enter_phase(*pending)
+        self._last_now = now
         try:
             return self._compute(state, now)
         except (ValueError, QpError, np.linalg.LinAlgError, RuntimeError) as error:
