@@ -10,12 +10,14 @@ from sensor_msgs.msg import JointState
 
 from humanoid_actuators import load_default_model
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
+from humanoid_description.poses import pose_joint_positions
 from humanoid_planner.motions import MotionLibrary
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.evaluation import (MOTION_TARGETS, Evaluation, accumulated_rotation,
-                                           evaluate_bag, first_liftoff_and_touchdown,
-                                           quaternion_to_matrix)
+from humanoid_recording.evaluation import (MOTION_TARGETS, SUPPORT_HEIGHT_TOLERANCE,
+                                           Evaluation, accumulated_rotation,
+                                           contacts_at_support, evaluate_bag,
+                                           first_liftoff_and_touchdown, quaternion_to_matrix)
 
 DT = 0.002
 STAND_Z = 0.61
@@ -26,12 +28,16 @@ def stamp(msg, t):
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
 
 
-def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0):
+def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0,
+                       heel_touch=False):
     """A back flip as the bag would show it: stand 0.5 s, fly 0.5 s rotating, land, stand 2.5 s.
 
-    fall=True tips the torso over after landing. The numbers are made up; the point is that
-    each criterion reads what the bag says.
+    fall=True tips the torso over after landing. heel_touch=True records the stand pose's
+    joint angles (the other bags have none) and closes both heel sensors for 20 ms in the
+    tuck, upside down 0.2 s after lift-off, as when the heels strike each other. The numbers
+    are made up; the point is that each criterion reads what the bag says.
     """
+    stand_joints = pose_joint_positions('stand').tolist()
     tau_min, tau_max = load_default_model().torque_limits(np.zeros(NUM_JOINTS), 55.0)
     writer = BagWriter(path, compression='none')
     for topic, kind in (('/robot_state', 'humanoid_msgs/msg/RobotState'),
@@ -72,6 +78,11 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
         state.base_pose.orientation.w = math.cos(pitch / 2)
         state.base_pose.orientation.y = math.sin(pitch / 2)
         state.foot_contact = [not in_flight] * 4
+        if heel_touch:
+            state.joint_name = list(JOINT_NAMES)
+            state.joint_position = stand_joints
+            if 0.7 <= t < 0.72:
+                state.foot_contact = [False, True, False, True]
         state.non_foot_contact = bool(fall and t > 1.8)
         actuator = ActuatorState()
         stamp(actuator, t)
@@ -104,6 +115,31 @@ def test_good_backflip_passes(tmp_path, actuators):
     assert fig['touchdown_time_s'] == pytest.approx(1.0, abs=DT)
     assert fig['real_time_factor'] == pytest.approx(2.0, rel=0.01)
     assert fig['landing_position_error_m'] < 0.01
+
+
+def test_feet_touching_each_other_in_the_air_are_not_the_touchdown(tmp_path, actuators):
+    # The touch sensors close when a heel strikes the other heel in the tuck: by the robot's
+    # kinematics those points are far above any surface, so the landing is the later contact.
+    synthetic_backflip(tmp_path / 'bag', heel_touch=True)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert evaluation.success, evaluation.as_dict()
+    assert evaluation.figures['touchdown_time_s'] == pytest.approx(1.0, abs=DT)
+    assert evaluation.figures['foot_contact_in_flight'] is True
+    synthetic_backflip(tmp_path / 'plain', heel_touch=False)
+    assert evaluate_bag(tmp_path / 'plain', actuators).figures['foot_contact_in_flight'] is False
+
+
+def test_contacts_count_only_at_a_support_surface():
+    contacts = np.ones((4, 4), dtype=bool)
+    heights = np.array([[0.004, 0.0, -0.003, 0.01],           # on the ground
+                        [0.41, 0.40, 0.3, 0.4 + SUPPORT_HEIGHT_TOLERANCE + 0.01],  # platform
+                        [np.nan] * 4,                            # no joint angles: the flag
+                        [0.5, 0.5, 0.5, 0.5]])                  # in the air
+    support = contacts_at_support(contacts, heights, (0.0, 0.4))
+    assert support.tolist() == [[True] * 4, [True, True, False, False], [True] * 4,
+                                [False] * 4]
+    contacts[0] = False
+    assert not contacts_at_support(contacts, heights, (0.0,))[0].any()
 
 
 def test_fall_after_landing_fails(tmp_path, actuators):
@@ -146,6 +182,10 @@ def test_rotation_and_contact_helpers():
     contacts[20] = False     # 10 ms blip: not a lift-off
     contacts[25:28] = False  # 30 ms: the crouch unloading the feet, not a lift-off either
     assert first_liftoff_and_touchdown(time, contacts) == pytest.approx((0.40, 0.75))
+    in_the_air = contacts.copy()
+    contacts[55:57] = True   # a heel on the other heel mid-flight: a contact, not a support
+    assert first_liftoff_and_touchdown(time, contacts, in_the_air) == pytest.approx((0.40, 0.75))
+    assert first_liftoff_and_touchdown(time, contacts)[1] == pytest.approx(0.55)
 
 
 def test_every_jump_has_a_rotation_target_and_the_summary_names_only_known_figures():

@@ -1,7 +1,9 @@
 """Success of a motion run, measured from its bag alone (never from the controllers' opinion).
 
 Criteria (issue "Acrobatics end to end"), each a figure in the report:
-- after the first touchdown, for `window_s` (2 s) of sim time: torso tilt < 0.6 rad, torso height
+- after the first touchdown (a foot sensor closed with its point on the ground or the support
+  surface, by the robot's kinematics: not a heel on the other heel in the air), for
+  `window_s` (2 s) of sim time: torso tilt < 0.6 rad, torso height
   above 60 % of its standing height over the support surface, no contact of any body but the
   feet, and at the end a base speed < 0.3 m/s;
 - rotation about the motion's axis within 15 deg of the target, landing position within 0.1 m;
@@ -29,6 +31,11 @@ BUS_FLOOR = 30.0
 # a take-off's crouch unloads the feet for up to ~30 ms (seen: a vertical jump's crouch read as
 # a 28 ms "flight" put the 2 s landing window on the wrong touchdown).
 MIN_FLIGHT_S = 0.1
+# m: a foot contact is a touchdown only at a support surface (the ground, or the platform's or
+# the table's top): its contact point within this height of one. The touch sensors also close
+# when a heel meets the other heel in a flip's tuck, 0.3-0.5 m up: that is not a landing. The
+# feet sink < 1 cm into the ground; 5 cm leaves room for a sole edge on a table's rim.
+SUPPORT_HEIGHT_TOLERANCE = 0.05
 # Torque samples: |applied - interval| must be below this (N m): float round-off only.
 TORQUE_TOLERANCE = 1e-6
 
@@ -110,11 +117,66 @@ def accumulated_rotation(rotations, axis):
     return np.unwrap(angle) - np.unwrap(angle)[0]
 
 
-def first_liftoff_and_touchdown(time, contacts):
+def contact_point_heights(state, model=None):
+    """(N, 4) world heights (m) of the contact points of recorded RobotStates, by the robot's
+    kinematics from the base pose and the joint angles; NaN where a state has no finite joint
+    angles for every joint, and where no sensor is closed (not needed there).
+
+    state: the bag reader's /robot_state series. model: a Pinocchio model of the robot (its
+    URDF's, parsed here when None).
+    """
+    import pinocchio as pin
+    from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
+    from humanoid_description.model import load_pinocchio_model
+    model = load_pinocchio_model() if model is None else model
+    data = model.createData()
+    frames = [model.getFrameId(name) for name in CONTACT_NAMES]
+    heights = np.full((len(state.messages), len(CONTACT_NAMES)), np.nan)
+    for row, message in enumerate(state.messages):
+        if not any(message.foot_contact):
+            continue
+        joints = np.asarray(message.joint_position, dtype=float)
+        names = tuple(message.joint_name)
+        if names and names != JOINT_NAMES:
+            by_name = dict(zip(names, joints))
+            joints = np.array([by_name.get(name, np.nan) for name in JOINT_NAMES])
+        pose = message.base_pose
+        quat = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z,
+                         pose.orientation.w])
+        if joints.shape != (len(JOINT_NAMES),) or not np.all(np.isfinite(joints)) \
+                or not np.linalg.norm(quat) > 0.0:
+            continue
+        q = np.concatenate([[pose.position.x, pose.position.y, pose.position.z],
+                            quat / np.linalg.norm(quat), joints])
+        pin.framesForwardKinematics(model, data, q)
+        heights[row] = [data.oMf[frame].translation[2] for frame in frames]
+    return heights
+
+
+def contacts_at_support(contacts, heights, surface_heights):
+    """Contact flags (N, 4) kept only where the point is within SUPPORT_HEIGHT_TOLERANCE of
+    one of surface_heights (m); a point of unknown height (NaN) keeps its flag."""
+    heights = np.asarray(heights, dtype=float)
+    near = np.isnan(heights)
+    for surface in surface_heights:
+        near |= np.abs(heights - surface) <= SUPPORT_HEIGHT_TOLERANCE
+    return np.asarray(contacts, dtype=bool) & near
+
+
+def support_heights(plan):
+    """Heights (m) of the surfaces a run can stand on: the ground, and the scene's top."""
+    if plan is not None and plan.scene in ('platform', 'table'):
+        return (0.0, float(plan.scene_height))
+    return (0.0,)
+
+
+def first_liftoff_and_touchdown(time, contacts, support_contacts=None):
     """(lift-off, touchdown) sim times from contact flags (N, 4); None where absent.
 
     The search starts once the robot has first stood on all four contacts (the first ticks
-    after a reset may show it settling onto the ground).
+    after a reset may show it settling onto the ground). Lift-off: every sensor open;
+    touchdown: the first flag of support_contacts (contacts_at_support; default contacts)
+    after it, so a foot that touches the other foot in the air is not the landing.
     """
     airborne = ~contacts.any(axis=1)
     stood = np.flatnonzero(contacts.all(axis=1))
@@ -128,7 +190,8 @@ def first_liftoff_and_touchdown(time, contacts):
             break
     if liftoff is None:
         return None, None
-    after = np.flatnonzero(contacts[liftoff:].any(axis=1))
+    support = contacts if support_contacts is None else np.asarray(support_contacts, bool)
+    after = np.flatnonzero(support[liftoff:].any(axis=1))
     if after.size == 0:
         return float(time[liftoff]), None
     return float(time[liftoff]), float(time[liftoff + after[0]])
@@ -174,9 +237,16 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
     wall = float(log_time[-1] - log_time[0])
     figures['real_time_factor'] = figures['sim_duration_s'] / wall if wall > 0 else None
 
-    liftoff, touchdown = first_liftoff_and_touchdown(time, contacts)
+    support = contacts_at_support(contacts, contact_point_heights(state),
+                                  support_heights(plan))
+    liftoff, touchdown = first_liftoff_and_touchdown(time, contacts, support)
     figures['liftoff_time_s'] = liftoff
     figures['touchdown_time_s'] = touchdown
+    if liftoff is not None:
+        # Informative: a foot touched something other than a support in the flight (in the
+        # back flip's tuck, a heel the other heel).
+        flight = (time > liftoff) & (time < (np.inf if touchdown is None else touchdown))
+        figures['foot_contact_in_flight'] = bool(contacts[flight].any())
     checks['took_off_and_landed'] = touchdown is not None
     start_height = float(position[0, 2])
     start_surface = plan.scene_height if plan is not None and plan.scene == 'platform' else 0.0
@@ -278,4 +348,5 @@ def _phase_mask(data, time, phase_name):
 
 
 __all__ = ['BagError', 'Evaluation', 'evaluate_bag', 'accumulated_rotation',
-           'first_liftoff_and_touchdown', 'quaternion_to_matrix']
+           'contact_point_heights', 'contacts_at_support', 'first_liftoff_and_touchdown',
+           'quaternion_to_matrix', 'support_heights']

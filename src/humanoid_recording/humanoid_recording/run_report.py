@@ -46,7 +46,9 @@ import numpy as np
 from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_CONTACTS,
                                          NUM_JOINTS)
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
-from humanoid_recording.evaluation import first_liftoff_and_touchdown, quaternion_to_matrix
+from humanoid_recording.evaluation import (contact_point_heights, contacts_at_support,
+                                           first_liftoff_and_touchdown, quaternion_to_matrix,
+                                           support_heights)
 
 # The topics a report reads, and what each output needs.
 REPORT_TOPICS = ('/robot_state', '/joint_states', '/actuator_state', '/joint_command',
@@ -209,7 +211,10 @@ def _find_key_times(run: RunData) -> None:
     if run.has('/robot_state'):
         state = run.series['/robot_state']
         contacts = np.asarray(state.field('foot_contact'), dtype=bool)
-        run.liftoff, run.touchdown = first_liftoff_and_touchdown(state.publish_time_s, contacts)
+        support = contacts_at_support(contacts, contact_point_heights(state),
+                                      support_heights(run.plan))
+        run.liftoff, run.touchdown = first_liftoff_and_touchdown(state.publish_time_s, contacts,
+                                                                 support)
     starts = {}
     for span in run.phases:
         starts.setdefault(span.name, span.start)
