@@ -39,6 +39,8 @@
 #                       (negative raises the arms forward)
 #   min_flight_knee_separation: optional, m: the knees' least lateral (base-frame y) distance
 #                       in flight (the model has no self-collision; see backflip)
+#   min_flight_foot_separation: optional, m: the toes' and heels' least lateral distance in
+#                       flight (default: the planner's min_flight_foot_separation; see backflip)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -96,6 +98,14 @@ motions:
     # thighs together; the knees crossed by 0.13 m and the sim's legs collided (FALLEN in
     # flight). The kept plan is unchanged by it (knees >= 0.158 m apart; 1e-5 rad).
     min_flight_knee_separation: 0.11
+    # Toes and heels >= 0.12 m apart in flight (the planner's 0.08 for every other motion): the
+    # tuck turns the feet out (hip yaw 0.8 rad, ab/ad 0.6) and brings the heels in; a heel box
+    # is 0.06 x 0.04 m and its contact point 0.03 m behind the box centre, so at 46 deg of yaw
+    # each heel box reaches 0.03 sin 46 + 0.02 cos 46 + 0.03 sin 46 = 0.057 m towards the other
+    # foot from its point: 0.115 m between the points to touch. At 0.08 (session 19's plan,
+    # 0.080 m in the tuck) the heels struck each other in the tuck in 3 of ~50 runs and, held
+    # 20 ms, once read as a touchdown (LANDING upside down).
+    min_flight_foot_separation: 0.12
     displacement: [-0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06

@@ -121,6 +121,9 @@ def test_library_has_the_seven_motions(library):
     assert flip.sequence == 'yxz'
     assert flip.rotation == pytest.approx(-2 * math.pi + library.spec('backflip').landing_turn)
     assert 0.0 < library.spec('backflip').landing_turn < 0.5
+    # Its tuck keeps the heels further apart than the planner's default for every motion.
+    assert flip.min_flight_foot_separation == 0.12
+    assert library.task('spin180').min_flight_foot_separation is None
     front = library.task('frontflip')
     assert front.rotation == pytest.approx(2 * math.pi - library.spec('frontflip').landing_turn)
     assert 0.0 < library.spec('frontflip').landing_turn < 0.5
@@ -210,7 +213,7 @@ def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_app
             bounded.min_touchdown_shoulder_pitch) == (2.0, 10.0, -0.8)
     for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1),
                      ('max_touchdown_foot_speed', 0.0), ('max_touchdown_turn_rate', -1.0),
-                     ('min_touchdown_shoulder_pitch', 0.5)):
+                     ('min_touchdown_shoulder_pitch', 0.5), ('min_flight_foot_separation', 0.5)):
         broken = yaml.safe_load(open(default_motions_path()))
         broken['motions']['spin180'][key] = bad
         with pytest.raises(ValueError, match=f'spin180.{key}'):
@@ -311,7 +314,9 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         x, y, z, w = plan.base_orientation[k]
         base_y_axis = pin.Quaternion(w, x, y, z).matrix()[:, 1]
         apart = (plan.contact_position[k, left] - plan.contact_position[k, right]) @ base_y_axis
-        assert np.all(apart >= settings.min_flight_foot_separation - 1e-5), (k, apart)
+        least = (settings.min_flight_foot_separation if task.min_flight_foot_separation is None
+                 else task.min_flight_foot_separation)
+        assert np.all(apart >= least - 1e-5), (k, apart)
     # A landing stance at touchdown.
     for side in ('left', 'right'):
         yaw = plan.joint_position[-1, joint_index(f'{side}_hip_yaw')]

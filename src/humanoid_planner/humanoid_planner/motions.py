@@ -27,7 +27,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
                          'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate',
-                         'min_touchdown_shoulder_pitch', 'min_flight_knee_separation')
+                         'min_touchdown_shoulder_pitch', 'min_flight_knee_separation',
+                         'min_flight_foot_separation')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -94,6 +95,7 @@ class MotionSpec:
     # rad (optional): lowest shoulder pitch at touchdown (negative raises the arms forward)
     min_touchdown_shoulder_pitch: float = None
     min_flight_knee_separation: float = None
+    min_flight_foot_separation: float = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,8 @@ class MotionTask:
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
     min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
     min_flight_knee_separation: float = None  # m, knees apart (base y) in flight; None: free
+    # m, toes and heels apart (base y) in flight; None: the planner's min_flight_foot_separation
+    min_flight_foot_separation: float = None
     # rad, signed as the rotation: the turn the landing makes after touchdown (rotation is
     # short of the motion's by this much); the landing ends in the touchdown's orientation
     # turned on by it about the main axis
@@ -265,6 +269,8 @@ def _parse_motion(name, raw):
                                                       where, -3.0, 0.0),
         min_flight_knee_separation=_optional_number(raw, 'min_flight_knee_separation', where,
                                                     0.0, 0.3),
+        min_flight_foot_separation=_optional_number(raw, 'min_flight_foot_separation', where,
+                                                    0.0, 0.3),
     )
 
 
@@ -372,5 +378,6 @@ class MotionLibrary:
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,
             min_flight_knee_separation=spec.min_flight_knee_separation,
+            min_flight_foot_separation=spec.min_flight_foot_separation,
             landing_turn=math.copysign(spec.landing_turn, values['rotation']),
             **extra)

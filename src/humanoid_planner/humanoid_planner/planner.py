@@ -380,7 +380,10 @@ class Planner:
                 lo = np.full(size, task.min_flight_knee_separation)
                 hi = np.full(size, np.inf)
             elif name == 'foot_separation':
-                lo = np.full(size, self.settings.min_flight_foot_separation)
+                least = (self.settings.min_flight_foot_separation
+                         if task.min_flight_foot_separation is None
+                         else task.min_flight_foot_separation)
+                lo = np.full(size, least)
                 hi = np.full(size, np.inf)
             elif name == 'torque':
                 legs = list(leg_joint_order())
