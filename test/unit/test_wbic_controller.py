@@ -112,7 +112,7 @@ def test_take_off_announced_ahead_starts_at_its_start_not_on_arrival(controller,
     plan = static_plan(controller, stand_state(model))
     reference = WbicController(model, controller.config)
     commands = {}
-    for name, ctrl in (('announced', controller), ('not yet', reference)):
+    for ctrl in (controller, reference):
         ctrl.set_plan(plan)
         ctrl.set_phase(pm.STAND, 0.0)
         ctrl.compute(stand_state(model, 0.998), 0.998)
