@@ -3,12 +3,19 @@
 # Units: s, Hz, N, m, kg, rad.
 mpc_node:
   ros__parameters:
-    # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s), solved at 10 Hz. rate_hz is also how
-    # far the fallback shifts the last solution per call. The MPC alone (no WBIC in between)
-    # settles 4 m/s landings with pitch rates up to ~3 rad/s at 10 Hz, 6 rad/s at 20 Hz.
+    # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s). rate_hz is also how far the fallback
+    # shifts the last solution per call. The MPC alone (no WBIC in between) settles 4 m/s
+    # landings with pitch rates up to ~3 rad/s at 10 Hz, 6 rad/s at 20 Hz.
+    # Solved at 30 Hz, not the paper's 10 Hz (session 20): a flip's landing is decided in its
+    # first 0.1-0.2 s, while the CoM, still carried backwards by the impact, slows over the
+    # heels; at 10 Hz the WBIC follows one solution's first-step force for 0.1 s of that. On
+    # the back flip, closed loop, seeds 0-10 at the four phase / MPC delays (1 / 2, 1 / 8,
+    # 2 / 2, 2 / 8 ticks): 24 of 44 at 10 Hz, 27 at 20 Hz, 29 at 30 Hz, paired by seed +5 / -0
+    # for 30 Hz (same take-offs: the landing alone differs). Front flip 44 / 44 at both 10 and
+    # 30 Hz. The cost: 3 x the solves, ~3-6 ms each, for the ~2 s of a landing.
     dt: 0.1
     horizon: 15
-    rate_hz: 10.0
+    rate_hz: 30.0
     # s: the second solve of a landing comes this long after the touchdown's, then every
     # 1/rate_hz (0 or >= a period: no extra solve). The touchdown's solve plans from the
     # velocity before the impact (a front flip: vz -1.9 m/s, pitch momentum 8.4 kg m^2/s),

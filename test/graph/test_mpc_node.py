@@ -1,4 +1,4 @@
-"""The MPC node over ROS: fed synthetic states on sim time, it publishes at 10 Hz of sim time
+"""The MPC node over ROS: fed synthetic states on sim time, it publishes at rate_hz of sim time
 while LANDING, and refuses NaN, no-contact and stale input with a warning and no solution."""
 import os
 import time
@@ -56,7 +56,7 @@ def landing_state(t, tick, z_offset=0.0, contacts=(True,) * 4, nan=False):
 MODEL = load_pinocchio_model()
 
 
-def test_mpc_node_solves_at_10_hz_of_sim_time_and_refuses_bad_input(probe, tmp_path):
+def test_mpc_node_solves_at_its_rate_of_sim_time_and_refuses_bad_input(probe, tmp_path):
     solutions = []
     probe.create_subscription(MpcSolution, graph.MPC_SOLUTION, solutions.append,
                               graph.stream_qos())
@@ -79,19 +79,23 @@ def test_mpc_node_solves_at_10_hz_of_sim_time_and_refuses_bad_input(probe, tmp_p
                 rclpy.spin_once(probe, timeout_sec=0.0)
                 time.sleep(0.004)  # about half real time, as the lock-step graph runs
         feed(10.0, 250)  # 0.5 s of sim time
-        spin_until(probe, lambda: len(solutions) >= 6, 10.0)
+        config = load_mpc_config(os.path.join(ROOT, 'config', 'mpc.yaml'))
+        impact, period = config.impact_resolve_s, 1.0 / config.rate_hz
+        # Solves at 0, impact, impact + period, ... up to the last state, 0.498 s in.
+        expected = 2 + int(np.floor((0.498 - impact) / period + 1e-9))
+        spin_until(probe, lambda: len(solutions) >= expected, 10.0)
+        spin_until(probe, lambda: False, 0.5)   # a late one is not counted as a bad input's
         stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in solutions]
-        assert 6 <= len(solutions) <= 7, stamps
-        # The touchdown's solve, one impact_resolve_s later, then the 10 Hz grid of sim time:
+        assert expected - 1 <= len(solutions) <= expected, (expected, stamps)
+        # The touchdown's solve, one impact_resolve_s later, then the rate_hz grid of sim time:
         # each solve on the first state at or after its due time, within 3 ticks of it (on a
         # loaded machine a best-effort state can be dropped; the schedule keeps to the grid, it
         # does not slip by the late tick).
-        impact = load_mpc_config(os.path.join(ROOT, 'config', 'mpc.yaml')).impact_resolve_s
         offsets = np.array(stamps) - stamps[0]
         assert abs(offsets[1] - impact) <= 0.0061, stamps
         grid = offsets[1:] - offsets[1]
-        assert np.array_equal(np.round(grid / 0.1), np.arange(len(grid))), stamps
-        assert np.all(np.abs(grid - 0.1 * np.arange(len(grid))) <= 0.0061), stamps
+        assert np.array_equal(np.round(grid / period), np.arange(len(grid))), stamps
+        assert np.all(np.abs(grid - period * np.arange(len(grid))) <= 0.0061), stamps
         first = solutions[0]
         assert first.success and first.horizon == 15 and first.dt == pytest.approx(0.1)
         forces = np.array(first.contact_force).reshape(15, 4, 3)

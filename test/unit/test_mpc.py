@@ -9,7 +9,8 @@ moving moment arms) with the MPC re-solved at a fixed rate and its first force h
 (zero-order hold). At the paper's 10 Hz with 0.1 s holds the MPC alone settles landings of 4 m/s
 down with +-3 rad/s pitch and +-4 rad/s yaw, and +-6 rad/s pitch up to 2 m/s down. The corners,
 4 m/s with +-6 rad/s pitch (and 4 m/s with 4 rad/s, 3 m/s with 6 rad/s), it settles when
-re-solved at 20 Hz (same dt 0.1 s and horizon 15): test_closed_loop_corners_at_20_hz. At 10 Hz
+re-solved at 20 or 30 Hz (same dt 0.1 s and horizon 15; 30 Hz is the configured rate):
+test_closed_loop_corners_at_higher_rates. At 10 Hz
 the MPC alone does not stabilise those: over one 0.1 s hold the body turns 0.4-0.6 rad and
 drops 0.18 m, far from the linearisation, and the CoM is pushed out over the toes. On the robot
 the 500 Hz WBIC tracks the MPC's plan in between (Section III-C); to be revisited with it.
@@ -52,6 +53,8 @@ from humanoid_mpc.rotation import (
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONFIG_PATH = REPO_ROOT / 'config' / 'mpc.yaml'
+# The paper's MPC update rate (Section III-B); config/mpc.yaml runs it at 30 Hz.
+PAPER_RATE_HZ = 10.0
 
 # Test geometry from the robot description: feet 0.2 m apart, toe +0.085 m and heel -0.05 m
 # from the ankle in x, on the ground; CoM 0.55 m up over the centre of the four points.
@@ -364,7 +367,8 @@ def test_reference_uses_the_contacts_passed_in():
 
 def test_config_file_loads_and_is_checked():
     config = load_mpc_config(CONFIG_PATH)
-    assert (config.dt, config.horizon, config.rate_hz) == (0.1, 15, 10.0)
+    # The paper's dt and horizon; solved at 30 Hz, not its 10 Hz (config/mpc.yaml says why).
+    assert (config.dt, config.horizon, config.rate_hz) == (0.1, 15, 30.0)
     assert len(config.q_diag) == STATE_DIM
     parameters = dataclasses.asdict(config)
     with pytest.raises(ValueError, match='unknown'):
@@ -569,7 +573,8 @@ class _BrokenBoundsMpc(LandingMpc):
     ((10.0, 5.0), 'lower bound is above'),
 ])
 def test_infeasible_problem_returns_last_good_solution_shifted(config, bounds, expected_status):
-    mpc = _BrokenBoundsMpc(config)
+    # At 10 Hz a call's period is one step, so the shifts are whole steps: 1, then 2.
+    mpc = _BrokenBoundsMpc(dataclasses.replace(config, rate_hz=PAPER_RATE_HZ))
     state = touchdown_state(down_speed=2.0, pitch_rate=3.0)
     reference = LandingReference(state, 0.05, 0.8).setpoint(CONTACTS)
     good = mpc.solve(state, CONTACTS, ALL_IN_CONTACT, reference)
@@ -684,18 +689,21 @@ CORNER_CASES = [
 @pytest.mark.parametrize('down_speed, pitch_rate, yaw_rate', PAPER_RATE_CASES)
 def test_closed_loop_at_paper_rate(config, model, down_speed, pitch_rate, yaw_rate):
     state = touchdown_state(down_speed, pitch_rate, yaw_rate)
-    assert_settles(config, *run_closed_loop(config, model, state, rate_hz=config.rate_hz))
+    assert_settles(config, *run_closed_loop(config, model, state, rate_hz=PAPER_RATE_HZ))
 
 
+@pytest.mark.parametrize('rate_hz', [20.0, 30.0])
 @pytest.mark.parametrize('down_speed, pitch_rate, yaw_rate', CORNER_CASES)
-def test_closed_loop_corners_at_20_hz(config, model, down_speed, pitch_rate, yaw_rate):
+def test_closed_loop_corners_at_higher_rates(config, model, down_speed, pitch_rate, yaw_rate,
+                                             rate_hz):
+    # 30 Hz: the configured rate.
     state = touchdown_state(down_speed, pitch_rate, yaw_rate)
-    assert_settles(config, *run_closed_loop(config, model, state, rate_hz=20.0))
+    assert_settles(config, *run_closed_loop(config, model, state, rate_hz=rate_hz))
 
 
 def test_closed_loop_pitched_touchdown(config, model):
     """Landing with the body pitched beyond the limit: the reference clips pitch to 0.8 rad."""
     state = touchdown_state(down_speed=2.0, pitch_rate=-2.0, euler=(0.0, 1.0, 0.5))
-    trajectory = run_closed_loop(config, model, state, rate_hz=config.rate_hz)
+    trajectory = run_closed_loop(config, model, state, rate_hz=PAPER_RATE_HZ)
     assert trajectory[2][-1][PITCH] == pytest.approx(config.pitch_limit)
     assert_settles(config, *trajectory)

@@ -1,4 +1,4 @@
-"""Landing MPC node: solves the lumped-mass MPC at 10 Hz of sim time while the robot lands.
+"""Landing MPC node: solves the lumped-mass MPC at rate_hz of sim time while the robot lands.
 
 Inputs: /robot_state (the sim's published state only) and /control_phase. The solve is driven
 by the state stream, not by a timer: the first state whose stamp reaches the next 1/rate_hz
