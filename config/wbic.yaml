@@ -91,9 +91,10 @@ wbic_node:
       # of the first. Past the target the plan time is advanced
       # once, at decision_time_s (its mean over the window), by gain_s_per_m per m (the tuck
       # opens sooner: the larger inertia slows the turn): 0.6 s/m, with 0.8 s/m some went on
-      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Never delayed: a
-      # delay of 0.01 s turned two standing flips into falls; up to 0.02 s saved none of eight
-      # forward falls, up to 0.04 s kept three tucked until their feet touched in the air.
+      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Session 19 did not
+      # delay: a delay of 0.01 s turned two standing flips into falls; up to 0.02 s saved none
+      # of eight forward falls, up to 0.04 s kept three tucked until their feet touched in the
+      # air (the heels, 0.08 m apart in that plan's tuck).
       # Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
       # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
       # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
@@ -102,6 +103,15 @@ wbic_node:
       # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
       # flip lands and stands, but the checks (evaluate.py) take that contact for the first
       # touchdown and fail the run on its tilt. ['']: off for every motion.
+      # Session 20: delays too, up to max_delay_s 0.05 s, for a flip short of turn (the same
+      # gain below the target). The heels now stay 0.12 m apart in the plan's tuck (config/
+      # motions.yaml), so a longer tuck no longer brings them together, and the take-off no
+      # longer depends on the phase message's arrival tick. Closed loop with the 30 Hz MPC,
+      # seeds 0-25 at phase / MPC delay 1 / 2 and seeds 0-10 at 2 / 8: 21 of 37 stand without
+      # delays, 26 with max_delay_s 0.03, 26 with 0.05 (8 / 11 at 2 / 8, against 7 and 6). Three
+      # of the forward falls stood with it (seeds 6, 8, 10); it costs none that stood without.
+      # The failures left: a forearm on the ground in the push (3 of 26 seeds), flips that
+      # stand 0.100-0.106 m off the spot (0.1 m allowed), two over-rotations.
       touchdown_timing:
         motions: ['backflip']
         decision_time_s: 0.1
@@ -111,6 +121,7 @@ wbic_node:
         max_advance_s: 0.05
         advance_rate: 0.4       # s/s: the joint rates rise by at most 40 % while it ramps
         body_turn_share: 0.5
+        max_delay_s: 0.05
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

@@ -169,7 +169,7 @@ def run_timing(timing, predictions, dt=0.002, steps=150):
     return np.array(out)
 
 
-def test_timing_advances_once_past_the_target_and_never_delays():
+def test_timing_advances_once_past_the_target_and_delays_only_within_max_delay():
     cfg = settings()
     ticks = run_timing(TouchdownTiming(cfg), -0.025)      # 0.05 m past the target
     before = ticks[:50]                                     # t < 0.1 s: not decided
@@ -177,9 +177,17 @@ def test_timing_advances_once_past_the_target_and_never_delays():
     assert ticks[-1, 0] == pytest.approx(0.6 * 0.05)        # gain x error
     ramp = ticks[51:, 1]
     assert np.all(ramp <= cfg.advance_rate + 1e-9) and ramp.max() == pytest.approx(0.4)
-    # Short of the target: no advance (and no delay); far past it: clipped.
+    # Short of the target: no advance, and with max_delay_s 0 no delay; far past it: clipped.
+    assert cfg.max_delay_s == 0.0
     assert np.all(run_timing(TouchdownTiming(cfg), -0.2)[:, 0] == 0.0)
     assert run_timing(TouchdownTiming(cfg), 1.0)[-1, 0] == pytest.approx(cfg.max_advance_s)
+    # With a max_delay_s: short of the target by 0.05 m, delayed by gain x error; far short,
+    # clipped; ramped at advance_rate as the advance is.
+    delaying = settings(max_delay_s=0.03)
+    ticks = run_timing(TouchdownTiming(delaying), -0.125)
+    assert ticks[-1, 0] == pytest.approx(-0.6 * 0.05)
+    assert ticks[51:, 1].min() == pytest.approx(-delaying.advance_rate)
+    assert run_timing(TouchdownTiming(delaying), -1.0)[-1, 0] == pytest.approx(-0.03)
     # Decided once: the mean over the window, not the later predictions.
     timing = TouchdownTiming(cfg)
     run_timing(timing, -0.025)

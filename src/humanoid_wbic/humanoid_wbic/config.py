@@ -64,6 +64,7 @@ DEFAULTS = {
     'flight.touchdown_timing.max_advance_s': 0.05,
     'flight.touchdown_timing.advance_rate': 0.4,
     'flight.touchdown_timing.body_turn_share': 0.5,
+    'flight.touchdown_timing.max_delay_s': 0.0,
     'landing_contact_hold_s': 0.03,
     'takeoff_release_s': 0.05,
     'stand.com_height': 0.0,
@@ -164,7 +165,8 @@ def _touchdown_timing(params):
                           _scalar(params, prefix + 'gain_s_per_m'),
                           _scalar(params, prefix + 'max_advance_s'),
                           _scalar(params, prefix + 'advance_rate', 0.0, strict=True),
-                          _share(params, prefix + 'body_turn_share'))
+                          _share(params, prefix + 'body_turn_share'),
+                          _scalar(params, prefix + 'max_delay_s'))
 
 
 def _phase(params, phase):

@@ -20,8 +20,10 @@ the planned momentum (the posture, and so the inertia, is the plan's).
 ``TouchdownTiming`` turns one prediction, averaged over a window early in the flight, into an
 advance of the plan time: a flip predicted to land with its capture point further along the
 turn than the target has too much turn (it would go on over); running the plan ahead opens the
-tuck sooner, the larger inertia slows the turn and the feet reach out earlier. Only advances
-(see config/wbic.yaml: delaying the plan kept the legs tucked into the ground).
+tuck sooner, the larger inertia slows the turn and the feet reach out earlier. One short of
+the target is delayed, by at most max_delay_s: the tuck is held longer and the body turns on
+(config/wbic.yaml: with session 19's plan, whose heels were 0.08 m apart in the tuck, delays
+brought the heels together; the back flip's plan now keeps them 0.12 m apart).
 """
 
 from dataclasses import dataclass
@@ -180,6 +182,7 @@ class TimingSettings:
     max_advance_s: float
     advance_rate: float       # d(advance)/dt bound (s/s): the joint rates rise by at most it
     body_turn_share: float    # 0..1, see the module docstring
+    max_delay_s: float = 0.0  # the largest delay (a negative advance) for a flip short of turn
 
 
 class TouchdownTiming:
@@ -209,8 +212,8 @@ class TouchdownTiming:
                 self.predictions.append(float(along_turn))
             if time_in_flight >= cfg.decision_time_s and self.predictions:
                 mean = float(np.mean(self.predictions))
-                target = float(np.clip(cfg.gain_s_per_m * (mean - cfg.target_m), 0.0,
-                                       cfg.max_advance_s))
+                target = float(np.clip(cfg.gain_s_per_m * (mean - cfg.target_m),
+                                       -cfg.max_delay_s, cfg.max_advance_s))
                 self.decided = (mean, target)
         if self.decided is None or dt <= 0.0:
             return self.advance, 0.0
