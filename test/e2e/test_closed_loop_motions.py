@@ -4,8 +4,9 @@ the graph's latencies made fixed (a phase switch PHASE_DELAY ticks, an MPC solut
 ticks after the state that caused it), and the bag is judged by the checks of
 scripts/evaluate.py.
 
-Why the front flip is here and not in test_motions.py: in the graph those latencies vary from
-run to run with the machine's load, and the front flip's landing is marginal at some of them.
+Why the front flip is here (and, since session 20, in test_motions.py too): in the graph those
+latencies vary from run to run with the machine's load, and the front flip's landing was
+marginal at some of them.
 Session 15's code fell back off its heels (270 deg) in 1 of ~14 graph runs, one of them a CI
 run; closed loop it fell the same way on perturbation seed 3 at a phase delay of 2 ticks and an
 MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is kept here as a

@@ -14,11 +14,13 @@ RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
-# Motions that succeed end to end today (see the README's status table); the others are
-# planned but do not yet land and stand, and are not claimed here. The front flip lands in
-# most graph runs but not in all (its landing is marginal at some latencies): it is kept
-# working at fixed latencies in test_closed_loop_motions.py.
-WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump']
+# Motions that succeed end to end today (see the README's status table); the two back flips
+# are planned and executed but do not yet land and stand in every run, and are not claimed
+# here (the flat one at fixed latencies in test_closed_loop_motions.py). The front flip since
+# session 20: 22 of 22 graph runs that session and 10/10 in session 18's, 44 / 44 closed loop
+# at the four latency pairs (it stays in test_closed_loop_motions.py too).
+WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
+                   'frontflip']
 
 
 def run_motion(motion, out, *extra, timeout=1500):
