@@ -17,8 +17,9 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 # Motions that succeed end to end today (see the README's status table); the two back flips
 # are planned and executed but do not yet land and stand in every run, and are not claimed
 # here (the flat one at fixed latencies in test_closed_loop_motions.py). The front flip since
-# session 20: 22 of 22 graph runs that session and 10/10 in session 18's, 44 / 44 closed loop
-# at the four latency pairs (it stays in test_closed_loop_motions.py too).
+# session 20: 12 of 12 graph runs that session (10 perturbed, 2 not) and 10 / 10 in session
+# 18's campaign, 44 / 44 closed loop at the four latency pairs (it stays in
+# test_closed_loop_motions.py too).
 WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
                    'frontflip']
 
