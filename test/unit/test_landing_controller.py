@@ -19,6 +19,16 @@ from humanoid_sim.sim_node import robot_state_message, stamp_of
 from humanoid_sim.simulator import HumanoidSimulator
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+TICK_S = 0.002      # the sim's control tick (500 Hz)
+
+
+def assert_on_period(solved, period):
+    """Solves at the first tick at or after each boundary: one period apart to within a tick
+    each, and no drift (the n-th comes n periods after the first, to within a tick)."""
+    gaps = np.diff(solved)
+    assert np.all(np.abs(gaps - period) < TICK_S + 1e-9), gaps
+    assert np.all(np.abs(np.asarray(solved) - solved[0] - period * np.arange(len(solved)))
+                  < TICK_S + 1e-9), solved
 
 
 @pytest.fixture(scope='module')
@@ -53,8 +63,9 @@ def test_latches_on_the_first_state_and_solves_at_rate_hz_of_sim_time(controller
     controller.config = dataclasses.replace(controller.config, impact_resolve_s=0.0)
     period = 1.0 / controller.config.rate_hz
     solved = []
-    for tick in range(int(0.35 / 0.002)):
-        step = controller.on_state(at(standing_state, 1.0 + 0.002 * tick, tick))
+    window = 0.35
+    for tick in range(int(window / TICK_S)):
+        step = controller.on_state(at(standing_state, 1.0 + TICK_S * tick, tick))
         if tick == 0:
             assert step.started.startswith('landing: touchdown CoM height')
         else:
@@ -62,9 +73,10 @@ def test_latches_on_the_first_state_and_solves_at_rate_hz_of_sim_time(controller
         if step.solution is not None:
             assert step.solution.success, step.solution.status
             assert step.mask.all()          # full-contact landing
-            solved.append(1.0 + 0.002 * tick)
-    assert np.allclose(np.diff(solved), period)
-    assert len(solved) == 4                 # 1.0, 1.1, 1.2, 1.3
+            solved.append(1.0 + TICK_S * tick)
+    assert solved[0] == 1.0
+    assert_on_period(solved, period)
+    assert len(solved) == math.floor((window - TICK_S) / period) + 1   # 1.0 + k / rate_hz
     assert controller.reference.height == pytest.approx(
         controller.estimator.estimate(standing_state)[0][5] + controller.config.height_offset)
 
@@ -73,20 +85,22 @@ def test_the_second_solve_follows_the_impact(controller, standing_state):
     period = 1.0 / controller.config.rate_hz
     impact = controller.config.impact_resolve_s
     solved = []
-    for tick in range(int(0.35 / 0.002)):
-        step = controller.on_state(at(standing_state, 1.0 + 0.002 * tick, tick))
+    for tick in range(int(0.35 / TICK_S)):
+        step = controller.on_state(at(standing_state, 1.0 + TICK_S * tick, tick))
         if step.solution is not None:
             assert step.solution.success, step.solution.status
-            solved.append(0.002 * tick)
-    assert solved[:2] == pytest.approx([0.0, impact])
-    assert np.allclose(np.diff(solved[1:]), period)
+            solved.append(TICK_S * tick)
+    assert solved[0] == 0.0
+    assert impact <= solved[1] < impact + TICK_S
+    assert_on_period(solved[1:], period)
     # One period or more: no extra solve (the configured value is then the period).
     for value in (period, 2 * period):
         controller.restart()
         controller.config = dataclasses.replace(controller.config, impact_resolve_s=value)
-        times = [0.002 * tick for tick in range(int(0.25 / 0.002))
-                 if controller.on_state(at(standing_state, 2.0 + 0.002 * tick, tick)).solution]
-        assert times == pytest.approx([0.0, period, 2 * period])
+        times = [TICK_S * tick for tick in range(int(0.25 / TICK_S))
+                 if controller.on_state(at(standing_state, 2.0 + TICK_S * tick, tick)).solution]
+        assert times[0] == 0.0 and len(times) >= 3
+        assert_on_period(times, period)
 
 
 def test_plan_yaw_and_tilt_enter_the_set_point(controller, standing_state):
