@@ -22,6 +22,11 @@ over (-445 deg) without the timing and stands with it. Session 20 (the heels apa
 the take-off entered at its start, the 30 Hz MPC, delays in the timing): 26 of 37 (seeds 0-25
 at 1 / 2, 0-10 at 2 / 8); seed 4 now puts a forearm on the ground in the push, so the 2 / 8
 case is seed 6, a forward fall (-307 deg) without the delay that stands with it.
+
+The platform back flip (off 0.4 m) is here from session 21, when session 20's take-off timing
+and 30 Hz MPC took it from 0/11 to 19/37 closed loop and 7/10 in perturbed graph trials: still
+short of the graph test in test_motions.py. Kept: seed 2 at the graph's 2 / 8, which stood at
+both delay pairs with the landing 0.014 / 0.017 m off.
 """
 import json
 import os
@@ -38,7 +43,8 @@ pytestmark = [pytest.mark.slow]
 
 @pytest.mark.parametrize('motion, rotation_deg, seed, phase_delay, mpc_delay', [
     ('frontflip', 360.0, 0, 1, 2), ('frontflip', 360.0, 3, 2, 8),
-    ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 6, 2, 8)])
+    ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 6, 2, 8),
+    ('platform_backflip', -360.0, 2, 2, 8)])
 def test_flip_lands_in_closed_loop(motion, rotation_deg, seed, phase_delay, mpc_delay,
                                    tmp_path_factory):
     out = tmp_path_factory.mktemp(motion) / 'run'
