@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_recording.bag_reader import BagError, read_bag
 
 TILT_LIMIT = 0.6
@@ -117,6 +118,29 @@ def accumulated_rotation(rotations, axis):
     return np.unwrap(angle) - np.unwrap(angle)[0]
 
 
+def joint_matrix(series, value_field, name_field='name'):
+    """(N, NUM_JOINTS) of a per-joint array field, in project joint order.
+
+    Messages that name their joints are reordered by name (empty names: project order);
+    joints a message lacks, or an array of the wrong length, give NaN.
+    """
+    out = np.full((len(series.messages), NUM_JOINTS), np.nan)
+    index = {name: i for i, name in enumerate(JOINT_NAMES)}
+    for row, message in enumerate(series.messages):
+        values = np.asarray(getattr(message, value_field), dtype=float)
+        names = list(getattr(message, name_field, []) or [])
+        if not names or tuple(names) == JOINT_NAMES:
+            if values.shape == (NUM_JOINTS,):
+                out[row] = values
+            continue
+        if len(names) != values.size:
+            continue
+        for name, value in zip(names, values):
+            if name in index:
+                out[row, index[name]] = value
+    return out
+
+
 def contact_point_heights(state, model=None):
     """(N, 4) world heights (m) of the contact points of recorded RobotStates, by the robot's
     kinematics from the base pose and the joint angles; NaN where a state has no finite joint
@@ -126,25 +150,21 @@ def contact_point_heights(state, model=None):
     URDF's, parsed here when None).
     """
     import pinocchio as pin
-    from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
+    from humanoid_description.joints import CONTACT_NAMES
     from humanoid_description.model import load_pinocchio_model
     model = load_pinocchio_model() if model is None else model
     data = model.createData()
     frames = [model.getFrameId(name) for name in CONTACT_NAMES]
     heights = np.full((len(state.messages), len(CONTACT_NAMES)), np.nan)
+    all_joints = joint_matrix(state, 'joint_position', 'joint_name')
     for row, message in enumerate(state.messages):
         if not any(message.foot_contact):
             continue
-        joints = np.asarray(message.joint_position, dtype=float)
-        names = tuple(message.joint_name)
-        if names and names != JOINT_NAMES:
-            by_name = dict(zip(names, joints))
-            joints = np.array([by_name.get(name, np.nan) for name in JOINT_NAMES])
+        joints = all_joints[row]
         pose = message.base_pose
         quat = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z,
                          pose.orientation.w])
-        if joints.shape != (len(JOINT_NAMES),) or not np.all(np.isfinite(joints)) \
-                or not np.linalg.norm(quat) > 0.0:
+        if not np.all(np.isfinite(joints)) or not np.linalg.norm(quat) > 0.0:
             continue
         q = np.concatenate([[pose.position.x, pose.position.y, pose.position.z],
                             quat / np.linalg.norm(quat), joints])
@@ -168,6 +188,13 @@ def support_heights(plan):
     if plan is not None and plan.scene in ('platform', 'table'):
         return (0.0, float(plan.scene_height))
     return (0.0,)
+
+
+def support_contacts(state, plan):
+    """Contact flags (N, 4) of a /robot_state series kept only at a support surface of the
+    plan's scene (contacts_at_support of contact_point_heights)."""
+    contacts = np.asarray(state.field('foot_contact'), dtype=bool)
+    return contacts_at_support(contacts, contact_point_heights(state), support_heights(plan))
 
 
 def first_liftoff_and_touchdown(time, contacts, support_contacts=None):
@@ -237,9 +264,8 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
     wall = float(log_time[-1] - log_time[0])
     figures['real_time_factor'] = figures['sim_duration_s'] / wall if wall > 0 else None
 
-    support = contacts_at_support(contacts, contact_point_heights(state),
-                                  support_heights(plan))
-    liftoff, touchdown = first_liftoff_and_touchdown(time, contacts, support)
+    liftoff, touchdown = first_liftoff_and_touchdown(time, contacts,
+                                                     support_contacts(state, plan))
     figures['liftoff_time_s'] = liftoff
     figures['touchdown_time_s'] = touchdown
     if liftoff is not None:
@@ -349,4 +375,4 @@ def _phase_mask(data, time, phase_name):
 
 __all__ = ['BagError', 'Evaluation', 'evaluate_bag', 'accumulated_rotation',
            'contact_point_heights', 'contacts_at_support', 'first_liftoff_and_touchdown',
-           'quaternion_to_matrix', 'support_heights']
+           'joint_matrix', 'quaternion_to_matrix', 'support_contacts', 'support_heights']

@@ -46,9 +46,8 @@ import numpy as np
 from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_CONTACTS,
                                          NUM_JOINTS)
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
-from humanoid_recording.evaluation import (contact_point_heights, contacts_at_support,
-                                           first_liftoff_and_touchdown, quaternion_to_matrix,
-                                           support_heights)
+from humanoid_recording.evaluation import (first_liftoff_and_touchdown, joint_matrix,
+                                           quaternion_to_matrix, support_contacts)
 
 # The topics a report reads, and what each output needs.
 REPORT_TOPICS = ('/robot_state', '/joint_states', '/actuator_state', '/joint_command',
@@ -211,10 +210,8 @@ def _find_key_times(run: RunData) -> None:
     if run.has('/robot_state'):
         state = run.series['/robot_state']
         contacts = np.asarray(state.field('foot_contact'), dtype=bool)
-        support = contacts_at_support(contacts, contact_point_heights(state),
-                                      support_heights(run.plan))
-        run.liftoff, run.touchdown = first_liftoff_and_touchdown(state.publish_time_s, contacts,
-                                                                 support)
+        run.liftoff, run.touchdown = first_liftoff_and_touchdown(
+            state.publish_time_s, contacts, support_contacts(state, run.plan))
     starts = {}
     for span in run.phases:
         starts.setdefault(span.name, span.start)
@@ -235,29 +232,6 @@ def _find_key_times(run: RunData) -> None:
 def _vectors(series: TopicSeries, path: str) -> np.ndarray:
     """(N, 3) of a geometry_msgs vector/point field."""
     return np.stack([np.asarray(series.field(f'{path}.{a}'), dtype=float) for a in 'xyz'], -1)
-
-
-def joint_matrix(series: TopicSeries, value_field: str, name_field: str = 'name') -> np.ndarray:
-    """(N, NUM_JOINTS) of a per-joint array field, in project joint order.
-
-    Messages that name their joints are reordered by name (empty names: project order);
-    joints a message lacks, or an array of the wrong length, give NaN.
-    """
-    out = np.full((len(series.messages), NUM_JOINTS), np.nan)
-    index = {name: i for i, name in enumerate(JOINT_NAMES)}
-    for row, message in enumerate(series.messages):
-        values = np.asarray(getattr(message, value_field), dtype=float)
-        names = list(getattr(message, name_field, []) or [])
-        if not names or tuple(names) == JOINT_NAMES:
-            if values.shape == (NUM_JOINTS,):
-                out[row] = values
-            continue
-        if len(names) != values.size:
-            continue
-        for name, value in zip(names, values):
-            if name in index:
-                out[row, index[name]] = value
-    return out
 
 
 def _nearest(source_time: np.ndarray, target_time: np.ndarray) -> np.ndarray:
