@@ -26,6 +26,8 @@
 #                       torque_margin otherwise)
 #   min_contact_force:  optional, N, the floor of each stance contact's f_z for this motion
 #                       (planner.yaml's min_contact_force otherwise)
+#   friction_coefficient: optional, the mu of this motion's friction pyramid (planner.yaml's
+#                       friction_coefficient otherwise)
 #   dt:                 optional, s, this motion's knot spacing (the file's dt otherwise)
 #   capture_time_scale: optional, this motion's terminal capture-time share (terminal's
 #                       otherwise)
@@ -87,6 +89,14 @@ motions:
     scene: flat
     sequence: yxz
     stance_duration: 0.6
+    # The crouch pulls the CoM 7 cm back while it unloads (f_z 100-140 N of 206 N of weight):
+    # at planner.yaml's 0.5 every contact sat on the pyramid for 0.15 s, and the WBIC's feedback
+    # (its pyramid is 0.6) took the contacts to the sim's cone on a ground of friction 0.63-0.77
+    # (the robustness trials' range is 0.6-1.0): those runs clipped torque on 1.7-2.7 % of the
+    # take-off steps, left 1.5-2 cm behind the plan at twice its backward speed, and fell
+    # (closed loop: 8 of the 11 failures of 37 runs). At 0.4, two thirds of the trials' lowest
+    # friction, with 0.2 left to the WBIC: 32/37, none clipped (session 22).
+    friction_coefficient: 0.4
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
     landing_turn: 0.2

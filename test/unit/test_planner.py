@@ -257,11 +257,10 @@ def check_plan(planner, plan, task):
     model = planner.pin_model
     assert np.all(plan.joint_position >= model.lowerPositionLimit[7:] - BOUND_TOL)
     assert np.all(plan.joint_position <= model.upperPositionLimit[7:] + BOUND_TOL)
-    mu = planner.settings.friction_coefficient
+    mu = planner.motion_setting(task, 'friction_coefficient')
     forces = plan.contact_force
     stance = plan.in_contact[:, 0]
-    floor = (planner.settings.min_contact_force if task.min_contact_force is None
-             else task.min_contact_force)
+    floor = planner.motion_setting(task, 'min_contact_force')
     assert np.all(forces[stance][..., 2] >= floor - BOUND_TOL)
     assert np.all(np.abs(forces[stance][..., :2]) <= mu * forces[stance][..., 2:3] + 1e-5)
     assert np.all(forces[~stance] == 0.0)

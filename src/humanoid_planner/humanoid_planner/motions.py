@@ -25,7 +25,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
-                         'torque_margin', 'min_contact_force', 'dt', 'capture_time_scale',
+                         'torque_margin', 'min_contact_force', 'friction_coefficient', 'dt',
+                         'capture_time_scale',
                          'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate',
                          'min_touchdown_shoulder_pitch', 'min_flight_knee_separation',
                          'min_flight_foot_separation')
@@ -84,6 +85,7 @@ class MotionSpec:
     min_touchdown_knee_height: float = 0.0
     torque_margin: float = None  # optional: the AAKD margin of this motion (planner default)
     min_contact_force: float = None  # optional: N, its stance f_z floor (planner default)
+    friction_coefficient: float = None  # optional: its friction pyramid's mu (planner default)
     dt: float = None                 # optional: s, its knot spacing (the file's dt otherwise)
     capture_time_scale: float = None  # optional: its terminal capture-time share
     # rad (optional): the turn its landing makes after touchdown; the plan touches down this
@@ -137,6 +139,7 @@ class MotionTask:
     min_touchdown_knee_height: float = 0.0  # m above the landing surface (0: unbounded)
     torque_margin: float = None  # the motion's AAKD margin; None: the planner's setting
     min_contact_force: float = None  # N, the motion's stance f_z floor; None: the planner's
+    friction_coefficient: float = None  # the motion's pyramid mu; None: the planner's
     max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
     min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
@@ -258,6 +261,7 @@ def _parse_motion(name, raw):
                                                    0.0, 0.5, 0.0),
         torque_margin=_optional_number(raw, 'torque_margin', where, 0.3, 1.0),
         min_contact_force=_optional_number(raw, 'min_contact_force', where, 0.0, 100.0),
+        friction_coefficient=_optional_number(raw, 'friction_coefficient', where, 0.1, 1.5),
         dt=_optional_number(raw, 'dt', where, 0.005, 0.1),
         capture_time_scale=_optional_number(raw, 'capture_time_scale', where, 0.0, 1.0),
         landing_turn=_optional_number(raw, 'landing_turn', where, 0.0, 0.5, 0.0),
@@ -374,6 +378,7 @@ class MotionLibrary:
             sagittal_symmetry=spec.sagittal_symmetry,
             min_touchdown_knee_height=spec.min_touchdown_knee_height,
             torque_margin=spec.torque_margin, min_contact_force=spec.min_contact_force,
+            friction_coefficient=spec.friction_coefficient,
             max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,

@@ -248,6 +248,11 @@ class Planner:
     def linear_limits(self):
         return self.actuators.linear_torque_speed_limits(self.settings.planned_bus_voltage)
 
+    def motion_setting(self, task, name):
+        """A setting a motion may override in motions.yaml: the task's value, else the planner's."""
+        value = getattr(task, name)
+        return getattr(self.settings, name) if value is None else value
+
     def weights(self, task):
         """(n, NX) per-knot weights of eq. (8)."""
         row = np.zeros(lay.NX)
@@ -277,8 +282,7 @@ class Planner:
         ubx[:, orient.start + 1:orient.stop] = SECONDARY_ANGLE_BOUND
         c0 = x0[lay.C]
         fz_max = self.settings.max_contact_force
-        fz_min = (self.settings.min_contact_force if task.min_contact_force is None
-                  else task.min_contact_force)
+        fz_min = self.motion_setting(task, 'min_contact_force')
         for k in range(1, task.n_knots):
             row = k - 1
             if k <= task.n_stance:
@@ -380,15 +384,11 @@ class Planner:
                 lo = np.full(size, task.min_flight_knee_separation)
                 hi = np.full(size, np.inf)
             elif name == 'foot_separation':
-                least = (self.settings.min_flight_foot_separation
-                         if task.min_flight_foot_separation is None
-                         else task.min_flight_foot_separation)
-                lo = np.full(size, least)
+                lo = np.full(size, self.motion_setting(task, 'min_flight_foot_separation'))
                 hi = np.full(size, np.inf)
             elif name == 'torque':
                 legs = list(leg_joint_order())
-                margin = (self.settings.torque_margin if task.torque_margin is None
-                          else task.torque_margin)
+                margin = self.motion_setting(task, 'torque_margin')
                 peak = margin * np.asarray(lin.peak_torque)[legs]
                 intercept = margin * np.asarray(lin.intercept)[legs]
                 per_knot_hi = np.concatenate([peak, intercept])
@@ -420,7 +420,7 @@ class Planner:
         lin = self.linear_limits()
         slope = np.asarray(lin.slope)[list(leg_joint_order())]
         params = problem.pack_parameters(task, x0, ref, weights,
-                                         self.settings.friction_coefficient, slope,
+                                         self.motion_setting(task, 'friction_coefficient'), slope,
                                          self.settings.acceleration_smoothing)
         lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
         guess = problem._scale_knots(ref[1:]).ravel()
