@@ -182,6 +182,25 @@ def test_stance_rotation_range_bounds_the_stance_knots(planner):
         MotionLibrary(raw)
 
 
+def test_a_motion_may_plan_at_its_own_friction_coefficient(planner):
+    import yaml
+    from humanoid_planner.motions import default_motions_path
+    raw = yaml.safe_load(open(default_motions_path()))
+    assert 'friction_coefficient' not in raw['motions']['spin180']
+    spin = MotionLibrary(raw).task('spin180')
+    assert spin.friction_coefficient is None
+    assert planner.motion_setting(spin, 'friction_coefficient') == \
+        planner.settings.friction_coefficient
+    flip = planner.library.task('backflip')
+    assert flip.friction_coefficient == raw['motions']['backflip']['friction_coefficient']
+    assert planner.motion_setting(flip, 'friction_coefficient') == flip.friction_coefficient
+    assert flip.friction_coefficient < planner.settings.friction_coefficient
+    for bad in (0.0, 2.0, 'high'):
+        raw['motions']['spin180']['friction_coefficient'] = bad
+        with pytest.raises(ValueError, match='friction_coefficient'):
+            MotionLibrary(raw)
+
+
 def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_approach():
     import yaml
     from humanoid_planner.motions import default_motions_path
