@@ -14,14 +14,15 @@ RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
-# Motions that succeed end to end today (see the README's status table); the two back flips
-# are planned and executed but do not yet land and stand in every run, and are not claimed
-# here (the flat one at fixed latencies in test_closed_loop_motions.py). The front flip since
+# Motions that succeed end to end today (see the README's status table); the platform back
+# flip is planned and executed but does not yet land and stand in every run, and is not
+# claimed here (it is in test_closed_loop_motions.py at fixed latencies). The front flip since
 # session 20: 12 of 12 graph runs that session (10 perturbed, 2 not) and 10 / 10 in session
 # 18's campaign, 44 / 44 closed loop at the four latency pairs (it stays in
-# test_closed_loop_motions.py too).
+# test_closed_loop_motions.py too). The flat back flip since session 22 (planned at a friction
+# coefficient of 0.4): 13 of 13 graph runs (10 perturbed, 3 not), 32 / 37 closed loop.
 WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
-                   'frontflip']
+                   'frontflip', 'backflip']
 
 
 def run_motion(motion, out, *extra, timeout=1500):
