@@ -26,10 +26,9 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'friction_coefficient', 'dt',
-                         'capture_time_scale',
-                         'landing_turn', 'max_touchdown_foot_speed', 'max_touchdown_turn_rate',
-                         'min_touchdown_shoulder_pitch', 'min_flight_knee_separation',
-                         'min_flight_foot_separation')
+                         'capture_time_scale', 'landing_turn', 'max_touchdown_foot_speed',
+                         'max_touchdown_turn_rate', 'min_touchdown_shoulder_pitch',
+                         'min_flight_knee_separation', 'min_flight_foot_separation')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
