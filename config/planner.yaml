@@ -11,6 +11,7 @@ planner_node:
     # mu of the linearised friction pyramid, eq. (11). Below the WBIC's 0.6 (config/wbic.yaml),
     # itself below the sim's 0.8: the spin's last stance knots used the full 0.7 for its yaw
     # torque, which the WBIC could not give (take-off yaw rate 6.2 for a planned 7.75 rad/s).
+    # A motion may plan at its own (config/motions.yaml: the back flip at 0.4).
     friction_coefficient: 0.5
     nominal_bus_voltage: 60.0        # V, full battery
     bus_droop_margin: 12.0           # V: AAKD torque-speed lines at 60 - 12 = 48 V
