@@ -62,10 +62,25 @@ class LumpedMassEstimator:
         return q, v, rotation, angular
 
     def estimate(self, state, near_euler=None):
-        """(x (12,), contacts (4, 3), base rotation (3, 3)) of a RobotState."""
-        q, v, rotation, omega_world = self.configuration(state)
+        """(x (12,), contacts (4, 3), base rotation (3, 3)) of a RobotState.
+
+        Theta is the base's attitude, but omega the robot's average angular velocity
+        I_G^-1 L_G (the composite inertia and the centroidal angular momentum, world): the
+        lumped body's momentum I omega is then the robot's, which the ground's forces change.
+        The base's own rate is not: at a flip's touchdown the legs swing relative to the
+        torso, whose rate (-8.8..-10.8 rad/s off the platform) was 21-41 % above the average,
+        and the MPC braked that surplus spin with shear along the flip's travel (on one
+        platform landing the impact's solve asked -98 N of shear, with the average -32 N),
+        which carries the CoM on towards the heels. Closed loop, seeds 0-25 at phase / MPC
+        delay 1 / 2 ticks and 0-10 at 2 / 8 (session 23): platform back flip 19/37 -> 23/37,
+        back flip 32 -> 33, front flip 36 -> 36; the jumps unchanged (spin, forward, lateral,
+        table, vertical: seeds 0-3 at both delays, 39 of 40, the same failure as before).
+        """
+        q, v, rotation, _ = self.configuration(state)
         pin.centerOfMass(self.model, self.data, q, v)
         pin.framesForwardKinematics(self.model, self.data, q)
+        pin.ccrba(self.model, self.data, q, v)
+        omega_world = np.linalg.solve(self.data.Ig.inertia, self.data.hg.angular)
         contacts = np.array([self.data.oMf[f].translation for f in self.contact_frames])
         euler = rotation_to_euler_zyx(rotation, near=near_euler)
         x = np.concatenate([euler, self.data.com[0], omega_world, self.data.vcom[0]])
