@@ -9,9 +9,11 @@ import math
 import os
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from humanoid_actuators import load_default_battery, load_default_model
+from humanoid_description.joints import JOINT_NAMES
 from humanoid_description.model import load_pinocchio_model
 from humanoid_mpc.config import load_mpc_config
 from humanoid_mpc.landing_controller import LandingController
@@ -126,3 +128,30 @@ def test_no_contact_waits_and_bad_states_are_refused(controller, standing_state)
     state.joint_position = list(state.joint_position[:-1])
     step = controller.on_state(state)
     assert step.solution is None and 'joint positions' in step.note
+
+
+def test_lumped_angular_velocity_is_the_average_one_not_the_torsos(controller, standing_state):
+    # The lumped body's I omega must be the robot's centroidal momentum. Turned as one rigid
+    # body (joints still) the average rate is the torso's; with the torso still and both legs
+    # swinging the same way it is not zero, and it turns about the hips' axis with them.
+    rigid = copy.deepcopy(standing_state)
+    rigid.base_twist.angular.y = 2.0
+    x = controller.estimator.estimate(rigid)[0]
+    np.testing.assert_allclose(x[6:9], [0.0, 2.0, 0.0], atol=1e-9)
+
+    estimator = controller.estimator
+    model, data = estimator.model, estimator.data
+    legs = copy.deepcopy(standing_state)
+    speeds = np.zeros(len(JOINT_NAMES))
+    hips = [JOINT_NAMES.index(f'{side}_hip_pitch') for side in ('left', 'right')]
+    speeds[hips] = 5.0
+    legs.joint_velocity = speeds.tolist()
+    x = estimator.estimate(legs)[0]
+    q = estimator.configuration(legs)[0]
+    joint = model.getJointId('left_hip_pitch')
+    pin.computeJointJacobians(model, data, q)
+    axis = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)[
+        3:, model.joints[joint].idx_v]
+    assert abs(axis[1]) > 0.99                      # standing: the hip pitch is about y
+    assert abs(x[7]) > 0.05 and np.sign(x[7]) == np.sign(axis[1])
+    assert abs(x[6]) < 0.01 * abs(x[7]) and abs(x[8]) < 0.01 * abs(x[7])
