@@ -29,7 +29,7 @@ def stamp(msg, t):
 
 
 def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0,
-                       heel_touch=False):
+                       heel_touch=False, bus_floor=False):
     """A back flip as the bag would show it: stand 0.5 s, fly 0.5 s rotating, land, stand 2.5 s.
 
     fall=True tips the torso over after landing. heel_touch=True records the stand pose's
@@ -87,6 +87,8 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
         actuator = ActuatorState()
         stamp(actuator, t)
         actuator.bus_voltage = 55.0
+        if bus_floor and 1.0 <= t < 1.0 + DT:     # the impact asks for more than the pack has
+            actuator.bus_voltage, actuator.bus_floor_active = 30.0, True
         actuator.tau_applied = [10.0 + torque_excess] * NUM_JOINTS
         actuator.tau_min, actuator.tau_max = tau_min.tolist(), tau_max.tolist()
         actuator.physics_steps = 2
@@ -160,6 +162,16 @@ def test_torque_outside_the_model_fails(tmp_path, actuators):
     synthetic_backflip(tmp_path / 'bag', torque_excess=500.0)
     evaluation = evaluate_bag(tmp_path / 'bag', actuators)
     assert 'applied_torque_inside_model' in evaluation.failed_checks()
+
+
+def test_bus_held_at_its_floor_fails(tmp_path, actuators):
+    # The battery model clamps the bus at 30 V (eq. (5) has no solution or one below it): the
+    # demand would have taken it under, so "never under 30 V" fails, however short.
+    synthetic_backflip(tmp_path / 'bag', bus_floor=True)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators)
+    assert evaluation.failed_checks() == ['bus_voltage']
+    assert evaluation.figures['bus_floor_active_samples'] == 1
+    assert evaluation.figures['min_bus_voltage_v'] == pytest.approx(30.0)
 
 
 def test_not_a_bag_is_one_clear_error(tmp_path, actuators):

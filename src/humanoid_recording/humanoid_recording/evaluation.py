@@ -10,7 +10,8 @@ Criteria (issue "Acrobatics end to end"), each a figure in the report:
 - applied torque inside the actuator model at every recorded sample (recomputed here from the
   recorded joint speed and bus voltage with the actuator library), the torque asked for (before
   the clip) outside it on at most 2 % of the physics steps of take-off (the sim's per-step
-  counters), bus voltage never under 30 V.
+  counters), bus voltage never under 30 V (and never held at that floor by the battery model:
+  the demand would have taken it under).
 """
 import math
 from dataclasses import dataclass
@@ -327,7 +328,10 @@ def _torque_figures(data, actuator_model, liftoff, figures, checks):
     applied = np.asarray(actuator.field('tau_applied'))
     figures['min_bus_voltage_v'] = float(bus.min())
     figures['bus_floor_active_samples'] = int(np.sum(actuator.field('bus_floor_active')))
-    checks['bus_voltage'] = figures['min_bus_voltage_v'] >= BUS_FLOOR - 1e-9
+    # The battery model holds the bus at the floor when eq. (5) would take it lower (or has no
+    # solution): a sample at the floor is a demand that would have taken it under 30 V.
+    checks['bus_voltage'] = (figures['min_bus_voltage_v'] >= BUS_FLOOR - 1e-9
+                             and figures['bus_floor_active_samples'] == 0)
     # Applied torque against the interval the sim's clip used at that step (recorded with it),
     # and that interval against the actuator library at the recorded bus voltage and the
     # step's joint speed: the clip's interval must be the model's.
