@@ -5,7 +5,8 @@ import pytest
 from humanoid_actuators import load_default_battery, load_default_model
 from humanoid_description.joints import JOINT_NAMES, LEG_JOINTS, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions
-from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays, validate_command
+from humanoid_sim.simulator import (HumanoidSimulator, JointCommandArrays, Perturbation,
+                                    validate_command)
 
 LEG = np.array([name.split('_', 1)[1] in LEG_JOINTS for name in JOINT_NAMES])
 
@@ -105,3 +106,28 @@ def test_push_is_an_impulse(sim):
     assert 0.05 < sim.data.qvel[1] - before < 5.0 / mass * 1.5
     with pytest.raises(ValueError):
         sim.apply_push('no_such_body', [1, 0, 0], 0.01)
+
+
+def test_a_tick_is_read_once_however_often_its_state_is_sent():
+    # The sim node re-sends a tick's state while it waits for a controller, as often as the
+    # machine's load makes it: the same seed must give the same readings whatever the count.
+    def readings(reads_per_tick):
+        sim = HumanoidSimulator(load_default_model(), load_default_battery(), 'flat',
+                                rng=np.random.default_rng(7),
+                                perturbation=Perturbation(0.05, (0.6, 1.0), 0.002, 0.004))
+        sim.reset('stand')
+        sim.set_command(pd_command('stand'))
+        seen = []
+        for _ in range(40):
+            first = sim.measured_joint_positions(), sim.measured_foot_contacts()
+            for _ in range(reads_per_tick - 1):
+                np.testing.assert_array_equal(sim.measured_joint_positions(), first[0])
+                np.testing.assert_array_equal(sim.measured_foot_contacts(), first[1])
+            seen.append(np.concatenate([first[0], first[1]]))
+            sim.step_tick()
+        return np.array(seen)
+
+    once = readings(1)
+    np.testing.assert_array_equal(readings(4), once)
+    # The noise is there: the readings are not the true angles.
+    assert 0.0005 < np.std(once[:, :NUM_JOINTS] - np.median(once[:, :NUM_JOINTS], axis=0)) < 0.01

@@ -183,6 +183,7 @@ class HumanoidSimulator:
         self._push_body = 0
         self._push_steps_left = 0
         self._contact_history = []
+        self._reading = None           # (tick, joint angles, contact flags) as the sensors read
 
     # ----------------------------------------------------------------- accessors
     @property
@@ -332,19 +333,35 @@ class HumanoidSimulator:
 
     def measured_joint_positions(self):
         """Joint angles as the encoders report them (with the perturbation's noise)."""
-        q = self.joint_positions
-        if self.perturbation is not None and self.perturbation.joint_position_noise > 0.0:
-            q = q + self.rng.normal(0.0, self.perturbation.joint_position_noise, NUM_JOINTS)
-        return q
+        return self._sensor_reading()[1].copy()
 
     def measured_foot_contacts(self):
         """Contact flags, delayed by up to the perturbation's jitter."""
+        return self._sensor_reading()[2].copy()
+
+    def _sensor_reading(self):
+        """(tick, joint angles, contact flags): the sensors read once per control tick.
+
+        A state published again for the same tick (the sim node re-sends it while it waits for
+        a controller) is the same reading: drawn again, its noise and its contact delay took
+        the generator's next numbers and pushed the contact history on, so that the same seed
+        gave another run for every re-send, and how many there were depended on the machine's
+        load (two graph campaigns of one seed differed from the first state on).
+        """
+        if self._reading is not None and self._reading[0] == self.tick:
+            return self._reading
+        q = self.joint_positions
         contacts = self.foot_contacts
-        if self.perturbation is None or self.perturbation.contact_jitter_s <= 0.0:
-            return contacts
-        delay_ticks = int(self.rng.integers(0, 1 + int(self.perturbation.contact_jitter_s
-                                                       / (self.physics_dt
-                                                          * self.steps_per_tick))))
-        self._contact_history.append(contacts)
-        self._contact_history = self._contact_history[-(delay_ticks + 1) - 10:]
-        return self._contact_history[max(0, len(self._contact_history) - 1 - delay_ticks)]
+        noise = 0.0 if self.perturbation is None else self.perturbation.joint_position_noise
+        if noise > 0.0:
+            q = q + self.rng.normal(0.0, noise, NUM_JOINTS)
+        jitter = 0.0 if self.perturbation is None else self.perturbation.contact_jitter_s
+        if jitter > 0.0:
+            delay_ticks = int(self.rng.integers(
+                0, 1 + int(jitter / (self.physics_dt * self.steps_per_tick))))
+            self._contact_history.append(contacts)
+            self._contact_history = self._contact_history[-(delay_ticks + 1) - 10:]
+            contacts = self._contact_history[max(0, len(self._contact_history) - 1
+                                                 - delay_ticks)]
+        self._reading = (self.tick, q, np.asarray(contacts))
+        return self._reading
