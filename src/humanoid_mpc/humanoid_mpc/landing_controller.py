@@ -77,13 +77,15 @@ class LumpedMassEstimator:
         table, vertical: seeds 0-3 at both delays, 39 of 40, the same failure as before).
         """
         q, v, rotation, _ = self.configuration(state)
-        pin.centerOfMass(self.model, self.data, q, v)
-        pin.framesForwardKinematics(self.model, self.data, q)
-        pin.ccrba(self.model, self.data, q, v)
-        omega_world = np.linalg.solve(self.data.Ig.inertia, self.data.hg.angular)
-        contacts = np.array([self.data.oMf[f].translation for f in self.contact_frames])
+        # One pass: ccrba's forward kinematics give the frames, the CoM and h_G = (m v_G, L_G).
+        data = self.data
+        pin.ccrba(self.model, data, q, v)
+        pin.updateFramePlacements(self.model, data)
+        omega_world = np.linalg.solve(data.Ig.inertia, data.hg.angular)
+        com_velocity = data.hg.linear / data.Ig.mass
+        contacts = np.array([data.oMf[f].translation for f in self.contact_frames])
         euler = rotation_to_euler_zyx(rotation, near=near_euler)
-        x = np.concatenate([euler, self.data.com[0], omega_world, self.data.vcom[0]])
+        x = np.concatenate([euler, data.com[0], omega_world, com_velocity])
         return x, contacts, rotation
 
     def body_inertia(self, state):
