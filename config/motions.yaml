@@ -39,10 +39,14 @@
 #   max_touchdown_turn_rate: optional, rad/s: the main angle's rate at touchdown
 #   min_touchdown_shoulder_pitch: optional, rad: the shoulders' lowest pitch at touchdown
 #                       (negative raises the arms forward)
+#   max_touchdown_shoulder_abad: optional, rad: the shoulders' highest ab/ad at touchdown
+#                       (positive spreads the arms)
 #   min_flight_knee_separation: optional, m: the knees' least lateral (base-frame y) distance
 #                       in flight (the model has no self-collision; see backflip)
 #   min_flight_foot_separation: optional, m: the toes' and heels' least lateral distance in
 #                       flight (default: the planner's min_flight_foot_separation; see backflip)
+#   arm_edge_clearance: optional, m: the forearms' (URDF cylinders') least distance from the
+#                       scene's box in flight (platform and table scenes; see platform_backflip)
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -241,6 +245,16 @@ motions:
     # after touchdown (FALLEN, 6 of 6 closed loop). At -0.5 the arms went out sideways
     # (ab/ad 1.5 rad) and the flips over-rotated (-415..-429 deg).
     min_touchdown_shoulder_pitch: -0.8
+    # Forearms 5 cm clear of the platform in flight (session 24). Unbounded, the plan's arm
+    # swing into the landing posture passed 4.3 cm from the platform's back edge 20 ms before
+    # touchdown; flips turning as planned or later (the flight follows the turn) swept a
+    # forearm into the edge: all four graph failures of ten (session 23), four of 37 closed
+    # loop. 3 cm did not change the plan (22/37); 5 and 10 cm spread the arms at touchdown
+    # (ab/ad 1.0-1.2 rad against 0.49), and the landing's arm swing then brought them down
+    # on the platform's back face 60-80 ms after touchdown (1/37 and 4/37), hence the ab/ad
+    # bound: 0.5 rad, the unbounded plan's own. Closed loop 26/37 (23 without), graph 8/10.
+    arm_edge_clearance: 0.05
+    max_touchdown_shoulder_abad: 0.5
     torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)
     # 10 N per point in stance (the planner's default is the paper's f_z >= 0): closed loop,
     # the flip then turns -359 deg, lands and stands (0.15 m short of its spot: the feet slide

@@ -231,9 +231,16 @@ def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_app
     bounded = MotionLibrary(raw).task('spin180')
     assert (bounded.max_touchdown_foot_speed, bounded.max_touchdown_turn_rate,
             bounded.min_touchdown_shoulder_pitch) == (2.0, 10.0, -0.8)
+    # The forearms' box clearance holds only where there is a box.
+    assert bounded.arm_edge_clearance is None
+    spin.update(arm_edge_clearance=0.05, max_touchdown_shoulder_abad=0.5)
+    assert MotionLibrary(raw).task('spin180').arm_edge_clearance is None
+    assert MotionLibrary(raw).task('spin180').max_touchdown_shoulder_abad == 0.5
+    assert MotionLibrary(raw).task('platform_backflip').arm_edge_clearance > 0.0
     for key, bad in (('dt', 0.0), ('capture_time_scale', 1.5), ('landing_turn', -0.1),
                      ('max_touchdown_foot_speed', 0.0), ('max_touchdown_turn_rate', -1.0),
-                     ('min_touchdown_shoulder_pitch', 0.5), ('min_flight_foot_separation', 0.5)):
+                     ('min_touchdown_shoulder_pitch', 0.5), ('min_flight_foot_separation', 0.5),
+                     ('arm_edge_clearance', -0.01), ('max_touchdown_shoulder_abad', 3.0)):
         broken = yaml.safe_load(open(default_motions_path()))
         broken['motions']['spin180'][key] = bad
         with pytest.raises(ValueError, match=f'spin180.{key}'):
@@ -387,6 +394,13 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         for side in ('left', 'right'):
             pitch = plan.joint_position[-1, joint_index(f'{side}_shoulder_pitch')]
             assert pitch >= task.min_touchdown_shoulder_pitch - BOUND_TOL, (side, pitch)
+    if task.max_touchdown_shoulder_abad is not None:
+        from humanoid_description.joints import joint_index
+        for side in ('left', 'right'):
+            abad = plan.joint_position[-1, joint_index(f'{side}_shoulder_abad')]
+            assert abad <= task.max_touchdown_shoulder_abad + BOUND_TOL, (side, abad)
+    if task.arm_edge_clearance is not None:
+        check_forearms_clear_the_box(plan, task)
     if task.max_touchdown_turn_rate is not None:
         rate = (plan.base_angles[-1, 0] - plan.base_angles[-2, 0]) / plan.dt
         assert abs(rate) <= task.max_touchdown_turn_rate + 1e-4, rate
@@ -397,6 +411,61 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         halves = plan.joint_position[:, left] - plan.joint_position[:, right]
         assert np.abs(halves).max() <= SYMMETRY_TOLERANCE + 1e-6
         assert np.abs(plan.base_angles[:, 1:]).max() <= SYMMETRY_TOLERANCE + 1e-6
+
+
+def check_forearms_clear_the_box(plan, task, samples=23):
+    """Each forearm cylinder, sampled densely along its axis, stays out of the scene's box
+    (x past its edge, under its top) by its radius plus most of the clearance in flight. The
+    planner bounds three axis points through a smooth step; this measures the distance."""
+    import pinocchio as pin
+    from humanoid_description.model import link_collision_cylinder, load_pinocchio_model
+    from humanoid_planner.optimizer import FOREARM_LINKS
+    model = load_pinocchio_model()
+    data = model.createData()
+    least = np.inf
+    for k in np.nonzero(~plan.in_contact[:, 0])[0]:
+        q = np.concatenate([plan.base_position[k], plan.base_orientation[k],
+                            plan.joint_position[k]])
+        pin.framesForwardKinematics(model, data, q)
+        for link in FOREARM_LINKS:
+            centre, axis, radius, length = link_collision_cylinder(link)
+            oMf = data.oMf[model.getFrameId(link)]
+            for fraction in np.linspace(-0.5, 0.5, samples):
+                point = oMf.act(centre + fraction * length * axis)
+                outside = np.array([max(task.box_edge - point[0], 0.0),
+                                    max(point[2] - task.box_height, 0.0)])
+                least = min(least, np.linalg.norm(outside) - radius)
+    assert least >= 0.5 * task.arm_edge_clearance, least
+
+
+def test_forearm_cylinders_come_from_the_urdf():
+    from humanoid_description.model import link_collision_cylinder
+    from humanoid_planner.optimizer import FOREARM_LINKS
+    for link in FOREARM_LINKS:
+        centre, axis, radius, length = link_collision_cylinder(link)
+        assert np.allclose(centre, [0.0, 0.0, -0.14]) and np.allclose(axis, [0.0, 0.0, 1.0])
+        assert (radius, length) == (0.025, 0.22)
+    with pytest.raises(ValueError, match='no cylinder collision'):
+        link_collision_cylinder('left_hand')
+
+
+def test_forearm_clearance_is_negative_inside_the_box_and_positive_clear_of_it():
+    from humanoid_description.model import platform_back_edge, scene_surface_height
+    from humanoid_description.poses import pose_joint_positions
+    from humanoid_planner.optimizer import forearm_clearance_function
+    clearance = forearm_clearance_function(RobotKinematics('yxz'))
+    height, edge = scene_surface_height('platform'), platform_back_edge()
+
+    def rows(base, box_height=height):
+        x = np.zeros(lay.NX)
+        x[lay.Q][0:3] = base
+        x[lay.Q][6:] = pose_joint_positions('stand')
+        return np.asarray(clearance(x, edge, box_height, 0.05)).ravel()
+
+    assert rows([0.0, 0.0, height + 0.6]).min() > 0.0     # standing on the platform
+    assert rows([0.0, 0.0, 0.4]).max() < 0.0              # forearms inside it
+    assert rows([edge - 0.5, 0.0, 0.4]).min() > 0.0       # well behind its back edge
+    assert rows([0.0, 0.0, 0.4], box_height=0.0).min() > 0.0   # no box: the ground only
 
 
 def test_vertical_jump_aakd(planner):

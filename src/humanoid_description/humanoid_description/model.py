@@ -163,9 +163,8 @@ def _add_scene(spec, scene, scene_height, ground_friction):
                    rgba=[0.55, 0.6, 0.65, 1])
     height = scene_surface_height(scene, scene_height)
     if scene == 'platform':
-        # Back edge 0.12 m behind the base origin (heels at -0.05 m): a back flip clears it.
         world.add_geom(name='platform', type=mujoco.mjtGeom.mjGEOM_BOX,
-                       pos=[0.5 - 0.12, 0, height / 2], size=[0.5, 0.6, height / 2],
+                       pos=[platform_back_edge() + 0.5, 0, height / 2], size=[0.5, 0.6, height / 2],
                        contype=_WORLD_BIT,
                        conaffinity=_LEFT_LEG_BIT | _RIGHT_LEG_BIT | _BODY_BIT,
                        friction=friction, solref=[CONTACT_TIME_CONSTANT_S, 1.0],
@@ -194,6 +193,12 @@ def scene_surface_height(scene, scene_height=None):
     return height
 
 
+def platform_back_edge():
+    """x of the platform's back edge (m): 0.12 m behind the base origin at start (the heels
+    are at -0.05 m), so that a back flip off it clears it."""
+    return -0.12
+
+
 def table_front_edge():
     """x of the table's front edge (m): 0.25 m ahead of the base origin at start."""
     return 0.25
@@ -202,6 +207,34 @@ def table_front_edge():
 def start_surface_height(scene, scene_height=None):
     """Height of the surface the robot starts on."""
     return scene_surface_height(scene, scene_height) if scene == 'platform' else 0.0
+
+
+def link_collision_cylinder(link_name):
+    """(centre (3,) in the link frame, unit axis (3,) in it, radius, length) of the URDF's
+    cylinder collision of a link (ValueError if it has none)."""
+    import xml.etree.ElementTree as ElementTree
+    root = ElementTree.parse(urdf_path()).getroot()
+    for link in root.iter('link'):
+        if link.get('name') != link_name:
+            continue
+        for collision in link.iter('collision'):
+            cylinder = collision.find('geometry/cylinder')
+            if cylinder is None:
+                continue
+            origin = collision.find('origin')
+            xyz = np.zeros(3) if origin is None else np.array(
+                [float(v) for v in origin.get('xyz', '0 0 0').split()])
+            rpy = np.zeros(3) if origin is None else np.array(
+                [float(v) for v in origin.get('rpy', '0 0 0').split()])
+            roll, pitch, yaw = rpy
+            # URDF cylinders lie along their origin frame's z: R_z(yaw) R_y(pitch) R_x(roll) e_z.
+            axis = np.array([np.cos(yaw) * np.sin(pitch) * np.cos(roll)
+                             + np.sin(yaw) * np.sin(roll),
+                             np.sin(yaw) * np.sin(pitch) * np.cos(roll)
+                             - np.cos(yaw) * np.sin(roll),
+                             np.cos(pitch) * np.cos(roll)])
+            return xyz, axis, float(cylinder.get('radius')), float(cylinder.get('length'))
+    raise ValueError(f'link {link_name!r} has no cylinder collision in {urdf_path()}')
 
 
 def foot_link_names():

@@ -193,6 +193,13 @@ class RobotKinematics:
                    for name in frames]
         return cs.Function('frame_heights', [q], [cs.vertcat(*heights)], ['q'], ['z'])
 
+    def frame_points_function(self, frame, offsets):
+        """World positions (3, len(offsets)) of points fixed in a URDF frame (offsets in it)."""
+        q = self._q
+        pose = self._kindyn.forward_kinematics_fun(frame)(self._base_transform(q), q[6:])
+        points = [pose[0:3, 3] + cs.mtimes(pose[0:3, 0:3], cs.DM(offset)) for offset in offsets]
+        return cs.Function('frame_points', [q], [cs.horzcat(*points)], ['q'], ['p'])
+
     def base_frame_position_function(self, frames):
         """Origins of the named URDF frames in the base frame, (3, len(frames)), from the joints."""
         q = self._q

@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
-from humanoid_description.model import SCENES, scene_surface_height, table_front_edge
+from humanoid_description.model import (SCENES, platform_back_edge, scene_surface_height,
+                                         table_front_edge)
 
 from humanoid_planner.kinematics import SEQUENCES
 
 MOTIONS_FILE = 'motions.yaml'
-PLATFORM_BACK_EDGE = -0.12  # m: x of the platform's back edge (humanoid_description scene)
 SETTABLE = ('rotation', 'flight_duration', 'distance_x', 'distance_y', 'scene_height')
 _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rotation',
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
@@ -28,7 +28,9 @@ _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touc
                          'torque_margin', 'min_contact_force', 'friction_coefficient', 'dt',
                          'capture_time_scale', 'landing_turn', 'max_touchdown_foot_speed',
                          'max_touchdown_turn_rate', 'min_touchdown_shoulder_pitch',
-                         'min_flight_knee_separation', 'min_flight_foot_separation')
+                         'max_touchdown_shoulder_abad',
+                         'min_flight_knee_separation', 'min_flight_foot_separation',
+                         'arm_edge_clearance')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -95,8 +97,10 @@ class MotionSpec:
     max_touchdown_turn_rate: float = None  # rad/s (optional): the main angle's at touchdown
     # rad (optional): lowest shoulder pitch at touchdown (negative raises the arms forward)
     min_touchdown_shoulder_pitch: float = None
+    max_touchdown_shoulder_abad: float = None
     min_flight_knee_separation: float = None
     min_flight_foot_separation: float = None
+    arm_edge_clearance: float = None
 
 
 @dataclass(frozen=True)
@@ -142,9 +146,12 @@ class MotionTask:
     max_touchdown_foot_speed: float = None  # m/s, feet relative to the CoM; None: unbounded
     max_touchdown_turn_rate: float = None   # rad/s, main angle rate at touchdown; None: free
     min_touchdown_shoulder_pitch: float = None  # rad, shoulders at touchdown; None: free
+    max_touchdown_shoulder_abad: float = None   # rad, shoulders at touchdown; None: free
     min_flight_knee_separation: float = None  # m, knees apart (base y) in flight; None: free
     # m, toes and heels apart (base y) in flight; None: the planner's min_flight_foot_separation
     min_flight_foot_separation: float = None
+    # m, the forearms' least distance from the scene's box in flight; None: unbounded
+    arm_edge_clearance: float = None
     # rad, signed as the rotation: the turn the landing makes after touchdown (rotation is
     # short of the motion's by this much); the landing ends in the touchdown's orientation
     # turned on by it about the main axis
@@ -270,10 +277,13 @@ def _parse_motion(name, raw):
                                                  0.1, 30.0),
         min_touchdown_shoulder_pitch=_optional_number(raw, 'min_touchdown_shoulder_pitch',
                                                       where, -3.0, 0.0),
+        max_touchdown_shoulder_abad=_optional_number(raw, 'max_touchdown_shoulder_abad',
+                                                     where, 0.0, 2.6),
         min_flight_knee_separation=_optional_number(raw, 'min_flight_knee_separation', where,
                                                     0.0, 0.3),
         min_flight_foot_separation=_optional_number(raw, 'min_flight_foot_separation', where,
                                                     0.0, 0.3),
+        arm_edge_clearance=_optional_number(raw, 'arm_edge_clearance', where, 0.0, 0.2),
     )
 
 
@@ -351,8 +361,8 @@ class MotionLibrary:
         start_surface, landing_surface = 0.0, 0.0
         if spec.scene == 'platform':
             start_surface = height
-            extra = dict(box_edge=PLATFORM_BACK_EDGE, box_height=height,
-                         landing_x_max=PLATFORM_BACK_EDGE - margin)
+            extra = dict(box_edge=platform_back_edge(), box_height=height,
+                         landing_x_max=platform_back_edge() - margin)
         elif spec.scene == 'table':
             landing_surface = height
             extra = dict(box_edge=table_front_edge(), box_height=height,
@@ -381,7 +391,9 @@ class MotionLibrary:
             max_touchdown_foot_speed=spec.max_touchdown_foot_speed,
             max_touchdown_turn_rate=spec.max_touchdown_turn_rate,
             min_touchdown_shoulder_pitch=spec.min_touchdown_shoulder_pitch,
+            max_touchdown_shoulder_abad=spec.max_touchdown_shoulder_abad,
             min_flight_knee_separation=spec.min_flight_knee_separation,
             min_flight_foot_separation=spec.min_flight_foot_separation,
+            arm_edge_clearance=spec.arm_edge_clearance if spec.scene != 'flat' else None,
             landing_turn=math.copysign(spec.landing_turn, values['rotation']),
             **extra)

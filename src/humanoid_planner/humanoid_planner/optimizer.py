@@ -22,7 +22,8 @@ Constraints (every knot unless stated):
   stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
   flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step); (not in
                       the paper) left toe / heel >= a minimum base-frame y distance from the
-                      right ones (the legs collide in the sim)
+                      right ones (the legs collide in the sim); optionally (per motion)
+                      the forearms' cylinders clear of the box by a margin ('arm_clearance')
   joints              URDF position limits, |qd_j| <= no-load speed (bounds), and (not in the
                       paper) |qdd_j| <= a_max, a linear bound on the backward difference that
                       keeps the inertial torques eq. (14) neglects within the torque margin
@@ -51,6 +52,7 @@ import numpy as np
 
 from humanoid_planner import layout as lay
 from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
+from humanoid_description.model import link_collision_cylinder
 
 from humanoid_planner.kinematics import NC, leg_joint_order
 
@@ -70,6 +72,10 @@ MIRRORED_JOINTS = tuple((JOINT_NAMES.index(name), JOINT_NAMES.index('right_' + n
                         for name in JOINT_NAMES if name.startswith('left_'))
 # URDF links whose origin is the knee joint (the touchdown knee-height bound).
 KNEE_FRAMES = ('left_lower_leg', 'right_lower_leg')
+# Forearm links (their URDF cylinder collisions) that a motion's arm_edge_clearance keeps off
+# the box: checked at the cylinder's two ends and its middle, each inflated by the radius.
+FOREARM_LINKS = ('left_lower_arm', 'right_lower_arm')
+FOREARM_AXIS_FRACTIONS = (-0.5, 0.0, 0.5)
 # Knot intervals before touchdown over which a motion's max_touchdown_foot_speed holds: the last
 # two (30-50 ms), the time the flight's joint PD needs to follow a leg that stops moving.
 FOOT_APPROACH_KNOTS = 2
@@ -130,17 +136,46 @@ def _sigmoid(x):
     return 1.0 / (1.0 + cs.exp(-x))
 
 
+def forearm_clearance_function(kinematics):
+    """g(x, edge, height, clearance) >= 0: the forearms clear of the scene's box (x past edge,
+    under height; none when height is 0), as the feet's ground_clearance with the box inflated
+    by each cylinder's radius plus the clearance and the smooth step moved out by 3
+    CLEARANCE_WIDTH, so that it is at 95 % of the inflated height at the inflated edge. Rows:
+    per forearm (FOREARM_LINKS), its URDF cylinder's axis points at FOREARM_AXIS_FRACTIONS.
+
+    Off the platform the landing's arms, raised forward, swept into its back edge: in four of
+    ten graph runs a forearm struck it 0-30 ms before touchdown (session 23).
+    """
+    x = cs.SX.sym('x', lay.NX)
+    edge = cs.SX.sym('edge')
+    height = cs.SX.sym('height')
+    clearance = cs.SX.sym('clearance')
+    rows = []
+    for link in FOREARM_LINKS:
+        centre, axis, radius, length = link_collision_cylinder(link)
+        offsets = [centre + fraction * length * axis for fraction in FOREARM_AXIS_FRACTIONS]
+        points = kinematics.frame_points_function(link, offsets)(x[lay.Q])
+        reach = radius + clearance
+        box_top = cs.if_else(height > 0.0, height + reach, 0.0)
+        for j in range(len(offsets)):
+            step = (points[0, j] - edge + reach + 3.0 * CLEARANCE_WIDTH) / CLEARANCE_WIDTH
+            rows.append(points[2, j] - box_top * _sigmoid(step))
+    return cs.Function('forearm_clearance', [x, edge, height, clearance], [cs.vertcat(*rows)],
+                       ['x', 'edge', 'height', 'clearance'], ['g_ge_0'])
+
+
 class KinoDynamicProblem:
     """The NLP of one motion shape (see module doc); build once, solve many times."""
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
-                 jit=False, foot_approach=False, knee_separation=False):
+                 jit=False, foot_approach=False, knee_separation=False, arm_clearance=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
         self.aakd = bool(aakd)
         self.foot_approach = bool(foot_approach)
         self.knee_separation = bool(knee_separation)
+        self.arm_clearance = bool(arm_clearance)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
         self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
@@ -339,17 +374,19 @@ class KinoDynamicProblem:
             self.functions['foot_approach'] = self._foot_approach_function()
         if self.knee_separation:
             self.functions['knee_separation'] = self._knee_separation_function()
+        if self.arm_clearance:
+            self.functions['arm_clearance'] = forearm_clearance_function(self.kin).expand()
         fn = self.functions
         v = cs.MX.sym('V', lay.NX * m)
         p_x0 = cs.MX.sym('x0', lay.NX)
         p_ref = cs.MX.sym('x_ref', lay.NX, n)
         p_w = cs.MX.sym('w', lay.NX, n)
         # dt, mu, box edge, box height, w_smooth, capture time s sqrt(h / g) of the landing,
-        # the landing's CoM height h over its surface
-        p_scalars = cs.MX.sym('scalars', 7)
+        # the landing's CoM height h over its surface, the forearms' clearance from the box
+        p_scalars = cs.MX.sym('scalars', 8)
         p_slope = cs.MX.sym('slope', 10)
-        dt, mu, edge, height, w_smooth, capture_time, landing_height = (
-            p_scalars[i] for i in range(7))
+        dt, mu, edge, height, w_smooth, capture_time, landing_height, arm_clearance = (
+            p_scalars[i] for i in range(8))
         x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
@@ -365,6 +402,13 @@ class KinoDynamicProblem:
         if nf > 1:
             groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
                                                                      height)))
+        if self.arm_clearance and nf > 1:
+            # The flight's knots before the touchdown: the touchdown's arms are bounded
+            # (max_touchdown_shoulder_abad, min_touchdown_shoulder_pitch) and 17-27 cm clear.
+            # With the touchdown knot in, IPOPT found another optimum of the platform back
+            # flip, its feet 3.6 cm nearer the platform, which lands 17/37 closed loop (26).
+            groups.append(('arm_clearance', fn['arm_clearance'].map(nf - 1)(
+                x[:, ns:m - 1], edge, height, arm_clearance)))
         groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
         if self.knee_separation:
             groups.append(('knee_separation', fn['knee_separation'].map(m - ns)(x[:, ns:])))
@@ -439,6 +483,6 @@ class KinoDynamicProblem:
         height = max(ref[-1, lay.R][2] - task.landing_surface, 0.0)
         capture_time = task.capture_time_scale * np.sqrt(height / lay.GRAVITY)
         scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time,
-                   max(height, 0.1)]
+                   max(height, 0.1), task.arm_edge_clearance or 0.0]
         return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                                w.T.ravel(order='F'), scalars, slope])

@@ -140,6 +140,7 @@ class Planner:
         self._hip_abad_joints = [joint_index(f'{side}_hip_abad') for side in SIDES]
         self._hip_yaw_joints = [joint_index(f'{side}_hip_yaw') for side in SIDES]
         self._shoulder_pitch_joints = [joint_index(f'{side}_shoulder_pitch') for side in SIDES]
+        self._shoulder_abad_joints = [joint_index(f'{side}_shoulder_abad') for side in SIDES]
         self._kinematics = {}
         self._problems = {}
         self._plans = {}
@@ -226,8 +227,9 @@ class Planner:
         time_limit_s = self.settings.time_limit_s
         foot_approach = task.max_touchdown_foot_speed is not None
         knee_separation = task.min_flight_knee_separation is not None
+        arm_clearance = task.arm_edge_clearance is not None
         key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
-               foot_approach, knee_separation, self.settings.solver_key())
+               foot_approach, knee_separation, arm_clearance, self.settings.solver_key())
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
@@ -237,7 +239,8 @@ class Planner:
         problem = KinoDynamicProblem(self.kinematics(task.sequence), task.n_stance,
                                      task.n_flight, mode == 'aakd', options,
                                      foot_approach=foot_approach,
-                                     knee_separation=knee_separation)
+                                     knee_separation=knee_separation,
+                                     arm_clearance=arm_clearance)
         self._problems[key] = problem
         return problem, problem.build_time_s
 
@@ -351,6 +354,10 @@ class Planner:
             for joint in self._shoulder_pitch_joints:
                 lbx[last, joint_pos.start + joint] = max(lbx[last, joint_pos.start + joint],
                                                          task.min_touchdown_shoulder_pitch)
+        if task.max_touchdown_shoulder_abad is not None:
+            for joint in self._shoulder_abad_joints:
+                ubx[last, joint_pos.start + joint] = min(ubx[last, joint_pos.start + joint],
+                                                         task.max_touchdown_shoulder_abad)
         for i in range(NC):
             lbx[last, lay.C.start + 3 * i + 2] = task.landing_surface
             ubx[last, lay.C.start + 3 * i + 2] = task.landing_surface
@@ -368,7 +375,7 @@ class Planner:
                 lo, hi = np.full(size, -a_max), np.full(size, a_max)
             elif name == 'friction':
                 lo, hi = np.full(size, -np.inf), np.zeros(size)
-            elif name == 'clearance':
+            elif name in ('clearance', 'arm_clearance'):
                 lo, hi = np.zeros(size), np.full(size, np.inf)
             elif name == 'symmetry':
                 width = SYMMETRY_TOLERANCE if task.sagittal_symmetry else np.inf
