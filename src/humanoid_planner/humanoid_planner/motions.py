@@ -97,9 +97,11 @@ class MotionSpec:
     max_touchdown_turn_rate: float = None  # rad/s (optional): the main angle's at touchdown
     # rad (optional): lowest shoulder pitch at touchdown (negative raises the arms forward)
     min_touchdown_shoulder_pitch: float = None
+    # rad (optional): highest shoulder ab/ad at touchdown (positive spreads the arms)
     max_touchdown_shoulder_abad: float = None
     min_flight_knee_separation: float = None
     min_flight_foot_separation: float = None
+    # m (optional): the forearms' least distance from the scene's box in flight
     arm_edge_clearance: float = None
 
 

@@ -23,7 +23,8 @@ Constraints (every knot unless stated):
   flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step); (not in
                       the paper) left toe / heel >= a minimum base-frame y distance from the
                       right ones (the legs collide in the sim); optionally (per motion)
-                      the forearms' cylinders clear of the box by a margin ('arm_clearance')
+                      the forearms' cylinders clear of the box by a margin before the
+                      touchdown knot ('arm_clearance')
   joints              URDF position limits, |qd_j| <= no-load speed (bounds), and (not in the
                       paper) |qdd_j| <= a_max, a linear bound on the backward difference that
                       keeps the inertial torques eq. (14) neglects within the torque margin
@@ -404,9 +405,9 @@ class KinoDynamicProblem:
                                                                      height)))
         if self.arm_clearance and nf > 1:
             # The flight's knots before the touchdown: the touchdown's arms are bounded
-            # (max_touchdown_shoulder_abad, min_touchdown_shoulder_pitch) and 17-27 cm clear.
-            # With the touchdown knot in, IPOPT found another optimum of the platform back
-            # flip, its feet 3.6 cm nearer the platform, which lands 17/37 closed loop (26).
+            # (max_touchdown_shoulder_abad, min_touchdown_shoulder_pitch), 17 cm clear in the
+            # platform back flip's plan. With the touchdown knot in, IPOPT found another
+            # optimum, its feet 3.6 cm nearer the platform, which lands 17/37 closed loop (26).
             groups.append(('arm_clearance', fn['arm_clearance'].map(nf - 1)(
                 x[:, ns:m - 1], edge, height, arm_clearance)))
         groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
