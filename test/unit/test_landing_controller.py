@@ -105,6 +105,38 @@ def test_the_second_solve_follows_the_impact(controller, standing_state):
         assert_on_period(times, period)
 
 
+def test_the_landing_mpc_is_built_before_the_touchdown(controller, standing_state,
+                                                     monkeypatch):
+    # Building an MPC costs 2-3 solves: the touchdown's solve must find one ready, with the
+    # touchdown posture's inertia set on it; a restart (take-off, flight) builds the next.
+    import humanoid_mpc.landing_controller as module
+    built = []
+
+    class CountedMpc(module.LandingMpc):
+        def __init__(self, config):
+            super().__init__(config)
+            built.append(self)
+
+    monkeypatch.setattr(module, 'LandingMpc', CountedMpc)
+    fresh = LandingController(controller.config, controller.estimator.model)
+    assert len(built) == 1
+    fresh.restart()                                   # an unused one is kept
+    assert len(built) == 1
+    step = fresh.on_state(at(standing_state, 1.0, 0))
+    assert step.solution is not None and step.solution.success
+    assert len(built) == 1 and fresh.mpc is built[0]
+    inertia = fresh.estimator.body_inertia(standing_state)
+    assert np.allclose(fresh.mpc.model.body_inertia, inertia, atol=1e-12)
+    assert fresh.mpc.config.mass == pytest.approx(fresh.estimator.mass)
+    fresh.restart()                                   # the used one is not reused
+    assert len(built) == 2 and fresh.mpc is built[0]
+    # A parameter change takes effect at the next touchdown: its MPC has the new config.
+    fresh.config = dataclasses.replace(fresh.config, r_weight=2.0 * fresh.config.r_weight)
+    fresh.on_state(at(standing_state, 2.0, 0))
+    assert len(built) == 3 and fresh.mpc is built[2]
+    assert fresh.mpc.config.r_weight == fresh.config.r_weight
+
+
 def test_plan_yaw_and_tilt_enter_the_set_point(controller, standing_state):
     class Quaternion:
         x, y, z, w = 0.0, 0.0, math.sin(math.pi / 2), math.cos(math.pi / 2)   # yaw pi

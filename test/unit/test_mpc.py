@@ -486,6 +486,29 @@ def test_solution_is_consistent(config, model):
     assert solution.max_constraint_violation < 1e-2
 
 
+def test_set_body_inertia_solves_as_a_fresh_build(config):
+    """A touchdown's inertia set on a built MPC gives the solution of an MPC built with it."""
+    touchdown_inertia = (1.26, 1.01, 0.38, 0.02, -0.05, 0.01)   # a tucked landing posture
+    state = touchdown_state(down_speed=2.0, pitch_rate=-6.0, yaw_rate=1.0)
+    reference = LandingReference(state, 0.05, 0.8).setpoint(CONTACTS)
+    fresh = LandingMpc(dataclasses.replace(config, body_inertia=touchdown_inertia))
+    reused = LandingMpc(config)
+    reused.set_body_inertia(touchdown_inertia)
+    assert reused.config == fresh.config
+    assert np.array_equal(reused.model.body_inertia, fresh.model.body_inertia)
+    expected = fresh.solve(state, CONTACTS, ALL_IN_CONTACT, reference)
+    solution = reused.solve(state, CONTACTS, ALL_IN_CONTACT, reference)
+    assert solution.success and expected.success
+    assert np.allclose(solution.forces, expected.forces, rtol=0.0, atol=1e-9)
+    # The standing inertia would plan other forces for this spin: the setter changed the model.
+    standing = LandingMpc(config).solve(state, CONTACTS, ALL_IN_CONTACT, reference)
+    assert np.abs(standing.forces - expected.forces).max() > 1.0
+    # A non-inertia is refused and the model stays as it was.
+    with pytest.raises(ValueError, match='body_inertia'):
+        reused.set_body_inertia((1.0, 1.0, 5.0))        # violates the triangle inequality
+    assert reused.config == fresh.config
+
+
 def test_yaw_reference_is_unwrapped(config):
     """A yaw set-point 2 pi away from the state is the same orientation: no spin is planned."""
     mpc = LandingMpc(config)

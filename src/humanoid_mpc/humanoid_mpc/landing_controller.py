@@ -122,11 +122,14 @@ class LandingController:
         self.full_contact_landing = bool(full_contact_landing)
         self.landing_tilt = None       # (roll, pitch) of the plan's landing posture
         self.landing_yaw = None        # and its yaw
-        self.mpc = None
+        self.mpc = None                # the MPC of the landing under way
+        self._spare_mpc = None         # the next landing's, built ahead (_spare_landing_mpc)
+        self._spare_config = None      # the config it was built from
         self.reference = None
         self.next_solve_time = None
         self.last_solve_call = None    # stamp of the last call of the MPC's solve
         self.last_euler = None
+        self._spare_landing_mpc()
 
     def set_landing_orientation(self, orientation):
         """The plan's landing orientation (geometry_msgs Quaternion) for the set-point; None
@@ -137,10 +140,27 @@ class LandingController:
             self.landing_tilt, self.landing_yaw = (roll, pitch), yaw
 
     def restart(self):
-        """Forget the touchdown set-point: the next state latches a new one."""
+        """Forget the touchdown set-point: the next state latches a new one. Also builds the
+        next landing's MPC if none of this config is ready (the node restarts in take-off and
+        flight too, so the build is done before the touchdown)."""
         self.reference = None
         self.next_solve_time = None
         self.last_solve_call = None
+        self._spare_landing_mpc()
+
+    def _spare_landing_mpc(self):
+        """A LandingMpc of the current config that has not solved yet, built if need be.
+
+        Building one (OSQP's setup and interface) takes ~10 ms, 2-3x a warm solve: done at the
+        touchdown it delayed the landing's first solution, the one for the impact, to
+        ~16-24 ms (in the graph, with the DDS hop, 7-24 ms after the state it was solved on).
+        """
+        if self._spare_mpc is None or self._spare_config != self.config:
+            values = dataclasses.asdict(self.config)
+            values['mass'] = self.estimator.mass
+            self._spare_mpc = LandingMpc(MpcConfig.from_parameters(values))
+            self._spare_config = self.config
+        return self._spare_mpc
 
     def on_state(self, state):
         """One RobotState of LANDING (or of STAND with the MPC kept on) -> LandingStep."""
@@ -191,11 +211,10 @@ class LandingController:
 
     def _start_landing(self, state, x, contacts):
         inertia = self.estimator.body_inertia(state)
-        values = dataclasses.asdict(self.config)
-        values['body_inertia'] = (inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                                  inertia[0, 1], inertia[0, 2], inertia[1, 2])
-        values['mass'] = self.estimator.mass
-        self.mpc = LandingMpc(MpcConfig.from_parameters(values))
+        self.mpc = self._spare_landing_mpc()
+        self._spare_mpc = None
+        self.mpc.set_body_inertia((inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                                   inertia[0, 1], inertia[0, 2], inertia[1, 2]))
         self.reference = LandingReference(x, self.config.height_offset, self.config.pitch_limit,
                                           self.landing_tilt, self.landing_yaw,
                                           max_height=self.stand_com_height)

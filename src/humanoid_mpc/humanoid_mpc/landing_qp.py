@@ -222,6 +222,20 @@ class LandingMpc:
         """N per unit of the solver's force variables (weight per contact)."""
         return self._force_scale
 
+    def set_body_inertia(self, body_inertia):
+        """Predict with another body inertia (config.body_inertia's form: 3 or 6 values).
+
+        The inertia enters only the input matrix, which every solve writes into the QP anew,
+        so OSQP is not set up again: a touchdown's posture changes the model without the
+        ~10 ms of building a LandingMpc on the landing's first, most urgent solve.
+        ValueError if it is not a valid inertia (and then nothing changes).
+        """
+        config = dataclasses.replace(self._config, body_inertia=tuple(body_inertia))
+        self._model = LumpedMassModel(config.mass, config.body_inertia_matrix(),
+                                      gravity=config.gravity,
+                                      discretisation=config.discretisation)
+        self._config = config
+
     def reset(self):
         """Forget the last good solution and the warm start (call at every new touchdown)."""
         self._last_good = None

@@ -67,7 +67,7 @@ class MpcNode(Node):
             config = self._config(overrides)
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        # Takes effect at the next touchdown (the MPC is built when LANDING begins).
+        # Takes effect at the next touchdown (the next restart builds its MPC for this config).
         self.landing.config = config
         for p in parameters:
             if p.name == 'full_contact_landing':
