@@ -139,7 +139,7 @@ def test_contacts_early_in_the_flight_are_not_a_touchdown():
 
 
 def test_partial_touchdown_after_timeout():
-    script = Script()
+    script = Script(pm.PhaseMachineConfig(landing_partial_s=0.02))
     script.execute(liftoff=0.05)
     script.tick(200, contacts=OPEN)                       # past half the planned flight
     two = (True, False, True, False)                      # toes down, heels late
@@ -153,7 +153,7 @@ def test_partial_touchdown_after_timeout():
 def test_chattering_contacts_land_once_two_points_have_touched():
     # On impact a back flip's toes closed and opened every few ms: no two sensors were closed
     # together for 20 ms, yet the feet were on the ground.
-    script = Script()
+    script = Script(pm.PhaseMachineConfig(landing_partial_s=0.02))
     script.execute(liftoff=0.05)
     script.tick(200, contacts=OPEN)                       # past half the planned flight
     first_touch = script.t + DT

@@ -11,8 +11,10 @@ Choices where the paper is silent (all parameters of ``PhaseMachineConfig``):
 * Touchdown: the paper waits for full contact. A heel that lands late would then leave the
   robot in FLIGHT (joint PD only) while it is already on the ground, so LANDING also starts
   once at least ``landing_min_contacts`` (2) points have touched, the first of them
-  ``landing_partial_s`` (20 ms, 10 ticks) ago. A point that touched counts although its
-  sensor opened again: on impact toes and heels chatter.
+  ``landing_partial_s`` (4 ms, 2 ticks) ago. A point that touched counts although its
+  sensor opened again: on impact toes and heels chatter. The wait is short because every
+  tick of it is a tick of the impact on the flight's joint PD, before the landing MPC's first
+  solution (which comes a few ticks after LANDING begins) can act (phase_manager.yaml).
 * Touchdown is not accepted in the first ``touchdown_earliest_fraction`` (0.5) of the planned
   flight: a foot dragging off the ground last touches again for a few ms after lift-off.
 * Lift-off before the plan's lift-off time needs the four sensors open for
@@ -57,7 +59,7 @@ class PhaseMachineConfig:
     flight_timeout_s: float = 0.5
     touchdown_earliest_fraction: float = 0.5
     landing_min_contacts: int = 2
-    landing_partial_s: float = 0.02
+    landing_partial_s: float = 0.004
     mpc_timeout_s: float = 0.25
     settle_time_s: float = 0.5
     settle_linear_speed: float = 0.1
