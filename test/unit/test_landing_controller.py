@@ -15,6 +15,7 @@ import pytest
 from humanoid_actuators import load_default_battery, load_default_model
 from humanoid_description.joints import JOINT_NAMES
 from humanoid_description.model import load_pinocchio_model
+from humanoid_mpc import landing_controller
 from humanoid_mpc.config import load_mpc_config
 from humanoid_mpc.landing_controller import LandingController
 from humanoid_sim.sim_node import robot_state_message, stamp_of
@@ -109,15 +110,14 @@ def test_the_landing_mpc_is_built_before_the_touchdown(controller, standing_stat
                                                      monkeypatch):
     # Building an MPC costs 2-3 solves: the touchdown's solve must find one ready, with the
     # touchdown posture's inertia set on it; a restart (take-off, flight) builds the next.
-    import humanoid_mpc.landing_controller as module
     built = []
 
-    class CountedMpc(module.LandingMpc):
+    class CountedMpc(landing_controller.LandingMpc):
         def __init__(self, config):
             super().__init__(config)
             built.append(self)
 
-    monkeypatch.setattr(module, 'LandingMpc', CountedMpc)
+    monkeypatch.setattr(landing_controller, 'LandingMpc', CountedMpc)
     fresh = LandingController(controller.config, controller.estimator.model)
     assert len(built) == 1
     fresh.restart()                                   # an unused one is kept
