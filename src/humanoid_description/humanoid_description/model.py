@@ -213,6 +213,8 @@ def link_collision_cylinder(link_name):
     """(centre (3,) in the link frame, unit axis (3,) in it, radius, length) of the URDF's
     cylinder collision of a link (ValueError if it has none)."""
     import xml.etree.ElementTree as ElementTree
+
+    import pinocchio as pin
     root = ElementTree.parse(urdf_path()).getroot()
     for link in root.iter('link'):
         if link.get('name') != link_name:
@@ -226,13 +228,8 @@ def link_collision_cylinder(link_name):
                 [float(v) for v in origin.get('xyz', '0 0 0').split()])
             rpy = np.zeros(3) if origin is None else np.array(
                 [float(v) for v in origin.get('rpy', '0 0 0').split()])
-            roll, pitch, yaw = rpy
-            # URDF cylinders lie along their origin frame's z: R_z(yaw) R_y(pitch) R_x(roll) e_z.
-            axis = np.array([np.cos(yaw) * np.sin(pitch) * np.cos(roll)
-                             + np.sin(yaw) * np.sin(roll),
-                             np.sin(yaw) * np.sin(pitch) * np.cos(roll)
-                             - np.cos(yaw) * np.sin(roll),
-                             np.cos(pitch) * np.cos(roll)])
+            # URDF cylinders lie along their origin frame's z.
+            axis = pin.rpy.rpyToMatrix(*rpy)[:, 2]
             return xyz, axis, float(cylinder.get('radius')), float(cylinder.get('length'))
     raise ValueError(f'link {link_name!r} has no cylinder collision in {urdf_path()}')
 

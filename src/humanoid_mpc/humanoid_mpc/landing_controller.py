@@ -124,7 +124,6 @@ class LandingController:
         self.landing_yaw = None        # and its yaw
         self.mpc = None                # the MPC of the landing under way
         self._spare_mpc = None         # the next landing's, built ahead (_spare_landing_mpc)
-        self._spare_config = None      # the config it was built from
         self.reference = None
         self.next_solve_time = None
         self.last_solve_call = None    # stamp of the last call of the MPC's solve
@@ -155,11 +154,9 @@ class LandingController:
         touchdown it delayed the landing's first solution, the one for the impact, to
         ~16-24 ms (in the graph, with the DDS hop, 7-24 ms after the state it was solved on).
         """
-        if self._spare_mpc is None or self._spare_config != self.config:
-            values = dataclasses.asdict(self.config)
-            values['mass'] = self.estimator.mass
-            self._spare_mpc = LandingMpc(MpcConfig.from_parameters(values))
-            self._spare_config = self.config
+        config = dataclasses.replace(self.config, mass=self.estimator.mass)
+        if self._spare_mpc is None or self._spare_mpc.config != config:
+            self._spare_mpc = LandingMpc(config)
         return self._spare_mpc
 
     def on_state(self, state):

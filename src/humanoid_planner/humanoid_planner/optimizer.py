@@ -137,6 +137,15 @@ def _sigmoid(x):
     return 1.0 / (1.0 + cs.exp(-x))
 
 
+def _box_step(x, edge, box_top, offsets):
+    """gamma of eq. (12): box_top past edge, 0 before it, a sigmoid CLEARANCE_WIDTH wide whose
+    middle is moved out by the sum of offsets (added in their order, then x - edge first)."""
+    shift = x - edge
+    for offset in offsets:
+        shift = shift + offset
+    return box_top * _sigmoid(shift / CLEARANCE_WIDTH)
+
+
 def forearm_clearance_function(kinematics):
     """g(x, edge, height, clearance) >= 0: the forearms clear of the scene's box (x past edge,
     under height; none when height is 0), as the feet's ground_clearance with the box inflated
@@ -159,8 +168,8 @@ def forearm_clearance_function(kinematics):
         reach = radius + clearance
         box_top = cs.if_else(height > 0.0, height + reach, 0.0)
         for j in range(len(offsets)):
-            step = (points[0, j] - edge + reach + 3.0 * CLEARANCE_WIDTH) / CLEARANCE_WIDTH
-            rows.append(points[2, j] - box_top * _sigmoid(step))
+            rows.append(points[2, j] - _box_step(points[0, j], edge, box_top,
+                                                 (reach, 3.0 * CLEARANCE_WIDTH)))
     return cs.Function('forearm_clearance', [x, edge, height, clearance], [cs.vertcat(*rows)],
                        ['x', 'edge', 'height', 'clearance'], ['g_ge_0'])
 
@@ -262,8 +271,7 @@ class KinoDynamicProblem:
         for i in range(NC):
             cx, cz = x[lay.C][3 * i], x[lay.C][3 * i + 2]
             box_top = cs.if_else(height > 0.0, height + CLEARANCE_HEIGHT_MARGIN, 0.0)
-            ground = box_top * _sigmoid((cx - edge + CLEARANCE_OFFSET) / CLEARANCE_WIDTH)
-            rows.append(cz - ground)
+            rows.append(cz - _box_step(cx, edge, box_top, (CLEARANCE_OFFSET,)))
         return cs.Function('ground_clearance', [x, edge, height], [cs.vertcat(*rows)],
                            ['x', 'edge', 'height'], ['g_ge_0'])
 
