@@ -122,6 +122,35 @@ wbic_node:
         advance_rate: 0.4       # s/s: the joint rates rise by at most 40 % while it ramps
         body_turn_share: 0.5
         max_delay_s: 0.05
+      # The platform back flip's feet at touchdown (controller._landing_hip_offset; README
+      # "Session 26"). Over 37 closed-loop runs (seeds 0-25 at phase / MPC delay 1 / 2, 0-10
+      # at 2 / 8) the impact's capture point xi (run_report.touchdown_momentum: the whole
+      # body's momentum about the feet, the vertical impulse's moment included) parted the
+      # outcomes: every flip that stood had xi = -0.007..+0.128 m from the feet's centre, six
+      # of the seven that fell had +0.145..+0.186 (CoM left over the toes, tipping forward
+      # onto the platform, or a forearm on it). The plan's own is +0.140: its capture-point
+      # row (config/motions.yaml, capture_point_over_feet) counts the CoM's horizontal speed
+      # and the spin but not the -m (r_G - r_c)_x v_z of the 3.3 m/s fall onto feet 0.16 m
+      # ahead of the CoM, 11 kg m^2/s. xi moves ~2.3 cm per cm of the feet. Planning with a
+      # capture-time share of 0.55 (plan xi +0.082) changed the whole flip: 17/37. So the
+      # plan stays and the flight moves the feet: xi along the turn (the negative of xi x for
+      # this back flip) is predicted as touchdown_timing does (its body_turn_share) over the
+      # same window, and both hip pitches are offset by gain x (prediction - target) (sign:
+      # the hips' lever along the turn at the plan's touchdown attitude), ramped in at
+      # offset_rate. target -0.045: the middle of the band that stood. Closed loop, 37 runs:
+      # 30 without; constant offsets -0.05 rad 32, -0.12 rad 27 (the low seeds then went on
+      # over, -447..-455 deg); gain 1.5 rad/m up to 0.15 rad 31 (xi of all within
+      # -0.02..+0.13, but three touched down early and went on over); 1.0 up to 0.1: 34 (the
+      # three failures are seeds 12, 19 and 25, xi +0.17..+0.19 without it). 0.6 rad/s:
+      # 0.1 rad in 0.17 s of the flip's 0.5 s flight.
+      landing_hip_offset:
+        motions: ['platform_backflip']
+        decision_time_s: 0.1
+        window_s: 0.04
+        target_m: -0.045
+        gain_rad_per_m: 1.0
+        max_offset_rad: 0.1
+        offset_rate: 0.6
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the
     # joint PD gains sent with q_des = q + Δq, qd_des = q̇_cmd (applied at 1 kHz by the sim on

@@ -14,7 +14,8 @@ from humanoid_wbic.config import load_config_file
 from humanoid_wbic.controller import StateData, WbicController
 from humanoid_wbic.references import PlanData, flight_turn
 from humanoid_wbic.robot_dynamics import RobotDynamics
-from humanoid_wbic.touchdown_timing import (TimingSettings, TouchdownTiming, flight_geometry,
+from humanoid_wbic.touchdown_timing import (HipOffsetSettings, LandingHipOffset, TimingSettings,
+                                            TouchdownTiming, flight_geometry, hip_offset_sign,
                                             impact_capture_point, predict_touchdown)
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
@@ -192,7 +193,7 @@ def test_timing_advances_once_past_the_target_and_delays_only_within_max_delay()
     timing = TouchdownTiming(cfg)
     run_timing(timing, -0.025)
     assert timing.decided[0] == pytest.approx(-0.025) and not timing.wants_prediction(0.2)
-    assert 20 <= len(timing.predictions) <= 21               # 0.06..0.1 s at 2 ms
+    assert 20 <= len(timing.window.predictions) <= 21              # 0.06..0.1 s at 2 ms
 
 
 def stand_state(model):
@@ -231,3 +232,81 @@ def test_flight_plan_time_runs_ahead_for_the_timed_motions_only(model, motion, a
     assert advance[-1] == pytest.approx(timing.max_advance_s)
     assert max(rates) == pytest.approx(1.0 + timing.advance_rate)
     assert np.all(np.diff(advance) >= -1e-12)
+
+
+def hip_settings(**changes):
+    base = HipOffsetSettings(motions=('backflip',), decision_time_s=0.1, window_s=0.04,
+                             target_m=-0.045, gain_rad_per_m=1.5, max_offset_rad=0.15,
+                             offset_rate=0.6)
+    return dataclasses.replace(base, **changes)
+
+
+def test_hip_offset_is_decided_once_from_the_window_and_ramped_in():
+    cfg = hip_settings()
+    # 0.05 m short of the target along the turn, a positive pitch moving the feet along it:
+    # the feet are swung back against the turn by a negative pitch, gain x error.
+    ticks = run_timing(LandingHipOffset(cfg, +1), -0.095)
+    assert np.all(ticks[:50] == 0.0)                        # before the decision at 0.1 s
+    assert ticks[-1, 0] == pytest.approx(-1.5 * 0.05)
+    assert np.all(np.abs(ticks[51:, 1]) <= cfg.offset_rate + 1e-9)
+    assert ticks[51:, 1].min() == pytest.approx(-cfg.offset_rate)
+    # The other sign of the hips' lever, a prediction past the target, a far one: clipped.
+    assert run_timing(LandingHipOffset(cfg, -1), -0.095)[-1, 0] == pytest.approx(0.075)
+    assert run_timing(LandingHipOffset(cfg, +1), 0.005)[-1, 0] == pytest.approx(0.075)
+    # (0.15 rad at 0.6 rad/s: 0.25 s after the decision.)
+    assert run_timing(LandingHipOffset(cfg, +1), -1.0, steps=250)[-1, 0] == pytest.approx(-0.15)
+    assert np.all(run_timing(LandingHipOffset(cfg, 0), -1.0)[:, 0] == 0.0)
+    # Decided once, from the window's mean: no prediction wanted after it.
+    offset = LandingHipOffset(cfg, +1)
+    run_timing(offset, -0.095)
+    assert offset.window.mean == pytest.approx(-0.095) and not offset.wants_prediction(0.2)
+
+
+def test_hip_offset_sign_follows_the_turn_and_the_hips_lever():
+    plan, _ = ballistic_plan()
+    geometry = flight_geometry(plan, flight_turn(plan))
+    upright = np.tile(np.eye(3), (len(geometry.times), 1, 1))
+    back = dataclasses.replace(geometry, rotations=upright, turn_axis=np.array([0., -1., 0.]))
+    front = dataclasses.replace(back, turn_axis=np.array([0.0, 1.0, 0.0]))
+    spin = dataclasses.replace(back, turn_axis=np.array([0.0, 0.0, 1.0]))
+    # A back flip turns about -y: along the turn is -x, where a positive hip pitch swings the
+    # feet; a front flip's turn is +x; a spin has no horizontal direction.
+    assert hip_offset_sign(back) == 1
+    assert hip_offset_sign(front) == -1
+    assert hip_offset_sign(spin) == 0
+    # Facing sideways to a pitch turn the hips' pitch does not act along it.
+    sideways = dataclasses.replace(back, rotations=np.tile(
+        pin.rpy.rpyToMatrix(0.0, 0.0, math.pi / 2), (len(geometry.times), 1, 1)))
+    assert hip_offset_sign(sideways) == 0
+
+
+@pytest.mark.parametrize('motion, offset', [('backflip', True), ('frontflip', False)])
+def test_flight_hip_pitch_targets_carry_the_offset_for_its_motions_only(model, motion, offset):
+    config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
+    # A target far along the turn: every prediction is short of it, the largest offset.
+    hips = hip_settings(target_m=10.0)
+    config = dataclasses.replace(config, landing_hip_offset=hips, flight_turn_sync_window_s=0.0,
+                                 touchdown_timing=dataclasses.replace(
+                                     config.touchdown_timing, motions=()))
+    targets = {}
+    for case, cfg in (('with', config), ('without', dataclasses.replace(
+            config, landing_hip_offset=dataclasses.replace(hips, motions=())))):
+        controller = WbicController(model, cfg)
+        plan, _ = ballistic_plan(motion)
+        controller.set_plan(plan)
+        controller.set_phase(pm.STAND, 0.0)
+        controller.set_phase(pm.FLIGHT, 1.0, motion)
+        state = stand_state(model)
+        commands = [controller.compute(dataclasses.replace(state, stamp=1.0 + i * 0.002),
+                                       1.0 + i * 0.002) for i in range(251)]
+        targets[case] = np.array([c.q_des for c in commands])
+    hip_pitch = [2, 10]
+    delta = targets['with'] - targets['without']
+    others = [j for j in range(16) if j not in hip_pitch]
+    assert np.allclose(delta[:, others], 0.0)
+    if not offset:
+        assert np.allclose(delta, 0.0)
+        return
+    assert np.allclose(delta[:50], 0.0)                       # before the decision
+    # The ballistic plan turns about -y (sign +1 at its touchdown attitude): feet swung back.
+    assert np.allclose(delta[-1, hip_pitch], -hips.max_offset_rad)

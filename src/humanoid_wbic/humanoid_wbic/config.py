@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from humanoid_description.joints import NUM_JOINTS
-from humanoid_wbic.touchdown_timing import TimingSettings
+from humanoid_wbic.touchdown_timing import HipOffsetSettings, TimingSettings
 from humanoid_wbic.wbic import WbicSettings
 
 TASK_NAMES = ('body_orientation', 'centroidal_momentum', 'com_position', 'foot_position',
@@ -65,6 +65,13 @@ DEFAULTS = {
     'flight.touchdown_timing.advance_rate': 0.4,
     'flight.touchdown_timing.body_turn_share': 0.5,
     'flight.touchdown_timing.max_delay_s': 0.0,
+    'flight.landing_hip_offset.motions': [''],
+    'flight.landing_hip_offset.decision_time_s': 0.1,
+    'flight.landing_hip_offset.window_s': 0.04,
+    'flight.landing_hip_offset.target_m': -0.045,
+    'flight.landing_hip_offset.gain_rad_per_m': 1.0,
+    'flight.landing_hip_offset.max_offset_rad': 0.1,
+    'flight.landing_hip_offset.offset_rate': 0.6,
     'landing_contact_hold_s': 0.03,
     'takeoff_release_s': 0.05,
     'stand.com_height': 0.0,
@@ -116,6 +123,7 @@ class ControllerConfig:
     flight_turn_sync_min_angle: float
     flight_feedforward_share: float
     touchdown_timing: TimingSettings
+    landing_hip_offset: HipOffsetSettings
     landing_contact_hold_s: float
     takeoff_release_s: float
     stand_com_height: float
@@ -150,8 +158,8 @@ def _share(params, name):
     return value
 
 
-def _touchdown_timing(params):
-    prefix = 'flight.touchdown_timing.'
+def _prediction_window(params, prefix):
+    """(motions, decision_time_s, window_s, target_m) of a flight decision's group."""
     motions = tuple(str(name) for name in params[prefix + 'motions'] if str(name))
     decision = _scalar(params, prefix + 'decision_time_s', 0.0, strict=True)
     window = _scalar(params, prefix + 'window_s')
@@ -161,12 +169,26 @@ def _touchdown_timing(params):
     target = float(params[prefix + 'target_m'])
     if not np.isfinite(target):
         raise ValueError(f'{prefix}target_m: must be finite, got {target}')
+    return motions, decision, window, target
+
+
+def _touchdown_timing(params):
+    prefix = 'flight.touchdown_timing.'
+    motions, decision, window, target = _prediction_window(params, prefix)
     return TimingSettings(motions, decision, window, target,
                           _scalar(params, prefix + 'gain_s_per_m'),
                           _scalar(params, prefix + 'max_advance_s'),
                           _scalar(params, prefix + 'advance_rate', 0.0, strict=True),
                           _share(params, prefix + 'body_turn_share'),
                           _scalar(params, prefix + 'max_delay_s'))
+
+
+def _landing_hip_offset(params):
+    prefix = 'flight.landing_hip_offset.'
+    return HipOffsetSettings(*_prediction_window(params, prefix),
+                             _scalar(params, prefix + 'gain_rad_per_m'),
+                             _scalar(params, prefix + 'max_offset_rad'),
+                             _scalar(params, prefix + 'offset_rate', 0.0, strict=True))
 
 
 def _phase(params, phase):
@@ -219,6 +241,7 @@ def controller_config(params):
         flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
         flight_feedforward_share=_share(merged, 'flight.feedforward_share'),
         touchdown_timing=_touchdown_timing(merged),
+        landing_hip_offset=_landing_hip_offset(merged),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         takeoff_release_s=_scalar(merged, 'takeoff_release_s'),
         stand_com_height=float(merged['stand.com_height']),

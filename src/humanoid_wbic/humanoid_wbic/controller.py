@@ -8,8 +8,10 @@
   Stance contacts = sensor closed and planned in contact.
 * FLIGHT: joint PD along the plan's flight joint trajectory (no contact, no QP), in a flip
   followed by the angle turned and, for the motions of flight.touchdown_timing, run ahead by the
-  capture point predicted for the impact (touchdown_timing.py); tau_ff = the free-floating
-  inverse dynamics of the plan's joint accelerations (times flight.feedforward_share).
+  capture point predicted for the impact (touchdown_timing.py); for those of
+  flight.landing_hip_offset, the hip pitches offset by it, to bring the feet under the CoM;
+  tau_ff = the free-floating inverse dynamics of the plan's joint accelerations (times
+  flight.feedforward_share).
 * LANDING: f_ref = first step's forces of the latest MPC solution; body orientation, ω and CoM
   from the MPC's predicted state at the solution's age; centroidal momentum I_G ω_MPC; posture
   = the plan's landing posture. For the first mpc_grace_s of landing with no solution yet:
@@ -36,7 +38,8 @@ from humanoid_wbic.task_centroidal import CentroidalMomentumTask
 from humanoid_wbic.task_com import ComPositionTask
 from humanoid_wbic.task_foot import FramePositionTask
 from humanoid_wbic.task_posture import JointPostureTask
-from humanoid_wbic.touchdown_timing import TouchdownTiming, flight_geometry, predict_touchdown
+from humanoid_wbic.touchdown_timing import (LandingHipOffset, TouchdownTiming, flight_geometry,
+                                            hip_offset_sign, predict_touchdown)
 from humanoid_wbic.wbic import TorqueLimits, WbicSolver
 
 # s: a phase start this close to a state's stamp counts as reached (sim times are sums of
@@ -119,6 +122,7 @@ class WbicController:
         self._flight_sync = None       # FlightSync of the present flight
         self._flight_geometry = None   # the plan's touchdown_timing.FlightGeometry (or None)
         self._touchdown_timing = None  # TouchdownTiming of the present flight (or None)
+        self._hip_offset = None        # LandingHipOffset of the present flight (or None)
         self._flight_time_rate = 1.0   # d(plan time)/dt of the latest flight tick
         self.mpc = None
         self.phase_motion = ''
@@ -176,12 +180,14 @@ class WbicController:
             self._last_time = None     # the rate limits' dt restarts with the phase
             self._flight_sync = None
             self._touchdown_timing = None
+            self._hip_offset = None
 
     def set_plan(self, plan):
         self.plan = plan
         self._flight_turn = None if plan is None else flight_turn(plan)
-        self._flight_geometry = (None if plan is None or plan.motion not in
-                                 self.config.touchdown_timing.motions
+        predicted = (self.config.touchdown_timing.motions
+                     + self.config.landing_hip_offset.motions)
+        self._flight_geometry = (None if plan is None or plan.motion not in predicted
                                  else flight_geometry(plan, self._flight_turn))
 
     def set_bus_voltage(self, volts, stamp):
@@ -280,6 +286,7 @@ class WbicController:
         target = sample.joint_position.copy()
         velocity = time_rate * sample.joint_velocity
         target += self._foot_placement_correction(q, sample)
+        target[self._hip_pitch] += self._landing_hip_offset(state, now, plan_time, q, v)
         # Ab/ad < 0 brings a foot toward the other on both sides (mirrored axes): the legs
         # must not cross (neither the plan nor this correction knows about self-collision).
         target[self._hip_abad] = np.maximum(target[self._hip_abad], -cfg.flight_max_hip_adduction)
@@ -303,8 +310,7 @@ class WbicController:
 
     def _touchdown_advance(self, state, now, plan_time, q, v):
         """(advance s, its rate) of touchdown_timing for this flight; (0, 0) when it is off."""
-        geometry = self._flight_geometry
-        if geometry is None or self.plan is None or self.phase_motion != self.plan.motion:
+        if not self._predicts_for(self.config.touchdown_timing.motions):
             return 0.0, 0.0
         if self._touchdown_timing is None:
             self._touchdown_timing = TouchdownTiming(self.config.touchdown_timing)
@@ -312,18 +318,41 @@ class WbicController:
         time_in_flight = now - self.phase_start
         along_turn = None
         if timing.wants_prediction(time_in_flight):
-            if q is None or v is None:
-                q, v = state_from_world_twist(state.base_position, state.base_quat,
-                                              state.base_linear_velocity,
-                                              state.base_angular_velocity,
-                                              state.joint_position, state.joint_velocity)
-            com, com_velocity, momentum = self.dyn.free_flight_momentum(q, v)
-            prediction = predict_touchdown(
-                geometry, plan_time, com, com_velocity, momentum, state.base_quat,
-                self.dyn.mass, GRAVITY, self.config.touchdown_timing.body_turn_share)
-            if prediction is not None:
-                along_turn = prediction.along_turn(geometry.turn_axis)
+            along_turn = self._predicted_along_turn(state, plan_time, q, v)
         return timing.update(now, time_in_flight, along_turn)
+
+    def _landing_hip_offset(self, state, now, plan_time, q, v):
+        """The hips' pitch offset (rad) of landing_hip_offset for this flight; 0 when off."""
+        if not self._predicts_for(self.config.landing_hip_offset.motions):
+            return 0.0
+        if self._hip_offset is None:
+            self._hip_offset = LandingHipOffset(self.config.landing_hip_offset,
+                                                hip_offset_sign(self._flight_geometry))
+        offset = self._hip_offset
+        time_in_flight = now - self.phase_start
+        along_turn = None
+        if offset.wants_prediction(time_in_flight):
+            along_turn = self._predicted_along_turn(state, plan_time, q, v)
+        return offset.update(now, time_in_flight, along_turn)[0]
+
+    def _predicts_for(self, motions):
+        """Whether this flight's motion is one of motions and has the plan's geometry."""
+        return (self._flight_geometry is not None and self.plan is not None
+                and self.phase_motion == self.plan.motion and self.plan.motion in motions)
+
+    def _predicted_along_turn(self, state, plan_time, q, v):
+        """The impact's capture point along the turn (m) predicted from the state, or None."""
+        if q is None or v is None:
+            q, v = state_from_world_twist(state.base_position, state.base_quat,
+                                          state.base_linear_velocity,
+                                          state.base_angular_velocity,
+                                          state.joint_position, state.joint_velocity)
+        com, com_velocity, momentum = self.dyn.free_flight_momentum(q, v)
+        geometry = self._flight_geometry
+        prediction = predict_touchdown(
+            geometry, plan_time, com, com_velocity, momentum, state.base_quat,
+            self.dyn.mass, GRAVITY, self.config.touchdown_timing.body_turn_share)
+        return None if prediction is None else prediction.along_turn(geometry.turn_axis)
 
     def flight_turn_time(self, state, now):
         """The plan time by the turn: the clock's, or in a large turn the turn's.

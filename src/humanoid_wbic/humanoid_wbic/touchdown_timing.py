@@ -24,6 +24,12 @@ tuck sooner, the larger inertia slows the turn and the feet reach out earlier. O
 the target is delayed, by at most max_delay_s: the tuck is held longer and the body turns on
 (config/wbic.yaml: with session 19's plan, whose heels were 0.08 m apart in the tuck, delays
 brought the heels together; the back flip's plan now keeps them 0.12 m apart).
+
+``LandingHipOffset`` turns the same averaged prediction into an offset of both hip pitches,
+ramped in over the rest of the flight: a flip predicted to land with its capture point short of
+the target along the turn (its feet coming down too far ahead of the CoM, in the direction of
+travel) swings the feet back under the CoM, one past it the other way (the platform back flip;
+config/wbic.yaml). Both decide once (``PredictionWindow``) and then ramp at a bounded rate.
 """
 
 from dataclasses import dataclass
@@ -185,40 +191,130 @@ class TimingSettings:
     max_delay_s: float = 0.0  # the largest delay (a negative advance) for a flip short of turn
 
 
-class TouchdownTiming:
-    """The plan-time advance of one flight: decided once from the averaged prediction, then
-    ramped in. update() per tick returns (advance s, d(advance)/dt)."""
+@dataclass
+class HipOffsetSettings:
+    """flight.landing_hip_offset of config/wbic.yaml (see there for the numbers)."""
 
-    def __init__(self, settings):
-        self.settings = settings
+    motions: tuple            # motions it runs for
+    decision_time_s: float    # after lift-off: the offset is set once, then ramped in
+    window_s: float           # predictions over [decision - window, decision] are averaged
+    target_m: float           # xi along the turn aimed at (m)
+    gain_rad_per_m: float     # hip pitch offset (rad) per m of predicted xi off the target
+    max_offset_rad: float
+    offset_rate: float        # rad/s: how fast the offset is ramped in
+
+
+class PredictionWindow:
+    """The mean of the predicted xi along the turn over [decision - window, decision] after
+    lift-off: ``mean`` is None until the decision time, then fixed for the flight."""
+
+    def __init__(self, decision_time_s, window_s):
+        self.decision_time_s = float(decision_time_s)
+        self.window_s = float(window_s)
         self.predictions = []
-        self.decided = None        # (mean xi along the turn, target advance) once decided
-        self.advance = 0.0
-        self._stamp = None
+        self.mean = None
 
     def wants_prediction(self, time_in_flight):
         """True while the window is open (no decision yet)."""
-        window_start = self.settings.decision_time_s - self.settings.window_s
-        return self.decided is None and time_in_flight >= window_start
+        return self.mean is None and time_in_flight >= self.decision_time_s - self.window_s
+
+    def add(self, time_in_flight, along_turn=None):
+        """This tick's prediction (m, None if there was none); decides at the decision time."""
+        if self.mean is not None:
+            return
+        if along_turn is not None and np.isfinite(along_turn):
+            self.predictions.append(float(along_turn))
+        if time_in_flight >= self.decision_time_s and self.predictions:
+            self.mean = float(np.mean(self.predictions))
+
+
+class _RampedDecision:
+    """A value decided once from the window's mean, then moved to at a bounded rate.
+    update() per tick returns (value, d(value)/dt)."""
+
+    def __init__(self, decision_time_s, window_s, rate):
+        self.window = PredictionWindow(decision_time_s, window_s)
+        self.rate = float(rate)
+        self.target = None
+        self.value = 0.0
+        self._stamp = None
+
+    def wants_prediction(self, time_in_flight):
+        return self.window.wants_prediction(time_in_flight)
+
+    def _decide(self, mean):
+        raise NotImplementedError
 
     def update(self, now, time_in_flight, along_turn=None):
         """One tick at sim time now; along_turn: this tick's predicted xi along the turn (m)
         while wants_prediction(), None if there was none."""
-        cfg = self.settings
         dt = 0.0 if self._stamp is None else max(now - self._stamp, 0.0)
         self._stamp = now
-        if self.decided is None:
-            if along_turn is not None and np.isfinite(along_turn):
-                self.predictions.append(float(along_turn))
-            if time_in_flight >= cfg.decision_time_s and self.predictions:
-                mean = float(np.mean(self.predictions))
-                target = float(np.clip(cfg.gain_s_per_m * (mean - cfg.target_m),
-                                       -cfg.max_delay_s, cfg.max_advance_s))
-                self.decided = (mean, target)
-        if self.decided is None or dt <= 0.0:
-            return self.advance, 0.0
-        step = cfg.advance_rate * dt
-        new = float(np.clip(self.decided[1], self.advance - step, self.advance + step))
-        rate = (new - self.advance) / dt
-        self.advance = new
-        return self.advance, rate
+        if self.target is None:
+            self.window.add(time_in_flight, along_turn)
+            if self.window.mean is not None:
+                self.target = self._decide(self.window.mean)
+        if self.target is None or dt <= 0.0:
+            return self.value, 0.0
+        step = self.rate * dt
+        new = float(np.clip(self.target, self.value - step, self.value + step))
+        rate = (new - self.value) / dt
+        self.value = new
+        return self.value, rate
+
+
+class TouchdownTiming(_RampedDecision):
+    """The plan-time advance of one flight: decided once from the averaged prediction, then
+    ramped in. update() per tick returns (advance s, d(advance)/dt)."""
+
+    def __init__(self, settings):
+        super().__init__(settings.decision_time_s, settings.window_s, settings.advance_rate)
+        self.settings = settings
+
+    def _decide(self, mean):
+        cfg = self.settings
+        return float(np.clip(cfg.gain_s_per_m * (mean - cfg.target_m),
+                             -cfg.max_delay_s, cfg.max_advance_s))
+
+    @property
+    def advance(self):
+        return self.value
+
+    @property
+    def decided(self):
+        """(mean xi along the turn, target advance) once decided, else None."""
+        return None if self.target is None else (self.window.mean, self.target)
+
+
+class LandingHipOffset(_RampedDecision):
+    """The hips' pitch offset of one flight (rad, added to both hip pitch targets): decided
+    once from the averaged prediction, then ramped in at offset_rate.
+
+    A flip whose impact is predicted short of the target along the turn (the feet landing
+    too far ahead of the CoM, in the direction of travel) swings the feet back under the
+    CoM, and one past it the other way. sign: +1 if a positive hip pitch moves the feet
+    along the turn at touchdown, -1 if against it (hip_offset_sign)."""
+
+    def __init__(self, settings, sign):
+        super().__init__(settings.decision_time_s, settings.window_s, settings.offset_rate)
+        self.settings = settings
+        self.sign = float(sign)
+
+    def _decide(self, mean):
+        cfg = self.settings
+        return float(np.clip(self.sign * cfg.gain_rad_per_m * (mean - cfg.target_m),
+                             -cfg.max_offset_rad, cfg.max_offset_rad))
+
+
+def hip_offset_sign(geometry):
+    """+1 / -1: whether a positive hip pitch (about the base's y axis) moves the feet along
+    the turn's direction at the plan's touchdown attitude; 0 when the turn has no horizontal
+    direction (a spin about the vertical) or the hips' pitch does not act along it."""
+    direction = np.cross(geometry.turn_axis, _UP)
+    norm = np.linalg.norm(direction)
+    if norm < 1e-6:
+        return 0
+    base_x = geometry.rotations[-1][:, 0]
+    # A positive pitch about the base's y axis swings a foot below the hip towards -x_base.
+    along = -float(base_x @ direction) / norm
+    return 0 if abs(along) < 0.5 else int(np.sign(along))
