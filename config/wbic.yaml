@@ -141,15 +141,15 @@ wbic_node:
       # 30 without; constant offsets -0.05 rad 32, -0.12 rad 27 (the low seeds then went on
       # over, -447..-455 deg); gain 1.5 rad/m up to 0.15 rad 31 (xi of all within
       # -0.02..+0.13, but three touched down early and went on over); 1.0 up to 0.1: 34 (the
-      # three failures are seeds 12, 19 and 25, xi +0.17..+0.19 without it). 0.6 rad/s:
-      # 0.1 rad in 0.17 s of the flip's 0.5 s flight.
+      # failures seeds 12, 19 and 25, xi +0.17..+0.19 without it); 1.0 up to 0.15: 35 (12 and
+      # 19 left; 11/11 at 2 / 8). 0.6 rad/s: 0.15 rad in 0.25 s of the flip's 0.5 s flight.
       landing_hip_offset:
         motions: ['platform_backflip']
         decision_time_s: 0.1
         window_s: 0.04
         target_m: -0.045
         gain_rad_per_m: 1.0
-        max_offset_rad: 0.1
+        max_offset_rad: 0.15
         offset_rate: 0.6
 
     # Per phase: the task list in priority order, task-space gains (kp: 1/s², kd: 1/s) and the

@@ -70,7 +70,7 @@ DEFAULTS = {
     'flight.landing_hip_offset.window_s': 0.04,
     'flight.landing_hip_offset.target_m': -0.045,
     'flight.landing_hip_offset.gain_rad_per_m': 1.0,
-    'flight.landing_hip_offset.max_offset_rad': 0.1,
+    'flight.landing_hip_offset.max_offset_rad': 0.15,
     'flight.landing_hip_offset.offset_rate': 0.6,
     'landing_contact_hold_s': 0.03,
     'takeoff_release_s': 0.05,
