@@ -62,6 +62,14 @@ def test_config_file_and_checks():
     with pytest.raises(ValueError, match='unknown WBIC parameters'):
         controller_config({'nonsense': 1.0})
     assert set(DEFAULTS) >= {'stand.tasks', 'mu', 'damping_kd'}
+    # The flight's hip offset: the platform back flip's, its bad values refused by name.
+    assert config.landing_hip_offset.motions == ('platform_backflip',)
+    assert controller_config({}).landing_hip_offset.motions == ()     # off by default
+    for name, value in (('offset_rate', 0.0), ('max_offset_rad', -0.1),
+                        ('gain_rad_per_m', float('nan')), ('window_s', 0.2),
+                        ('target_m', float('inf'))):
+        with pytest.raises(ValueError, match=f'landing_hip_offset.{name}'):
+            controller_config({f'flight.landing_hip_offset.{name}': value})
 
 
 def test_stand_tracks_with_finite_torques_inside_limits(controller, model):
