@@ -277,10 +277,6 @@ class TouchdownTiming(_RampedDecision):
                              -cfg.max_delay_s, cfg.max_advance_s))
 
     @property
-    def advance(self):
-        return self.value
-
-    @property
     def decided(self):
         """(mean xi along the turn, target advance) once decided, else None."""
         return None if self.target is None else (self.window.mean, self.target)
