@@ -314,12 +314,7 @@ class WbicController:
             return 0.0, 0.0
         if self._touchdown_timing is None:
             self._touchdown_timing = TouchdownTiming(self.config.touchdown_timing)
-        timing = self._touchdown_timing
-        time_in_flight = now - self.phase_start
-        along_turn = None
-        if timing.wants_prediction(time_in_flight):
-            along_turn = self._predicted_along_turn(state, plan_time, q, v)
-        return timing.update(now, time_in_flight, along_turn)
+        return self._step_decision(self._touchdown_timing, state, now, plan_time, q, v)
 
     def _landing_hip_offset(self, state, now, plan_time, q, v):
         """The hips' pitch offset (rad) of landing_hip_offset for this flight; 0 when off."""
@@ -328,12 +323,15 @@ class WbicController:
         if self._hip_offset is None:
             self._hip_offset = LandingHipOffset(self.config.landing_hip_offset,
                                                 hip_offset_sign(self._flight_geometry))
-        offset = self._hip_offset
+        return self._step_decision(self._hip_offset, state, now, plan_time, q, v)[0]
+
+    def _step_decision(self, decision, state, now, plan_time, q, v):
+        """One tick of a flight decision (touchdown_timing's _RampedDecision): the predicted
+        capture point while its window is open, then (value, rate)."""
         time_in_flight = now - self.phase_start
-        along_turn = None
-        if offset.wants_prediction(time_in_flight):
-            along_turn = self._predicted_along_turn(state, plan_time, q, v)
-        return offset.update(now, time_in_flight, along_turn)[0]
+        along_turn = (self._predicted_along_turn(state, plan_time, q, v)
+                      if decision.wants_prediction(time_in_flight) else None)
+        return decision.update(now, time_in_flight, along_turn)
 
     def _predicts_for(self, motions):
         """Whether this flight's motion is one of motions and has the plan's geometry."""
