@@ -113,6 +113,24 @@ def test_takeoff_follows_plan_and_flight_follows_the_plan_joints(controller, mod
     assert np.allclose((feet - com)[:, :2], (feet_plan - com_plan)[:, :2], atol=0.01)
 
 
+def test_takeoff_with_every_sensor_open_keeps_the_plans_joint_rates(controller, model):
+    # In the last push a rocking foot can open all four sensors for a tick. The joint PD that
+    # then stands in for the QP follows the plan's joint rates: a zero rate reference would
+    # brake every joint that the push is driving (kd x speed), for nothing.
+    state = stand_state(model)
+    plan = static_plan(controller, state)
+    rates = np.linspace(-3.0, 3.0, len(JOINT_NAMES))
+    controller.set_plan(dataclasses.replace(plan, joint_velocity=np.tile(rates, (5, 1))))
+    controller.set_phase(pm.TAKEOFF, 0.6, 'forward_jump')
+    released = controller.config.takeoff_release_s
+    now = 0.6 + plan.liftoff_time - 0.5 * released     # inside the release window
+    airborne = dataclasses.replace(state, stamp=now, foot_contact=(False,) * 4)
+    command = controller.compute(airborne, now)
+    assert command.source == 'wbic/TAKEOFF: no contact, joint PD', command.reason
+    assert np.allclose(command.qd_des, rates)
+    assert np.allclose(command.tau_ff, 0.0)
+
+
 def test_take_off_announced_ahead_starts_at_its_start_not_on_arrival(controller, model):
     # The phase manager publishes TAKEOFF takeoff_lead_s before its start; in the graph it
     # arrives 1-2 ticks after the state that caused it. Until the start the controller must do

@@ -568,10 +568,13 @@ class WbicController:
                 task.set_reference(refs['joints'], refs['joint_vel'], refs.get('joint_acc'))
             tasks.append(task)
         if not contacts:
-            # No stance contact in a stance phase (e.g. bounced): joint PD on the posture.
-            zeros = np.zeros(NUM_JOINTS)
+            # No stance contact in a stance phase (e.g. bounced): joint PD on the posture, at
+            # the reference's joint rates. A zero rate reference braked the take-off's hips
+            # (15 rad/s at the end of a flip's push) by ~85 N m on each tick a rocking foot
+            # left every sensor open, and the flip left short of its momentum.
             return Command(MODE_TRACK, np.clip(refs['joints'], self.lower, self.upper),
-                           zeros, zeros.copy(), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
+                           np.asarray(refs['joint_vel'], dtype=float).copy(),
+                           np.zeros(NUM_JOINTS), cfg.flight_kp.copy(), cfg.flight_kd.copy(),
                            f'wbic/{phase.upper()}: no contact, joint PD')
         result = self.solver.solve(dyn, contacts, tasks, f_ref, force_weight,
                                    gains.floating_base_weight,
