@@ -55,6 +55,8 @@ def main(argv=None):
         print(line, file=sys.stderr)
     for note in report.notes:
         print(f'report: note: {note}')
+    if report.liftoff is not None:
+        print(f'report: {report.liftoff.summary()}')
     if report.touchdown is not None:
         print(f'report: {report.touchdown.summary()}')
     made = [n for n in report.files if n != 'index.html']

@@ -248,6 +248,46 @@ def test_touchdown_momentum_about_the_feet_agrees_with_mujoco(full_run):
     assert 'kg m^2/s, plan +0.00 +0.30 +0.00; capture point (x y) ' in touchdown.summary()
 
 
+def test_liftoff_momentum_agrees_with_mujoco(full_run):
+    run_dir, record, report = full_run
+    liftoff = report.liftoff
+    run = report.run
+    # The drop has no lift-off in its contacts: the FLIGHT phase's start (0.06 s) stands in.
+    assert run.liftoff == pytest.approx(0.06)
+    state = int(np.flatnonzero(record['time'] >= run.liftoff + 0.002 - 1e-9)[0])
+    assert liftoff.time == pytest.approx(record['time'][state])
+    np.testing.assert_allclose(liftoff.com_velocity, record['com_velocity'][state], atol=2e-3)
+    np.testing.assert_allclose(liftoff.angular_momentum, record['angmom'][state], atol=0.01)
+    assert liftoff.com_velocity[2] < -0.5               # it is falling, not at rest
+    # The test plan's knot nearest its lift-off time (0.04 s: 0.05 s) has L_G (0, 0.1, 0).
+    np.testing.assert_allclose(liftoff.planned_angular_momentum, [0.0, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(liftoff.planned_com_velocity, 0.0)
+    assert liftoff.flight_duration == pytest.approx(run.touchdown - run.liftoff)
+    assert liftoff.planned_flight_duration == pytest.approx(0.10)
+    assert 'Lift-off: the momentum the take-off left with' in (
+        run_dir / 'report' / 'index.html').read_text()
+    assert liftoff.summary().startswith('lift-off CoM velocity (x y z) ')
+
+
+def test_flight_table_prints_one_row_per_run(full_run, capsys, tmp_path):
+    run_dir, _, report = full_run
+    table = load_script('flight_table')
+    assert table.main([str(run_dir)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and lines[0].startswith('run ')
+    row = lines[1].split()
+    assert row[:2] == [run_dir.name, 'failed']            # report.json says so
+    assert row[2:4] == [f'{report.liftoff.flight_duration:.3f}', '0.100']
+    assert float(row[4]) == pytest.approx(report.liftoff.com_velocity[2], abs=1e-3)
+    # A campaign folder: its runs; a folder without one: exit 2.
+    campaign = tmp_path / 'campaign'
+    campaign.mkdir()
+    (campaign / 'test_drop_seed1').symlink_to(run_dir)
+    (campaign / 'notes').mkdir()
+    assert table.run_folders([str(campaign)]) == [str(campaign / 'test_drop_seed1')]
+    assert table.main([str(campaign / 'notes')]) == 2
+
+
 def test_impact_capture_point_signs():
     # CoM 0.1 m ahead of the feet at 0.6 m, moving back at 0.5 m/s and left at 0.3 m/s, no
     # turn: L_c = (r - c) x m v about the feet; it stops 0.0237 m behind them, 0.0742 m left.

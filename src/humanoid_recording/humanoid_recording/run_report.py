@@ -503,6 +503,60 @@ def touchdown_momentum(run: RunData, states: StateArrays, pin_model=None,
                              _capture_point_or_nan(planned, plan_feet - plan_com, mass, gravity))
 
 
+@dataclass
+class LiftoffMomentum:
+    """What the take-off left with: the CoM velocity and the angular momentum about the CoM
+    (world axes) of the first state after lift-off, beside the plan's lift-off knot, and the
+    flight's duration beside the plan's. In flight both are fixed (gravity changes v_z only),
+    so a take-off short of them shows here before the landing does: the platform back flip's
+    seven graph failures of session 26 all left 0.03-0.12 m/s slow in v_z and 0.2-0.5 kg m^2/s
+    short of turn, and touched down 8-12 ms early with the arms still swinging (README,
+    "Session 27")."""
+
+    time: float                        # s, the state's
+    com_velocity: np.ndarray           # (3,) m/s
+    planned_com_velocity: np.ndarray
+    angular_momentum: np.ndarray       # (3,) kg m^2/s about the CoM
+    planned_angular_momentum: np.ndarray
+    flight_duration: float | None      # s, lift-off to touchdown (None: no touchdown)
+    planned_flight_duration: float
+
+    def summary(self) -> str:
+        flight = ('no touchdown' if self.flight_duration is None
+                  else f'flight {self.flight_duration:.3f} s')
+        return (f'lift-off CoM velocity (x y z) {_signed(self.com_velocity, 3)} m/s, plan '
+                f'{_signed(self.planned_com_velocity, 3)}; angular momentum '
+                f'{_signed(self.angular_momentum, 2)} kg m^2/s, plan '
+                f'{_signed(self.planned_angular_momentum, 2)}; {flight}, plan '
+                f'{self.planned_flight_duration:.3f} s')
+
+
+def liftoff_momentum(run: RunData, states: StateArrays, pin_model=None,
+                     settle_s: float = 0.002) -> LiftoffMomentum | None:
+    """LiftoffMomentum of the first lift-off: the first state settle_s or more after it (the
+    lift-off state itself may still carry the last push), against the plan's knot at its
+    lift-off time; None without a lift-off, a plan or a state after it."""
+    if run.liftoff is None or run.plan is None or not run.plan.knots:
+        return None
+    after = np.flatnonzero(states.time >= run.liftoff + settle_s)
+    if after.size == 0:
+        return None
+    import pinocchio as pin
+    model = _pinocchio_model(pin_model)
+    data = model.createData()
+    flying = _pinocchio_state(states, after[0])
+    if flying is None:
+        return None
+    momentum = pin.computeCentroidalMomentum(model, data, *flying)
+    mass = pin.computeTotalMass(model)
+    knot = min(run.plan.knots, key=lambda k: abs(k.time - run.plan.liftoff_time))
+    flight = None if run.touchdown is None else float(run.touchdown - run.liftoff)
+    return LiftoffMomentum(float(states.time[after[0]]), momentum.linear / mass,
+                           _xyz(knot.com_velocity), momentum.angular.copy(),
+                           _xyz(knot.centroidal_angular_momentum), flight,
+                           float(run.plan.touchdown_time - run.plan.liftoff_time))
+
+
 def _capture_point_or_nan(momentum, feet_offset, mass: float, gravity: float) -> np.ndarray:
     # A run that came down on anything but its feet has its CoM beside or under them: the
     # report shows NaN there rather than failing.
@@ -1090,6 +1144,7 @@ class Report:
     centroidal: CentroidalTracking | None = None
     forces: ForceCurves | None = None
     touchdown: TouchdownMomentum | None = None
+    liftoff: LiftoffMomentum | None = None
     keyframe_times: np.ndarray | None = None
     keyframes: list[np.ndarray] = field(default_factory=list)
     run: RunData | None = None
@@ -1149,6 +1204,7 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
             report.skipped['tracking_centroidal.png'] = 'the /motion_plan has no knots'
     if states is not None:
         report.touchdown = touchdown_momentum(run, states, pin_model)
+        report.liftoff = liftoff_momentum(run, states, pin_model)
     report.forces = force_curves(run, states)
     plot_timeline(run, report.forces, out / 'timeline.png')  # its panels name what they lack
     report.files['timeline.png'] = out / 'timeline.png'
@@ -1232,6 +1288,22 @@ def _numbers_html(numbers: dict) -> str:
     return '\n'.join(parts)
 
 
+def _liftoff_html(liftoff: LiftoffMomentum | None) -> str:
+    if liftoff is None:
+        return '<p>no lift-off in the recording (or no plan)</p>'
+    rows = [('CoM velocity (m/s)', _signed(liftoff.com_velocity, 3),
+             _signed(liftoff.planned_com_velocity, 3)),
+            ('angular momentum about the CoM (kg m&sup2;/s)',
+             _signed(liftoff.angular_momentum, 2), _signed(liftoff.planned_angular_momentum, 2)),
+            ('flight (s)', 'no touchdown' if liftoff.flight_duration is None
+             else f'{liftoff.flight_duration:.3f}', f'{liftoff.planned_flight_duration:.3f}')]
+    cells = ''.join(f'<tr><td>{label}</td><td>{measured}</td><td>{planned}</td></tr>'
+                    for label, measured, planned in rows)
+    return (f'<p>The state at {liftoff.time:.3f} s against the plan\'s lift-off knot: in '
+            'flight both are fixed but for gravity on v_z.</p><table><tr><th></th>'
+            f'<th>measured (x y z)</th><th>plan</th></tr>{cells}</table>')
+
+
 def _touchdown_html(touchdown: TouchdownMomentum | None) -> str:
     if touchdown is None:
         return '<p>no touchdown in the recording (or no plan)</p>'
@@ -1296,6 +1368,8 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
          'normal forces: measured (touch sensors) against the landing MPC (first step) and '
          'the take-off plan.'),
     )
+    body.append('<h2>Lift-off: the momentum the take-off left with</h2>'
+                + _liftoff_html(report.liftoff))
     body.append('<h2>Touchdown: angular momentum about the feet</h2>'
                 + _touchdown_html(report.touchdown))
     for name, heading, text in sections:
