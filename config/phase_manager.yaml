@@ -65,7 +65,8 @@ phase_manager_node:
     # Wall time without any state before the watchdog judges staleness on sim time: this node
     # is outside the lock-step and can lag a loaded machine by a few ticks without a fault.
     state_silence_wall_s: 0.25
-    # Wall time to wait for /plan_motion to be discovered before a goal fails PLAN_FAILED.
+    # Wall time to wait for /plan_motion to be discovered (and, before it, for this node's
+    # first /clock: its sim time is 0 until then) before a goal fails PLAN_FAILED.
     planner_wait_s: 30.0
     # Before TAKEOFF the robot must have stood still (four contacts, the settle speeds above)
     # for stand_still_s of sim time: a plan starts from rest, and a cached plan arrives while

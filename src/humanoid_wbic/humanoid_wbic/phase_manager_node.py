@@ -308,7 +308,20 @@ class PhaseManagerNode(Node):
             await self._pause(0.1, wall=True)
         return True
 
+    async def _wait_for_sim_clock(self, timeout):
+        # With use_sim_time the node's time is 0 until its first /clock; /robot_state can be
+        # matched before /clock on a loaded machine. A plan stamped 0 and ack deadlines timed
+        # from 0 expire on the first clock message (a graph trial lost that way, session 27).
+        deadline = time.monotonic() + timeout
+        while self._now() <= 0.0:
+            if time.monotonic() > deadline:
+                return False
+            await self._pause(0.05, wall=True)
+        return True
+
     async def _get_plan(self, request):
+        if not await self._wait_for_sim_clock(self.get_parameter('planner_wait_s').value):
+            return None, 'no sim time: the node has had no /clock message'
         if plan_matches(self._plan, request):
             return self._plan, ''
         if not await self._wait_for_planner(self.get_parameter('planner_wait_s').value):
