@@ -28,12 +28,26 @@ fi
 # shellcheck disable=SC1091
 . "$root/scripts/env.sh"
 cd "$root"
-# colcon skips packages whose sources are unchanged since the last build.
-echo "setup: colcon build"
-colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
-    --install-base "$root/install" --event-handlers console_direct- summary+ \
-    --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
-    || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
+# colcon re-runs every package's build steps each time, and its parallel workers raced: a
+# Python package's setup.py scanned install/humanoid_msgs while that was being re-installed
+# ("No such file ... PKG-INFO"; one graph trial lost, session 27). So the build runs only when
+# the sources (or the venv) changed since the last good one, one package at a time.
+build_stamp="$root/install/.sources.sha256"
+sources="$( (echo "$venv"; find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \
+    ! -name '*.so' ! -path '*.egg-info/*' -print0 | sort -z | xargs -0 sha256sum) \
+    | sha256sum | cut -d' ' -f1)"
+if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$sources" ]; then
+    echo "setup: colcon build up to date"
+else
+    echo "setup: colcon build"
+    rm -f "$build_stamp"
+    colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
+        --install-base "$root/install" --executor sequential \
+        --event-handlers console_direct- summary+ \
+        --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
+        || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
+    echo "$sources" > "$build_stamp"
+fi
 # The compiled actuator plugin, in place next to its source (src/ is on PYTHONPATH); skipped when
 # up to date. Optional: without it the simulator takes the numpy path (and logs a warning).
 echo "setup: actuator plugin extension"
