@@ -509,8 +509,9 @@ class LiftoffMomentum:
     (world axes) of the first state after lift-off, beside the plan's lift-off knot, and the
     flight's duration beside the plan's. In flight both are fixed (gravity changes v_z only),
     so a take-off short of them shows here before the landing does: the platform back flip's
-    seven graph failures of session 26 all left 0.03-0.12 m/s slow in v_z and 0.2-0.5 kg m^2/s
-    short of turn, and touched down 8-12 ms early with the arms still swinging (README,
+    seven graph failures of session 26 all left 0.08-0.11 m/s under the plan's v_z and
+    0.2-0.3 kg m^2/s under its turn (-8.24..-8.30 against -8.53; the flips that stood had
+    -8.46..-8.79), and touched down 8-12 ms early with the arms still swinging (README,
     "Session 27")."""
 
     time: float                        # s, the state's
