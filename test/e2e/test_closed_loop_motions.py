@@ -28,9 +28,9 @@ clipped in take-off; seed 6 now falls forward after its landing, and the 2 / 8 c
 on over (-424 deg) at mu 0.5 and stands at 0.4.
 
 The platform back flip (off 0.4 m) is here from session 21, when session 20's take-off timing
-and 30 Hz MPC took it from 0/11 to 19/37 closed loop and 7/10 in perturbed graph trials: still
-short of the graph test in test_motions.py. Kept: seed 2 at the graph's 2 / 8, which stood at
-both delay pairs with the landing 0.014 / 0.017 m off.
+and 30 Hz MPC took it from 0/11 to 19/37 closed loop and 7/10 in perturbed graph trials; in the
+graph test of test_motions.py too from session 27. Kept: seed 2 at the graph's 2 / 8, which
+stood at both delay pairs with the landing 0.014 / 0.017 m off.
 """
 import json
 import os

@@ -14,15 +14,16 @@ RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
-# Motions that succeed end to end today (see the README's status table); the platform back
-# flip is planned and executed but does not yet land and stand in every run, and is not
-# claimed here (it is in test_closed_loop_motions.py at fixed latencies). The front flip since
+# Motions that succeed end to end today (see the README's status table). The front flip since
 # session 20: 12 of 12 graph runs that session (10 perturbed, 2 not) and 10 / 10 in session
 # 18's campaign, 44 / 44 closed loop at the four latency pairs (it stays in
-# test_closed_loop_motions.py too). The flat back flip since session 22 (planned at a friction
-# coefficient of 0.4): 13 of 13 graph runs (10 perturbed, 3 not), 32 / 37 closed loop.
+# test_closed_loop_motions.py too; session 27: 18 / 20 perturbed in the graph, its landing spot
+# 0.065-0.098 m off where 0.1 m is allowed). The flat back flip since session 22 (planned at a
+# friction coefficient of 0.4): 13 of 13 graph runs (10 perturbed, 3 not), 32 / 37 closed
+# loop. The platform back flip since session 27: 27 of the 28 perturbed graph trials that ran
+# (three campaigns), 35 / 37 closed loop; its plan takes ~60 s of this test's time.
 WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
-                   'frontflip', 'backflip']
+                   'frontflip', 'backflip', 'platform_backflip']
 
 
 def run_motion(motion, out, *extra, timeout=1500):
