@@ -6,7 +6,7 @@ DIR is a run folder (holding bag/) or a campaign folder of them (scripts/robustn
 folder whose sub-folders hold bag/). One row per run, from its bag alone: the outcome
 (report.json, when there), the flight's duration, the lift-off CoM v_z and the angular
 momentum about the plan's main axis, each beside the plan's, and the impact's capture point x
-from the feet (run_report.touchdown_momentum) beside the plan's. No renders: ~2 s per run.
+from the feet (run_report.touchdown_momentum) beside the plan's. No renders: ~1 s per run.
 Exit 2 when no run is found.
 """
 import argparse
