@@ -56,6 +56,7 @@ from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
 from humanoid_description.model import link_collision_cylinder
 
 from humanoid_planner.kinematics import NC, leg_joint_order
+from humanoid_planner.knot_terms import KnotTerm, structured_derivatives
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
 CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
@@ -81,6 +82,14 @@ FOREARM_AXIS_FRACTIONS = (-0.5, 0.0, 0.5)
 # two (30-50 ms), the time the flight's joint PD needs to follow a leg that stops moving.
 FOOT_APPROACH_KNOTS = 2
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
+# IPOPT from a neighbouring request's solution: its multipliers taken as they are, the barrier
+# started near where that solve ended (mu 1e-4 against the cold 0.1) and the bound pushes
+# small, so the start is not pushed back into the interior it had converged out of.
+WARM_START_OPTIONS = {'warm_start_init_point': 'yes', 'mu_init': 1e-4,
+                      'warm_start_bound_push': 1e-6, 'warm_start_bound_frac': 1e-6,
+                      'warm_start_slack_bound_push': 1e-6,
+                      'warm_start_slack_bound_frac': 1e-6,
+                      'warm_start_mult_bound_push': 1e-6}
 
 
 @dataclass
@@ -178,7 +187,8 @@ class KinoDynamicProblem:
     """The NLP of one motion shape (see module doc); build once, solve many times."""
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
-                 jit=False, foot_approach=False, knee_separation=False, arm_clearance=False):
+                 jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
+                 structured=True):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -192,6 +202,7 @@ class KinoDynamicProblem:
         self._ipopt_options = dict(ipopt_options or {})
         self._expand = bool(expand)
         self._jit = bool(jit)
+        self._structured = bool(structured)
         start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - start
@@ -358,6 +369,31 @@ class KinoDynamicProblem:
         return cs.Function('acceleration_smoothing', [x, prev, dt, weight],
                            [weight * cs.sumsqr(acc)], ['x', 'x_prev', 'dt', 'w'], ['cost'])
 
+    def _capture_point_function(self):
+        # Touchdown: the capture point r + s v sqrt(h / g) (linear inverted pendulum, scaled by
+        # capture_time_scale s) over the centre of the feet, so the landing can stop the CoM's
+        # horizontal speed over them. v counts the centroidal angular momentum too: what the
+        # landing must stop is the momentum about the feet, h_y + m h rd_x about y (and
+        # h_x - m h rd_y about x), as if the CoM moved at rd + (h_y, -h_x) / (m h). A flip lands
+        # turning (9 kg m^2/s: 0.9 m/s of equivalent speed); with rd alone its feet landed
+        # under the CoM and the turn carried it over onto its back.
+        x = cs.SX.sym('x', lay.NX)
+        capture_time = cs.SX.sym('capture_time')
+        landing_height = cs.SX.sym('landing_height')
+        spin_speed = (x[lay.H][1], -x[lay.H][0])
+        feet = cs.vertcat(*[
+            sum(x[lay.C][3 * i + a] for i in range(NC)) / NC - x[lay.R][a]
+            - capture_time * (x[lay.RD][a] + spin_speed[a] / (self.mass * landing_height))
+            for a in (0, 1)])
+        return cs.Function('capture_point_over_feet', [x, capture_time, landing_height],
+                           [feet], ['x', 'capture_time', 'landing_height'], ['offset'])
+
+    @staticmethod
+    def _landing_spot_function():
+        x = cs.SX.sym('x', lay.NX)
+        spot = cs.vertcat(*[sum(x[lay.C][3 * i + a] for i in range(NC)) / NC for a in (0, 1)])
+        return cs.Function('landing_spot', [x], [spot], ['x'], ['xy'])
+
     # ---- NLP ---------------------------------------------------------------------------
 
     def _build(self):
@@ -399,54 +435,50 @@ class KinoDynamicProblem:
         x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
-        groups = [
-            ('dynamics', fn['dynamics'].map(m)(x)),
-            ('kinematics', fn['kinematics'].map(m)(x)),
-            ('continuity', cs.horzcat(
-                fn['continuity'].map(ns)(x[:, :ns], prev[:, :ns], dt),
-                fn['ballistic_continuity'].map(m - ns)(x[:, ns:], prev[:, ns:], dt))),
-            ('friction', fn['friction'].map(ns)(x[:, :ns], mu)),
-            ('joint_acceleration', fn['joint_acceleration'].map(m)(x, prev, dt)),
+        terms = [
+            KnotTerm('dynamics', fn['dynamics'], 0, m, False),
+            KnotTerm('kinematics', fn['kinematics'], 0, m, False),
+            KnotTerm('continuity', fn['continuity'], 0, ns, True, (dt,)),
+            KnotTerm('continuity', fn['ballistic_continuity'], ns, m - ns, True, (dt,)),
+            KnotTerm('friction', fn['friction'], 0, ns, False, (mu,)),
+            KnotTerm('joint_acceleration', fn['joint_acceleration'], 0, m, True, (dt,)),
         ]
         if nf > 1:
-            groups.append(('clearance', fn['clearance'].map(nf - 1)(x[:, ns:m - 1], edge,
-                                                                     height)))
+            terms.append(KnotTerm('clearance', fn['clearance'], ns, nf - 1, False,
+                                  (edge, height)))
         if self.arm_clearance and nf > 1:
             # The flight's knots before the touchdown: the touchdown's arms are bounded
             # (max_touchdown_shoulder_abad, min_touchdown_shoulder_pitch), 17 cm clear in the
             # platform back flip's plan. With the touchdown knot in, IPOPT found another
-            # optimum, its feet 3.6 cm nearer the platform, which lands 17/37 closed loop (26).
-            groups.append(('arm_clearance', fn['arm_clearance'].map(nf - 1)(
-                x[:, ns:m - 1], edge, height, arm_clearance)))
-        groups.append(('foot_separation', fn['foot_separation'].map(m - ns)(x[:, ns:])))
+            # optimum, its feet 3.6 cm nearer the platform, which lands 17/37 closed loop.
+            terms.append(KnotTerm('arm_clearance', fn['arm_clearance'], ns, nf - 1, False,
+                                  (edge, height, arm_clearance)))
+        terms.append(KnotTerm('foot_separation', fn['foot_separation'], ns, m - ns, False))
         if self.knee_separation:
-            groups.append(('knee_separation', fn['knee_separation'].map(m - ns)(x[:, ns:])))
-        groups.append(('symmetry', fn['symmetry'].map(m)(x)))
-        groups.append(('knee_height', fn['knee_height'](x[:, -1])))
+            terms.append(KnotTerm('knee_separation', fn['knee_separation'], ns, m - ns, False))
+        terms.append(KnotTerm('symmetry', fn['symmetry'], 0, m, False))
+        terms.append(KnotTerm('knee_height', fn['knee_height'], m - 1, 1, False))
         if self.foot_approach:
             last = min(FOOT_APPROACH_KNOTS, nf)
-            groups.append(('foot_approach', fn['foot_approach'].map(last)(
-                x[:, m - last:], prev[:, m - last:], dt)))
+            terms.append(KnotTerm('foot_approach', fn['foot_approach'], m - last, last, True,
+                                  (dt,)))
         if self.aakd:
-            groups.append(('torque', fn['torque'].map(ns)(x[:, :ns], p_ref[:, 1:ns + 1],
-                                                          p_slope)))
-        # Touchdown: the capture point r + s v sqrt(h / g) (linear inverted pendulum, scaled by
-        # capture_time_scale s) over the centre of the feet, so the landing can stop the CoM's
-        # horizontal speed over them. v counts the centroidal angular momentum too: what the
-        # landing must stop is the momentum about the feet, h_y + m h rd_x about y (and
-        # h_x - m h rd_y about x), as if the CoM moved at rd + (h_y, -h_x) / (m h). A flip lands
-        # turning (9 kg m^2/s: 0.9 m/s of equivalent speed); with rd alone its feet landed
-        # under the CoM and the turn carried it over onto its back.
-        last = x[:, -1]
-        spin_speed = (last[lay.H][1], -last[lay.H][0])
-        feet = cs.vertcat(*[
-            sum(last[lay.C][3 * i + a] for i in range(NC)) / NC - last[lay.R][a]
-            - capture_time * (last[lay.RD][a] + spin_speed[a] / (self.mass * landing_height))
-            for a in (0, 1)])
-        groups.append(('capture_point_over_feet', feet))
+            terms.append(KnotTerm('torque', fn['torque'], 0, ns, False,
+                                  (p_ref[:, 1:ns + 1], p_slope)))
+        terms.append(KnotTerm('capture_point_over_feet', self._capture_point_function(),
+                              m - 1, 1, False, (capture_time, landing_height)))
         # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
-        groups.append(('landing_spot', cs.vertcat(*[
-            sum(last[lay.C][3 * i + a] for i in range(NC)) / NC for a in (0, 1)])))
+        terms.append(KnotTerm('landing_spot', self._landing_spot_function(), m - 1, 1, False))
+        costs = [KnotTerm('tracking', fn['cost'], 0, m, False, (p_ref[:, 1:], p_w[:, 1:])),
+                 KnotTerm('smoothing', fn['smoothing'], 0, m, True, (dt, w_smooth))]
+        groups = []
+        for term in terms:
+            expr = term.evaluate(x, prev)
+            if groups and groups[-1][0] == term.name:
+                groups[-1] = (term.name, cs.vertcat(cs.vec(groups[-1][1]), cs.vec(expr)))
+            else:
+                groups.append((term.name, expr))
+        tracking, smoothing = (cs.sum2(term.evaluate(x, prev)) for term in costs)
         self.groups = []
         offset = 0
         for name, expr in groups:
@@ -473,9 +505,23 @@ class KinoDynamicProblem:
                             'jit_options': {'flags': ['-O1'], 'verbose': False}})
         self.deadline = DeadlineCallback(v.numel(), g.numel(), self._n_params)
         options['iteration_callback'] = self.deadline
+        if self._structured:
+            options['jac_g'], options['hess_lag'] = structured_derivatives(
+                terms, costs, v, params, x, prev)
         self.solver = cs.nlpsol('kinodynamic', 'ipopt', nlp, options)
+        self._nlp, self._options, self._warm_solver = nlp, options, None
         self._cost_terms_fn = cs.Function('cost_parts', [v, params], [tracking, smoothing])
         self._residual_fn = cs.Function('residuals', [v, params], [g])
+
+    @property
+    def warm_solver(self):
+        """IPOPT started from a converged neighbour's primal and dual values (built on first
+        use; with structured derivatives it shares their Functions, so only f and g expand)."""
+        if self._warm_solver is None:
+            options = dict(self._options)
+            options.update({f'ipopt.{k}': v for k, v in WARM_START_OPTIONS.items()})
+            self._warm_solver = cs.nlpsol('kinodynamic_warm', 'ipopt', self._nlp, options)
+        return self._warm_solver
 
     # ---- per-request data ----------------------------------------------------------------
 

@@ -13,6 +13,8 @@ class PlanStats:
     solver_status: str                 # IPOPT's return status
     solve_time_s: float                # wall time of the IPOPT call
     iterations: int
+    solve_cpu_time_s: float = float('nan')  # CPU time of this process during the IPOPT call
+    warm_started_from: dict = None     # the neighbouring request's parameters, None if cold
     build_time_s: float = 0.0          # NLP construction (0 when the problem was cached)
     max_torque_ratio: float = float('nan')   # worst |tau| / limit, eq. (13) exact check
     max_torque_ratio_per_joint: np.ndarray = field(default_factory=lambda: np.zeros(0))

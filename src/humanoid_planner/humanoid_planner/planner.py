@@ -29,6 +29,23 @@ SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
 # mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
 SYMMETRY_TOLERANCE = 0.01
 
+# Converged solutions kept per NLP shape for warm starts: both ends and the middle of a
+# two-parameter range grid (9), and a few more.
+NEIGHBOURS_KEPT = 16
+
+
+@dataclass
+class Solution:
+    """A converged request's primal and dual values (NLP scaling), for warm starts."""
+
+    motion: str
+    values: dict          # parameters as fractions of their ranges
+    parameters: dict      # as requested
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+
+
 DEFAULT_WEIGHTS = {
     # eq. (8) weights Q_X, one per block of X_k, in the order of the formulation (layout.py).
     'base_position': 2.0,
@@ -105,6 +122,20 @@ class PlannerSettings:
         if self.bus_droop_margin >= self.nominal_bus_voltage:
             raise ValueError('bus_droop_margin must be below nominal_bus_voltage')
 
+    @classmethod
+    def from_yaml(cls, path=None):
+        """The settings of config/planner.yaml (the planner node's parameter file; default:
+        beside motions.yaml), for tools that plan without the node."""
+        import yaml
+
+        from humanoid_planner.motions import default_motions_path
+        path = path or default_motions_path().parent / 'planner.yaml'
+        with open(path, encoding='utf-8') as stream:
+            params = yaml.safe_load(stream)['planner_node']['ros__parameters']
+        values = {n: params[n] for n in cls.scalar_names() if n in params}
+        values['weights'] = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
+        return cls(**values)
+
     @property
     def planned_bus_voltage(self):
         return self.nominal_bus_voltage - self.bus_droop_margin
@@ -126,9 +157,12 @@ class Planner:
     """
 
     def __init__(self, settings=None, motions_path=None, actuator_model=None, battery=None,
-                 plan_cache=None):
+                 plan_cache=None, warm_start=True):
         """plan_cache: a plan_cache.PlanCache to keep successful plans on disk (None: only the
-        in-memory cache of this process)."""
+        in-memory cache of this process), and with them the converged solutions that warm
+        start a neighbouring request. warm_start: start IPOPT from the nearest converged
+        request of the same NLP shape (another distance, height or rotation) with its
+        multipliers; a warm solve that fails is solved again cold."""
         import humanoid_actuators
         from humanoid_description.model import load_pinocchio_model
         self.settings = settings or PlannerSettings()
@@ -144,8 +178,10 @@ class Planner:
         self._kinematics = {}
         self._problems = {}
         self._plans = {}
+        self._neighbours = {}   # problem key -> [Solution] of converged requests
         self._lock = threading.Lock()
         self.plan_cache = plan_cache
+        self.warm_start = bool(warm_start)
         # The models a plan depends on, for the disk cache's key.
         self._models_digest = state_digest(self.actuators, self.battery) if plan_cache else ''
 
@@ -222,14 +258,20 @@ class Planner:
             self._kinematics[sequence] = kin
         return self._kinematics[sequence]
 
-    def problem(self, task, mode, time_limit_s):
+    def problem_key(self, task, mode):
+        """What a compiled NLP depends on: its shape, mode and solver options."""
+        return (task.sequence, task.n_stance, task.n_flight, mode,
+                float(self.settings.time_limit_s), task.max_touchdown_foot_speed is not None,
+                task.min_flight_knee_separation is not None,
+                task.arm_edge_clearance is not None, self.settings.solver_key())
+
+    def problem(self, task, mode, time_limit_s=None):
         """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
         time_limit_s = self.settings.time_limit_s
         foot_approach = task.max_touchdown_foot_speed is not None
         knee_separation = task.min_flight_knee_separation is not None
         arm_clearance = task.arm_edge_clearance is not None
-        key = (task.sequence, task.n_stance, task.n_flight, mode, float(time_limit_s),
-               foot_approach, knee_separation, arm_clearance, self.settings.solver_key())
+        key = self.problem_key(task, mode)
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
@@ -430,13 +472,28 @@ class Planner:
                                          self.motion_setting(task, 'friction_coefficient'), slope,
                                          self.settings.acceleration_smoothing)
         lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
-        guess = problem._scale_knots(ref[1:]).ravel()
-        guess = np.clip(guess, lbx, ubx)
+        shape = self.problem_key(task, mode)
+        values = self._parameter_vector(task)
+        neighbour = self._nearest(shape, task.motion, values) if self.warm_start else None
         start = time.perf_counter()
+        cpu_start = time.process_time()
         problem.deadline.deadline = start + float(time_limit_s)
-        sol = problem.solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        warm_from = None
+        if neighbour is not None:
+            solver = problem.warm_solver
+            sol = solver(x0=neighbour.x, lam_x0=neighbour.lam_x, lam_g0=neighbour.lam_g,
+                         p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            if solver.stats().get('success', False):
+                warm_from = neighbour.parameters
+            else:
+                neighbour = None    # solved again from the reference, as a new request is
+        if neighbour is None:
+            solver = problem.solver
+            guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
+            sol = solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - start
-        stats = problem.solver.stats()
+        cpu_time = time.process_time() - cpu_start
+        stats = solver.stats()
         status = str(stats.get('return_status', 'unknown'))
         if status == 'User_Requested_Stop':
             status = f'Maximum_WallTime_Exceeded (request limit {time_limit_s:g} s)'
@@ -457,8 +514,11 @@ class Planner:
         cost_terms = self._cost_terms(knots, ref, weights)
         cost_terms['acceleration_smoothing'] = smoothing
         cost_terms['total'] = tracking + smoothing
+        if success:
+            self._remember_solution(shape, task, values, sol)
         stats_obj = PlanStats(
             success=success, solver_status=status, solve_time_s=elapsed,
+            solve_cpu_time_s=cpu_time, warm_started_from=warm_from,
             iterations=int(stats.get('iter_count', 0)), build_time_s=build_time,
             max_dynamics_residual=max(residuals['dynamics'], residuals['continuity'],
                                       residuals['kinematics']),
@@ -472,6 +532,54 @@ class Planner:
             plan.stats.solver_status = (f'{status} (dynamics gap '
                                         f'{plan.stats.max_dynamics_residual:.2e} too large)')
         return plan
+
+    # ---- warm starts ---------------------------------------------------------------------
+
+    def _parameter_vector(self, task):
+        """The request's parameters, each as a fraction of its documented range."""
+        spec = self.library.spec(task.motion)
+        out = {}
+        for name, value in task.parameters.items():
+            pspec = spec.parameters[name]
+            width = pspec.maximum - pspec.minimum
+            out[name] = (value - pspec.minimum) / width if width > 0 else 0.0
+        return out
+
+    def _nearest(self, shape, motion, values):
+        """The converged solution of this NLP shape nearest to values (same motion), or None
+        when there is none or the nearest is this very request (solved cold, as a repeat must
+        give the same plan)."""
+        best, best_distance = None, math.inf
+        for solution in self._stored_solutions(shape):
+            if solution.motion != motion or set(solution.values) != set(values):
+                continue
+            distance = math.sqrt(sum((solution.values[k] - v) ** 2 for k, v in values.items()))
+            if distance < best_distance:
+                best, best_distance = solution, distance
+        return best if best is not None and best_distance > 0.0 else None
+
+    def _neighbour_key(self, shape):
+        return self.plan_cache.key('warm-start', repr(shape), repr(self._settings_key()),
+                                   self._models_digest)
+
+    def _stored_solutions(self, shape):
+        if shape not in self._neighbours:
+            stored = None
+            if self.plan_cache is not None:
+                stored = self.plan_cache.load(self._neighbour_key(shape))
+            self._neighbours[shape] = list(stored) if isinstance(stored, list) else []
+        return self._neighbours[shape]
+
+    def _remember_solution(self, shape, task, values, sol):
+        solutions = self._stored_solutions(shape)
+        solutions[:] = [s for s in solutions
+                        if not (s.motion == task.motion and s.values == values)]
+        solutions.append(Solution(task.motion, dict(values), dict(task.parameters),
+                                  np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel(),
+                                  np.array(sol['lam_g']).ravel()))
+        del solutions[:-NEIGHBOURS_KEPT]
+        if self.plan_cache is not None:
+            self.plan_cache.store(self._neighbour_key(shape), solutions)
 
     @staticmethod
     def _cost_terms(knots, ref, weights):
