@@ -499,7 +499,9 @@ class KinoDynamicProblem:
             'ipopt.bound_relax_factor': 0.0,
         }
         options.update({f'ipopt.{k}': val for k, val in self._ipopt_options.items()})
-        options['expand'] = self._expand
+        # With the structured derivatives IPOPT evaluates only f, g and grad f on the MX graph
+        # (per-knot SX calls): expanding it into one SX graph cost 20 s of a 23 s build.
+        options['expand'] = self._expand and not self._structured
         if self._jit:
             options.update({'jit': True, 'compiler': 'shell',
                             'jit_options': {'flags': ['-O1'], 'verbose': False}})
