@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Print and save the benchmark table of a robustness campaign folder (scripts/robustness.sh).
 
 usage: scripts/benchmark_table.py DIR [--title TEXT]
@@ -6,6 +6,7 @@ Reads DIR/<motion>_seed<N>/report.json (+ wall_time.json), prints per motion the
 the wall time of a whole run, the plan's solve time, the real-time factor and the landing error,
 and writes DIR/table.txt and DIR/benchmark.json. Exit 2 if DIR holds no trial.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import os

@@ -28,3 +28,5 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYTHONDONTWRITEBYTECODE=1
 unset _site _msgs_py _src_py _pkg
+# Read by scripts/_env.py: this checkout's environment is in effect (no re-exec needed).
+export HUMANOID_ENV_READY="$HUMANOID_ROOT"

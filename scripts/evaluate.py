@@ -1,15 +1,30 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Evaluate a motion run from its bag alone: writes DIR/report.json, prints one line.
 
 usage: scripts/evaluate.py DIR   (DIR holds bag/; exit 0 only if the motion succeeded)
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import os
+import re
 import sys
 
 from humanoid_actuators import load_default_model
-from humanoid_recording.evaluation import BagError, evaluate_bag
+from humanoid_recording.evaluation import BagError, evaluate_bag, outcome_line
+
+RUN_SUFFIX = re.compile(r'_(seed\d+|\d{8}_\d{6})$')
+
+
+def read_execute_result(run_dir):
+    """scripts/execute_motion.py's result in the run folder, or None."""
+    path = os.path.join(run_dir, 'execute_result.json')
+    try:
+        with open(path) as f:
+            result = json.load(f)
+    except (OSError, ValueError):
+        return None
+    return result if isinstance(result, dict) else None
 
 
 def main():
@@ -19,21 +34,26 @@ def main():
                         help='s of sim time after the first touchdown that must be clean')
     args = parser.parse_args()
     bag = os.path.join(args.run_dir, 'bag')
+    result = read_execute_result(args.run_dir)
+    # The motion's name when neither the bag nor the result names it: the run folder's.
+    motion = RUN_SUFFIX.sub('', os.path.basename(os.path.normpath(args.run_dir)))
     try:
         evaluation = evaluate_bag(bag, load_default_model(), args.window)
     except BagError as error:
         print(f'evaluate: {error}', file=sys.stderr)
+        print(f'{outcome_line(None, result, motion)}; {args.run_dir}')
         return 2
     report = evaluation.as_dict()
-    extra = os.path.join(args.run_dir, 'execute_result.json')
-    if os.path.exists(extra):
-        with open(extra) as f:
-            report['execute_result'] = json.load(f)
+    if result is not None:
+        report['execute_result'] = result
     with open(os.path.join(args.run_dir, 'report.json'), 'w') as f:
         json.dump(report, f, indent=2, sort_keys=True)
     fig = evaluation.figures
-    print(f'{evaluation.summary()}, plan {fig.get("plan_solve_time_s", float("nan")):.2f} s, '
-          f'RTF {fig.get("real_time_factor") or float("nan"):.2f}; {args.run_dir}')
+    line = outcome_line(evaluation, result, motion)
+    if fig.get('liftoff_time_s') is not None or evaluation.success:
+        line += (f', plan {fig.get("plan_solve_time_s", float("nan")):.2f} s, '
+                 f'RTF {fig.get("real_time_factor") or float("nan"):.2f}')
+    print(f'{line}; {args.run_dir}')
     return 0 if evaluation.success else 1
 
 

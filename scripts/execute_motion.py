@@ -1,10 +1,11 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Send one /execute_motion goal to a running graph, follow it, and keep the run going until
 `--settle` s of sim time after touchdown so the recording holds the whole landing.
 
 usage: scripts/execute_motion.py MOTION [--mode aakd|kd] [--param NAME=VALUE]...
                                  [--result PATH] [--timeout S]
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import sys

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """See a run: plots, pictures and a video of a motion run from its bag alone.
 
 usage: scripts/report.py DIR [--bag BAG] [--out OUT] [--no-video] [--frame-size WxH]
@@ -8,6 +8,7 @@ tracking_joints.png, tracking_centroidal.png, timeline.png, keyframes.png, landi
 shows DIR/report.json (scripts/evaluate.py) when present. Missing topics: the plots that can be
 made are, one line on stderr names the rest. Exit 0; 2 when the bag is not a bag.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import os
 import sys

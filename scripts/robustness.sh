@@ -7,7 +7,7 @@
 #
 # usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] MOTION [MOTION...]
 # Runs are sequential (each graph already uses both cores); every run has its own domain id.
-# --closed-loop: each trial through scripts/closed_loop.py (the same libraries, messages and
+# --closed-loop: each trial through scripts/dev/closed_loop.py (the same libraries, messages and
 # perturbations in one process, ~5x faster, the plan solved once per motion) instead of the
 # graph; the table says which.
 set -euo pipefail
@@ -38,14 +38,14 @@ if [ "$closed_loop" = 1 ]; then
 fi
 trial() {  # motion seed -> exit status of one perturbed trial
     if [ "$closed_loop" = 1 ]; then
-        python3 "$root/scripts/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
+        python3 "$root/scripts/dev/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
             --perturb --plan-cache "$out/plans"
     else
         "$root/scripts/run_motion.sh" "$1" --out "$out/${1}_seed$2" --seed "$2" --perturb \
             --no-report
     fi
 }
-kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/closed_loop.py)" || echo "graph")
+kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/dev/closed_loop.py)" || echo "graph")
 echo "robustness: $trials perturbed trials per motion, $kind; runs in $out"
 for motion in "${motions[@]}"; do
     for seed in $(seq 1 "$trials"); do

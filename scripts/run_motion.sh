@@ -6,16 +6,23 @@
 #                              [--no-report] [--node-param NODE:NAME:=VALUE]...
 #                              [--without NODE]   (e.g. --without mpc: a deliberately bad run)
 #                              [--NAME VALUE]...        (motion parameters, e.g. --distance 0.5)
-#   MOTION: backflip frontflip spin180 forward_jump lateral_jump platform_backflip table_jump
+#   MOTION: backflip frontflip spin180 forward_jump lateral_jump vertical_jump platform_backflip
+#           table_jump
 #   motion parameters and ranges: config/motions.yaml (forward_jump --distance 0.2..0.6,
 #   lateral_jump --distance 0.1..0.4, platform_backflip --height 0.2..0.5, table_jump
 #   --height 0.1..0.35, spin180 --rotation 1.5..3.1416, flips --flight_duration 0.45..0.6)
 # Writes DIR/bag/ (rosbag2 MCAP), DIR/report.json, DIR/logs/; prints one line; exit 0 only if
 # the motion succeeded by scripts/evaluate.py's criteria.
+#   HUMANOID_PLAN_CACHE=DIR: the planner's plan cache ('' = plan afresh; default build/plan_cache)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+usage() { sed -n 2,16p "$0" | sed 's/^# \{0,1\}//'; }
 
-[ $# -ge 1 ] || { sed -n 2,13p "$0"; exit 2; }
+[ $# -ge 1 ] || { usage >&2; exit 2; }
+case "$1" in
+    -h|--help) usage; exit 0 ;;
+    -*) echo "run_motion.sh: the first argument is the motion, not '$1' (see --help)" >&2; exit 2 ;;
+esac
 motion="$1"; shift
 out=""
 mode="aakd"
@@ -38,6 +45,7 @@ while [ $# -gt 0 ]; do
                        echo "run_motion.sh: cannot run without $2" >&2; exit 2; }
                    nodes="$(echo "$nodes" | tr ',' '\n' | grep -vx "$2" | paste -sd, -)"
                    without+=("$2"); shift 2 ;;
+        -h|--help) usage; exit 0 ;;
         --*=*) name="${1%%=*}"; goal_params+=("${name#--}=${1#*=}"); shift ;;
         --*) [ $# -ge 2 ] || { echo "run_motion.sh: $1 needs a value" >&2; exit 2; }
              goal_params+=("${1#--}=$2"); shift 2 ;;
@@ -88,6 +96,17 @@ if [ -e "$out/bag" ]; then
     exit 2
 fi
 mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+# Everything below runs in the run folder: whatever a process writes into its working
+# directory (MuJoCo's MUJOCO_LOG.TXT when the simulation goes unstable) lands there, never in
+# the checkout.
+cd "$out"
+# The commit the run ran at (scripts/results_table.py stamps its table with it).
+if commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null)"; then
+    [ -z "$(git -C "$root" status --porcelain --untracked-files=no 2>/dev/null)" ] || \
+        commit="$commit-dirty"
+    echo "$commit" > "$out/commit"
+fi
 
 declare -a start_args=(--run-dir "$out" --nodes "$nodes" --param "sim:scene:=$scene"
                        --param "sim:scene_height:=$scene_height" --param "sim:seed:=$seed"

@@ -60,6 +60,10 @@ export ROS_DOMAIN_ID="$domain_id"
 
 run_dir="${run_dir:-$root/runs/$(date +%Y%m%d_%H%M%S)_$$}"
 mkdir -p "$run_dir/logs"
+run_dir="$(cd "$run_dir" && pwd)"
+# The nodes run in the run folder: what a process writes into its working directory (MuJoCo's
+# MUJOCO_LOG.TXT when the simulation goes unstable) lands there, never in the checkout.
+cd "$run_dir"
 export ROS_LOG_DIR="$run_dir/logs/ros"
 echo "$ROS_DOMAIN_ID" > "$run_dir/domain_id"
 echo $$ > "$run_dir/start.pid"

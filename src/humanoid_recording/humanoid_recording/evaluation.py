@@ -380,3 +380,35 @@ def _phase_mask(data, time, phase_name):
 __all__ = ['BagError', 'Evaluation', 'evaluate_bag', 'accumulated_rotation',
            'contact_point_heights', 'contacts_at_support', 'first_liftoff_and_touchdown',
            'joint_matrix', 'quaternion_to_matrix', 'support_contacts', 'support_heights']
+
+
+# The phase manager's outcomes (ExecuteMotion result) that end a goal before the motion ran.
+NOT_EXECUTED_OUTCOMES = ('PLAN_FAILED', 'ABORTED', 'CANCELED')
+
+
+def outcome_line(evaluation, execute_result=None, motion=''):
+    """The one-line outcome of a run: its real cause first.
+
+    ``evaluation``: the Evaluation of the bag (None when there is no readable bag);
+    ``execute_result``: scripts/execute_motion.py's result (motion, accepted, outcome,
+    message), if any; ``motion``: the name to use when neither names it. A goal that ended
+    before the motion ran (the plan failed or timed out, the robot did not stand still, the
+    goal was rejected or no graph answered) is named by that outcome and its message, not by
+    the checks of a bag in which nothing moved."""
+    result = execute_result if isinstance(execute_result, dict) else {}
+    figures = evaluation.figures if evaluation is not None else {}
+    name = figures.get('motion') or result.get('motion') or motion or '?'
+    outcome = result.get('outcome') or ''
+    message = result.get('message') or ''
+    if result and not outcome:
+        outcome = 'NO_RESULT' if result.get('accepted') else 'NOT_STARTED'
+    if outcome in NOT_EXECUTED_OUTCOMES + ('NO_RESULT', 'NOT_STARTED') and not (
+            evaluation is not None and evaluation.success):
+        return f'{name}: {outcome}' + (f' ({message})' if message else '')
+    if evaluation is None:
+        return f'{name}: NO_BAG' + (f'; phase manager: {outcome}' if outcome else '')
+    line = evaluation.summary() if figures.get('motion') else (
+        f'{name}: ' + evaluation.summary().split(': ', 1)[1])
+    if not evaluation.success and outcome and outcome != 'STOOD':
+        line += f'; phase manager: {outcome}' + (f' ({message})' if message else '')
+    return line

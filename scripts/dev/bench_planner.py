@@ -1,11 +1,12 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Reproduce Table III: KD and AAKD solve time, iterations and worst exact torque ratio per motion.
 
-Usage: scripts/bench_planner.py [--motions a,b] [--modes kd,aakd] [--json PATH]
+Usage: scripts/dev/bench_planner.py [--motions a,b] [--modes kd,aakd] [--json PATH]
 Solve time is IPOPT's wall time for one solve of an already compiled problem (the NLP build,
 done once per motion shape and cached by the planner node, is reported separately), as in the
 paper's table. Run on an otherwise idle machine; never two benchmarks at once.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import sys

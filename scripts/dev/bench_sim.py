@@ -1,10 +1,11 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Sim benchmark: physics steps per second with the actuator/battery plugin on and off, and the
 lock-step real-time factor of the sim node driven at 500 Hz by a minimal PD controller in
 another process (scripts/start.sh --nodes sim,pd_stand). Prints figures; asserts nothing.
 
-usage: scripts/bench_sim.py [--seconds S]   (run inside scripts/env.sh's environment)
+usage: scripts/dev/bench_sim.py [--seconds S]
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import os
 import signal
@@ -19,7 +20,7 @@ from humanoid_actuators import load_default_battery, load_default_model
 from humanoid_description.poses import pose_joint_positions
 from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
+ROOT = _env.ROOT
 
 
 def steps_per_second(plugin, steps):

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Benchmark of the landing MPC's solve time over closed-loop landing scenarios.
 
 Runs the closed-loop landings of test/unit/test_mpc.py (the nonlinear rigid body stepped with
@@ -6,8 +6,9 @@ the MPC re-solved at 10 Hz, and the hard corners at 20 Hz), times every solve() 
 the median, 99th percentile and maximum, with OSQP's iteration counts. No pass/fail: timing
 depends on the machine and on its load, which is printed alongside.
 
-    PYTHONPATH=src/humanoid_mpc:src/humanoid_description .venv/bin/python scripts/bench_mpc.py
+    scripts/dev/bench_mpc.py
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 
 import argparse
 import dataclasses
@@ -18,21 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-for package in ('humanoid_mpc', 'humanoid_description'):
-    sys.path.insert(0, str(REPO_ROOT / 'src' / package))
-
-from humanoid_description.joints import CONTACT_NAMES  # noqa: E402
-from humanoid_mpc.config import load_mpc_config  # noqa: E402
-from humanoid_mpc.landing_qp import LandingMpc  # noqa: E402
-from humanoid_mpc.lumped_mass import (  # noqa: E402
+from humanoid_description.joints import CONTACT_NAMES
+from humanoid_mpc.config import load_mpc_config
+from humanoid_mpc.landing_qp import LandingMpc
+from humanoid_mpc.lumped_mass import (
     ANGULAR_VELOCITY,
     LINEAR_VELOCITY,
     POSITION,
     STATE_DIM,
     LumpedMassModel,
 )
-from humanoid_mpc.reference import LandingReference  # noqa: E402
+from humanoid_mpc.reference import LandingReference
 
 # The test geometry: feet 0.2 m apart, toe +0.085 m / heel -0.05 m in x, CoM 0.55 m up.
 CONTACT_POSITIONS = {
@@ -83,7 +80,7 @@ def run_scenario(config, model, contacts, down_speed, pitch_rate, yaw_rate, rate
 def main(argv=None):
     """Run the scenarios and print the statistics."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default=str(REPO_ROOT / 'config' / 'mpc.yaml'))
+    parser.add_argument('--config', default=str(Path(_env.ROOT) / 'config' / 'mpc.yaml'))
     parser.add_argument('--repeat', type=int, default=3, help='runs of every scenario')
     args = parser.parse_args(argv)
     # The time limit of the node would cut slow solves short; measure them instead.

@@ -1,10 +1,11 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Table III of a planner benchmark run: KD and AAKD beside the paper's solve times.
 
-usage: scripts/report_planner_table.py JSON OUTDIR
-JSON: the records of scripts/bench_planner.py --json PATH. Writes OUTDIR/table.md and
+usage: scripts/dev/report_planner_table.py JSON OUTDIR
+JSON: the records of scripts/dev/bench_planner.py --json PATH. Writes OUTDIR/table.md and
 OUTDIR/table.html, prints the markdown. Exit 2 when JSON is not a list of benchmark records.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import sys
 
@@ -13,7 +14,7 @@ from humanoid_recording.run_report import write_planner_table
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('json', help='records of scripts/bench_planner.py --json')
+    parser.add_argument('json', help='records of scripts/dev/bench_planner.py --json')
     parser.add_argument('out_dir', help='folder for table.md and table.html')
     args = parser.parse_args(argv)
     try:

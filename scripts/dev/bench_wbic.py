@@ -1,12 +1,13 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """WBIC compute time per tick (median, p99) on synthetic states, or on states recorded from a
 closed loop with the MuJoCo simulator (--sim: the WBIC balancing the robot in STAND).
 
-usage: scripts/bench_wbic.py [--ticks N] [--sim] [--seed S]
+usage: scripts/dev/bench_wbic.py [--ticks N] [--sim] [--seed S]
 Prints, per case, the time of the whole WbicController.compute with the actuator model's
 torque rows, as the node runs it (without ROS: state conversion, Pinocchio terms, tasks, QP,
 command). The node logs the same figure every 10 s, its publish timed apart.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import os
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
@@ -24,7 +25,7 @@ from humanoid_wbic.config import load_config_file  # noqa: E402
 from humanoid_wbic.controller import StateData, WbicController  # noqa: E402
 from humanoid_wbic.references import MpcData  # noqa: E402
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
+ROOT = _env.ROOT
 
 
 def actuator_model():

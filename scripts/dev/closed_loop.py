@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """One motion in closed loop in one process: the graph's libraries without the graph.
 
 The same HumanoidSimulator, PhaseMachine, WbicController and LandingController the nodes run,
@@ -9,10 +9,11 @@ a phase switch ``--phase-delay`` ticks after the state that caused it, and an MP
 no recorder node): a test bed for tuning, not the system. The run is written as a rosbag2 bag
 (DIR/bag) and judged by the very evaluation of scripts/evaluate.py (DIR/report.json).
 
-usage: scripts/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=VALUE]...
+usage: scripts/dev/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=VALUE]...
                               [--wbic NAME=VALUE]... [--mpc NAME=VALUE]... [--phase NAME=VALUE]...
                               [--seed N] [--perturb] [--plan-cache DIR]
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import dataclasses
 import glob
@@ -153,6 +154,12 @@ def main():
     if os.path.exists(os.path.join(args.out, 'bag')):
         sys.exit(f'closed_loop: {args.out}/bag exists')
     os.makedirs(args.out, exist_ok=True)
+    # Run in the run folder: MuJoCo writes MUJOCO_LOG.TXT into the working directory when the
+    # simulation goes unstable, and that belongs to the run, not to the checkout.
+    args.out = os.path.abspath(args.out)
+    if args.plan_cache:
+        args.plan_cache = os.path.abspath(args.plan_cache)
+    os.chdir(args.out)
 
     motion_params = parse_pairs(args.param)
     library = MotionLibrary.from_yaml()

@@ -1,9 +1,10 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Microseconds per ActuatorModel.clip / torque_limits call for 16 joints (a figure, not a test).
 
 Run: PYTHONPATH=src/humanoid_actuators:src/humanoid_description .venv/bin/python \
-         scripts/bench_actuators.py
+         scripts/dev/bench_actuators.py
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 
 import timeit
 

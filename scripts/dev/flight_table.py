@@ -1,7 +1,7 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Print what each run's take-off left with and what its touchdown handed the landing.
 
-usage: scripts/flight_table.py DIR [DIR ...]
+usage: scripts/dev/flight_table.py DIR [DIR ...]
 DIR is a run folder (holding bag/) or a campaign folder of them (scripts/robustness.sh, or any
 folder whose sub-folders hold bag/). One row per run, from its bag alone: the outcome
 (report.json, when there), the flight's duration, the lift-off CoM v_z and the angular
@@ -9,6 +9,7 @@ momentum about the plan's main axis, each beside the plan's, and the impact's ca
 from the feet (run_report.touchdown_momentum) beside the plan's. No renders: ~1 s per run.
 Exit 2 when no run is found.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import os
