@@ -27,7 +27,7 @@ phase_manager_node:
     # again: on impact the toes chatter (a back flip waited 66 ms for two closed together).
     # 4 ms, not the 20 of sessions 12-24: each tick waited is one more of the impact on the
     # flight's joint PD, and the MPC's first solution reaches the WBIC a few ticks after
-    # LANDING begins. Closed loop (scripts/closed_loop.py, seeds 0-25 at phase / MPC delays
+    # LANDING begins. Closed loop (scripts/dev/closed_loop.py, seeds 0-25 at phase / MPC delays
     # 1 / 2 ticks and 0-10 at 2 / 8), platform back flip: 20 ms 26/37 (5/11 at 2 / 8), 10 ms
     # 29 (8/11), 4 ms 30 (9/11); at 4 ms back flip 33 (33), front flip 36 (36), the five
     # jumps 40/40 (seeds 0-3 at both delays; 39 at 20 ms).
@@ -71,7 +71,7 @@ phase_manager_node:
     # Before TAKEOFF the robot must have stood still (four contacts, the settle speeds above)
     # for stand_still_s of sim time: a plan starts from rest, and a cached plan arrives while
     # the robot is still settling after the sim's start (the WBIC's stand converges within
-    # ~0.5 s; 1.0 s as scripts/closed_loop.py stands). A goal that waits stand_still_wait_s
+    # ~0.5 s; 1.0 s as scripts/dev/closed_loop.py stands). A goal that waits stand_still_wait_s
     # without it is ABORTED.
     stand_still_s: 1.0
     stand_still_wait_s: 5.0

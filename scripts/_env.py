@@ -45,6 +45,15 @@ def _reexec():
         sys.exit(f'{os.path.basename(script)}: cannot start bash for scripts/env.sh: {error}')
 
 
-if not _in_env():
+def _run_as_script():
+    """True when the running program is a script of scripts/ (not, say, a test importing one)."""
+    main = getattr(sys.modules.get('__main__'), '__file__', None)
+    if not main:
+        return False
+    folder = os.path.dirname(os.path.realpath(main))
+    return folder in (os.path.join(ROOT, 'scripts'), os.path.join(ROOT, 'scripts', 'dev'))
+
+
+if _run_as_script() and not _in_env():
     _reexec()
 os.environ.pop(_AGAIN, None)

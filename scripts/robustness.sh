@@ -21,7 +21,7 @@ while [ $# -gt 0 ]; do
         --trials) trials="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
         --closed-loop) closed_loop=1; shift ;;
-        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         --*) echo "robustness.sh: unknown option $1" >&2; exit 2 ;;
         *) motions+=("$1"); shift ;;
     esac

@@ -28,7 +28,7 @@ while [ $# -gt 0 ]; do
         --no-record) record=0; shift ;;
         --open-network) export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; shift ;;
         --param) extra_params+=("$2"); shift 2 ;;
-        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         *) echo "start.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done

@@ -1,4 +1,4 @@
-"""End to end at fixed latencies: scripts/closed_loop.py runs the planner, the sim, the phase
+"""End to end at fixed latencies: scripts/dev/closed_loop.py runs the planner, the sim, the phase
 machine, the WBIC and the landing MPC (the graph's libraries and messages, in one process) with
 the graph's latencies made fixed (a phase switch PHASE_DELAY ticks, an MPC solution MPC_DELAY
 ticks after the state that caused it), and the bag is judged by the checks of
@@ -40,7 +40,7 @@ import sys
 import pytest
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
-CLOSED_LOOP = os.path.join(ROOT, 'scripts', 'closed_loop.py')
+CLOSED_LOOP = os.path.join(ROOT, 'scripts', 'dev', 'closed_loop.py')
 
 pytestmark = [pytest.mark.slow]
 

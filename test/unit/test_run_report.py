@@ -135,8 +135,14 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
 
 
 def load_script(name):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, 'scripts',
-                                                                     f'{name}.py'))
+    """Import scripts/NAME.py (or scripts/dev/NAME.py) as a module; its first import, the
+    scripts' bootstrap _env, must be importable from here."""
+    folder = os.path.join(ROOT, 'scripts')
+    if not os.path.exists(os.path.join(folder, f'{name}.py')):
+        folder = os.path.join(folder, 'dev')
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(name, os.path.join(folder, f'{name}.py'))
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -4,7 +4,7 @@
 the first state of LANDING it latches the touchdown set-point (LandingReference) and the lumped
 inertia of the touchdown posture, then solves the lumped-mass MPC at the first state whose
 stamp reaches each 1/rate_hz boundary of sim time. The node (mpc_node.py) adds the parameters,
-the topics and the staleness check; an in-process closed loop (scripts/closed_loop.py) uses
+the topics and the staleness check; an in-process closed loop (scripts/dev/closed_loop.py) uses
 this class directly. States are humanoid_msgs RobotState messages (plain Python objects).
 """
 import dataclasses

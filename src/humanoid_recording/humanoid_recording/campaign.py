@@ -1,7 +1,7 @@
 """The benchmark table of a robustness campaign (scripts/robustness.sh), from its run folders.
 
 A campaign folder holds one run folder per trial, ``<motion>_seed<N>/``, each with the
-``report.json`` that scripts/evaluate.py (or scripts/closed_loop.py) wrote from the bag, and for
+``report.json`` that scripts/evaluate.py (or scripts/dev/closed_loop.py) wrote from the bag, and for
 graph runs the ``wall_time.json`` of scripts/run_motion.sh. Per motion the table gives what
 issue #7's benchmark asks for: the success rate over the trials, the wall time of a whole run
 (plan and execution), the plan's solve time, the real-time factor and, for the record, the

@@ -25,7 +25,7 @@ The computed curves (:class:`TorqueCurves`, :class:`JointTracking`, :class:`Cent
 :class:`ForceCurves`) are plain numpy arrays on :class:`Report`, for tests and notebooks.
 
 :func:`planner_table` / :func:`write_planner_table` turn the records of
-``scripts/bench_planner.py --json`` into the paper's Table III (markdown and HTML).
+``scripts/dev/bench_planner.py --json`` into the paper's Table III (markdown and HTML).
 
 Times are sim times (header stamps) throughout; plan times are shifted to sim time by the start
 of the TAKEOFF phase (the controllers' plan clock), or, without /control_phase, by the measured
@@ -1459,7 +1459,7 @@ def _table_cells(row: TableRow) -> list[str]:
 
 
 _TABLE_NOTE = ('Solve time: IPOPT wall time of one solve of the compiled problem '
-               '(scripts/bench_planner.py). max τ/limit: worst |τ| / actuator limit over knots '
+               '(scripts/dev/bench_planner.py). max τ/limit: worst |τ| / actuator limit over knots '
                'and joints by the exact check (> 1: the plan asks for more than the actuators '
                'give). Paper: Table III. Times depend on the machine.')
 
@@ -1499,7 +1499,7 @@ def write_planner_table(json_path, out_dir) -> dict[str, Path]:
             isinstance(r, dict) and {'motion', 'mode', 'solve_time_s'} <= set(r)
             for r in records):
         raise ValueError(f'{json_path}: expected a list of records with motion, mode, '
-                         'solve_time_s (scripts/bench_planner.py --json)')
+                         'solve_time_s (scripts/dev/bench_planner.py --json)')
     rows = planner_table(records)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -87,7 +87,7 @@ class WbicNode(Node):
             command = self.controller.damping(f'malformed robot state: {error}')
         else:
             # The control time is the state's own (the lock-step's tick), as in
-            # scripts/closed_loop.py: /clock is another topic and its sample of this tick may
+            # scripts/dev/closed_loop.py: /clock is another topic and its sample of this tick may
             # be dispatched after the state. A clock ahead of the state (a backlog in
             # free-run) still reads as a stale state.
             command = self.controller.compute(state, max(self._now(), state.stamp))
