@@ -99,7 +99,7 @@ motions:
     # (the robustness trials' range is 0.6-1.0): those runs clipped torque on 1.7-2.7 % of the
     # take-off steps, left 1.5-2 cm behind the plan at twice its backward speed, and fell
     # (closed loop: 8 of the 11 failures of 37 runs). At 0.4, two thirds of the trials' lowest
-    # friction, with 0.2 left to the WBIC: 32/37, none clipped (session 22).
+    # friction, with 0.2 left to the WBIC: 32/37, none clipped.
     friction_coefficient: 0.4
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
@@ -107,7 +107,7 @@ motions:
     min_touchdown_knee_height: 0.25
     # Knees >= 0.11 m apart in flight: the thigh cylinders are 0.035 m in radius (0.07 m
     # touching) + 0.04 m for the knot spacing and the tracking error, as the feet's 0.08 m.
-    # Plans with a larger landing turn or slower feet (session 19) tucked forward, hip pitch
+    # Plans with a larger landing turn or slower feet tucked forward, hip pitch
     # past -1.6 rad at ab/ad 0.6: past 90 deg of hip flexion that ab/ad brings the raised
     # thighs together; the knees crossed by 0.13 m and the sim's legs collided (FALLEN in
     # flight). The kept plan is unchanged by it (knees >= 0.158 m apart; 1e-5 rad).
@@ -116,7 +116,7 @@ motions:
     # tuck turns the feet out (hip yaw 0.8 rad, ab/ad 0.6) and brings the heels in; a heel box
     # is 0.06 x 0.04 m and its contact point 0.03 m behind the box centre, so at 46 deg of yaw
     # each heel box reaches 0.03 sin 46 + 0.02 cos 46 + 0.03 sin 46 = 0.057 m towards the other
-    # foot from its point: 0.115 m between the points to touch. At 0.08 (session 19's plan,
+    # foot from its point: 0.115 m between the points to touch. At 0.08 (an earlier plan,
     # 0.080 m in the tuck) the heels struck each other in the tuck in 3 of ~50 runs and, held
     # 20 ms, once read as a touchdown (LANDING upside down).
     min_flight_foot_separation: 0.12
@@ -222,9 +222,10 @@ motions:
     # for the turn) and the shins struck the ground 8 ms after the feet. 0.25 m: the stand's
     # knees are 0.30 m up; the flat back flip cannot meet it within its 0.45 s flight.
     min_touchdown_knee_height: 0.25
-    # The landing's approach (session 14). Unbounded, the plan kicked the legs out of the tuck
-    # in its last knot (feet 7-10 m/s down, 4-5 m/s along, relative to the CoM): the robot
-    # touched down 20-30 ms late with its feet sweeping, they slid 9-18 cm towards the CoM,
+    # The landing's approach (docs/control_equations.md, take-off plan). Unbounded, the plan kicked
+    # the legs out of the tuck in its last knot (feet 7-10 m/s down, 4-5 m/s along, relative to the
+    # CoM): the robot touched down 20-30 ms late with its feet sweeping, they slid 9-18 cm towards
+    # the CoM,
     # and the flip went on to -291..-502 deg (0/11 closed loop). At 2 m/s over the last two
     # knot intervals the feet land where planned and stay; bounding the feet alone, the plan
     # held the legs still under a torso whipping at 15 rad/s (-470 deg, hips at their 68 N m
@@ -234,10 +235,10 @@ motions:
     # Touch down 0.4 rad short: the landing turns the torso on, past the touchdown, by the
     # hips' give (closed loop, 25 ms knots: turn 0 ended at -471..-478 deg, 0.5 at
     # -303..-458, 0.8: arms to the ground; 20 ms knots: 0.3 -330..-382, 0.4 -339..-427).
-    # Session 18, with the take-off's CoM task first (config/wbic.yaml): closed loop (seeds
+    # With the take-off's CoM task first (config/wbic.yaml): closed loop (seeds
     # 0-10) 0.4 0/11, 0.45 2/11, 0.5 3/11, 0.55 3/11, 0.6 1/11, but in the graph (ten
     # perturbed trials each) 0.5 0/10 and 0.4 2/10: the closed loop does not predict the
-    # graph here (README, session 18).
+    # graph here.
     landing_turn: 0.4
     dt: 0.02                # 20 ms knots: at 15 ms it does not solve (IPOPT: infeasible)
     # Arms at touchdown no more than 0.8 rad raised forward: unbounded the plan landed them
@@ -245,10 +246,10 @@ motions:
     # after touchdown (FALLEN, 6 of 6 closed loop). At -0.5 the arms went out sideways
     # (ab/ad 1.5 rad) and the flips over-rotated (-415..-429 deg).
     min_touchdown_shoulder_pitch: -0.8
-    # Forearms 5 cm clear of the platform in flight (session 24). Unbounded, the plan's arm
+    # Forearms 5 cm clear of the platform in flight. Unbounded, the plan's arm
     # swing into the landing posture passed 4.3 cm from the platform's back edge 20 ms before
     # touchdown; flips turning as planned or later (the flight follows the turn) swept a
-    # forearm into the edge: all four graph failures of ten (session 23), four of 37 closed
+    # forearm into the edge: all four graph failures of ten, four of 37 closed
     # loop. 3 cm did not change the plan (22/37); 5 and 10 cm spread the arms at touchdown
     # (ab/ad 1.0-1.2 rad against 0.49), and the landing's arm swing then brought them down
     # on the platform's back face 60-80 ms after touchdown (1/37 and 4/37), hence the ab/ad

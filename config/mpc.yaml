@@ -6,7 +6,7 @@ mpc_node:
     # Horizon from the paper: dt 0.1 s, 15 steps (1.5 s). rate_hz is also how far the fallback
     # shifts the last solution per call. The MPC alone (no WBIC in between) settles 4 m/s
     # landings with pitch rates up to ~3 rad/s at 10 Hz, 6 rad/s at 20 Hz.
-    # Solved at 30 Hz, not the paper's 10 Hz (session 20): a flip's landing is decided in its
+    # Solved at 30 Hz, not the paper's 10 Hz (docs/decisions.md): a flip's landing is decided in its
     # first 0.1-0.2 s, while the CoM, still carried backwards by the impact, slows over the
     # heels; at 10 Hz the WBIC follows one solution's first-step force for 0.1 s of that. On
     # the back flip, closed loop, seeds 0-10 at the four phase / MPC delays (1 / 2, 1 / 8,

@@ -25,7 +25,7 @@ phase_manager_node:
     # points have touched, the first 4 ms (2 ticks) ago, so a late heel does not leave the
     # robot landing on joint PD alone. A point that touched counts although its sensor opened
     # again: on impact the toes chatter (a back flip waited 66 ms for two closed together).
-    # 4 ms, not the 20 of sessions 12-24: each tick waited is one more of the impact on the
+    # 4 ms, not 20: each tick waited is one more of the impact on the
     # flight's joint PD, and the MPC's first solution reaches the WBIC a few ticks after
     # LANDING begins. Closed loop (scripts/dev/closed_loop.py, seeds 0-25 at phase / MPC delays
     # 1 / 2 ticks and 0-10 at 2 / 8), platform back flip: 20 ms 26/37 (5/11 at 2 / 8), 10 ms

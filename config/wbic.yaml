@@ -69,7 +69,7 @@ wbic_node:
       # body (controller.flight_plan_time), within turn_sync_window_s of the clock (0: off).
       # 0.06 s = 13 % of the flips' 0.45 s flight: the lift-off momentum of ten perturbed
       # closed-loop front flips spread -10 % .. +2.5 % about the plan's. Those flips touched
-      # down at 312-374 deg by the clock, 342-368 deg with it (README, session 10).
+      # down at 312-374 deg by the clock, 342-368 deg with it (docs/control_equations.md, Flight).
       turn_sync_window_s: 0.06
       turn_sync_min_angle: 4.0
       # Share (0..1) of the free-floating inverse dynamics of the plan's joint accelerations
@@ -77,9 +77,9 @@ wbic_node:
       # flip's knees lagged their extension by 0.2 rad (kp 60 x 0.2 = the 12 N m the swing
       # needs) and the feet touched down 7 cm nearer the CoM than planned; with it 0.1 rad.
       feedforward_share: 1.0
-      # The back flip's touchdown timing (touchdown_timing.py; README "Session 19"). Its outcome
-      # is set by the impact's capture point xi (the momentum about the feet), which spreads
-      # -0.17..+0.21 m over perturbed seeds where the feet reach +-0.067 m: the plan's legs
+      # The back flip's touchdown timing (touchdown_timing.py; docs/control_equations.md, Flight).
+      # Its outcome is set by the impact's capture point xi (the momentum about the feet), which
+      # spreads -0.17..+0.21 m over perturbed seeds where the feet reach +-0.067 m: the plan's legs
       # sweep forward at ~6 m/s relative to the CoM at touchdown, so a few ms of turn or flight
       # move the feet centimetres. xi is predicted in flight from the state (L_G conserved, the
       # CoM ballistic, the feet at the plan's offset at the plan time of touchdown, turned by
@@ -91,10 +91,10 @@ wbic_node:
       # of the first. Past the target the plan time is advanced
       # once, at decision_time_s (its mean over the window), by gain_s_per_m per m (the tuck
       # opens sooner: the larger inertia slows the turn): 0.6 s/m, with 0.8 s/m some went on
-      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Session 19 did not
-      # delay: a delay of 0.01 s turned two standing flips into falls; up to 0.02 s saved none
-      # of eight forward falls, up to 0.04 s kept three tucked until their feet touched in the
-      # air (the heels, 0.08 m apart in that plan's tuck).
+      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Delays, with an
+      # earlier plan whose heels were 0.08 m apart in the tuck: 0.01 s turned two standing
+      # flips into falls; up to 0.02 s saved none of eight forward falls, up to 0.04 s kept
+      # three tucked until their heels touched in the air.
       # Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
       # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
       # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
@@ -103,7 +103,7 @@ wbic_node:
       # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
       # flip lands and stands, but the checks (evaluate.py) take that contact for the first
       # touchdown and fail the run on its tilt. ['']: off for every motion.
-      # Session 20: delays too, up to max_delay_s 0.05 s, for a flip short of turn (the same
+      # Delays too, up to max_delay_s 0.05 s, for a flip short of turn (the same
       # gain below the target). The heels now stay 0.12 m apart in the plan's tuck (config/
       # motions.yaml), so a longer tuck no longer brings them together, and the take-off no
       # longer depends on the phase message's arrival tick. Closed loop with the 30 Hz MPC,
@@ -122,10 +122,10 @@ wbic_node:
         advance_rate: 0.4       # s/s: the joint rates rise by at most 40 % while it ramps
         body_turn_share: 0.5
         max_delay_s: 0.05
-      # The platform back flip's feet at touchdown (controller._landing_hip_offset; README
-      # "Session 26"). Over 37 closed-loop runs (seeds 0-25 at phase / MPC delay 1 / 2, 0-10
-      # at 2 / 8) the impact's capture point xi (run_report.touchdown_momentum: the whole
-      # body's momentum about the feet, the vertical impulse's moment included) parted the
+      # The platform back flip's feet at touchdown (controller._landing_hip_offset;
+      # docs/control_equations.md, Flight). Over 37 closed-loop runs (seeds 0-25 at phase / MPC
+      # delay 1 / 2, 0-10 at 2 / 8) the impact's capture point xi (run_report.touchdown_momentum:
+      # the whole body's momentum about the feet, the vertical impulse's moment included) parted the
       # outcomes: every flip that stood had xi = -0.007..+0.128 m from the feet's centre, six
       # of the seven that fell had +0.145..+0.186 (CoM left over the toes, tipping forward
       # onto the platform, or a forearm on it). The plan's own is +0.140: its capture-point
@@ -204,7 +204,7 @@ wbic_node:
       # to their torque limits (spin: elbows 2 rad off the plan, 16 % of take-off steps
       # clipped) and the plan's arm motion was lost. The plan's momentum is still tracked
       # through its joint trajectory (posture) and body rate; the landing keeps the CM task.
-      # The CoM first (session 17; was body orientation first): in the push's last 125 ms, with
+      # The CoM first (body orientation first before): in the push's last 125 ms, with
       # the hips and knees at their torque rows, the CoM task under the body's left the back
       # flip 0.23 m/s faster backwards than planned (-0.47 against -0.24 m/s; m h dv = 3 kg
       # m^2/s more turn about the feet at touchdown). CoM first: -0.13 against -0.09 at
@@ -223,8 +223,8 @@ wbic_node:
       # at 100 / 20 in z that lag was fed back as extra vertical thrust (front flip lift-off
       # 2.08-2.14 m/s against the plan's ~2.0) and the turn's momentum spread 8.43-9.17 kg m²/s
       # (plan 8.70) over ten perturbed trials; at 200 / 50 in x, z: 2.05-2.12 m/s, 8.69-8.87
-      # in 8 of 10 and the closed loop's front flip 2/10 -> 6/10 (README, session 8).
-      # x 400 / 40 (3.2 Hz, damping ratio 1.0; session 16): at 200 / 30 the front flip left
+      # in 8 of 10 and the closed loop's front flip 2/10 -> 6/10.
+      # x 400 / 40 (3.2 Hz, damping ratio 1.0): at 200 / 30 the front flip left
       # the ground 0.03-0.11 m/s slower forward than planned (0.12 of 0.23 m/s), touched down
       # with its CoM 7-8 cm behind the heels and sat back (the CI run's 270 deg fall; closed
       # loop at graph-like latencies 8/9); at 400 / 40 9/9 there and 4/4 at the default

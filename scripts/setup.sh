@@ -41,7 +41,7 @@ fi
 cd "$root"
 # colcon re-runs every package's build steps each time, and its parallel workers raced: a
 # Python package's setup.py scanned install/humanoid_msgs while that was being re-installed
-# ("No such file ... PKG-INFO"; one graph trial lost, session 27). So the build runs only when
+# ("No such file ... PKG-INFO"; a graph trial was lost that way). So the build runs only when
 # the sources (or the venv) changed since the last good one, one package at a time.
 build_stamp="$root/install/.sources.sha256"
 sources="$( (echo "$venv"; find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \

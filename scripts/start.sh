@@ -122,7 +122,7 @@ trap 'stop_all' EXIT
 # controller) alternate, one of them running at a time, so they share the last CPU; the nodes
 # outside the lock-step (recorder, planner, MPC, phase manager), which wake on every state too,
 # get the others, and no longer preempt the pair in the middle of a tick. On this 2-core
-# machine (session 9, vertical jump in the graph, recording on): RTF 0.20 -> 0.27, plan
+# machine (vertical jump in the graph, recording on): RTF 0.20 -> 0.27, plan
 # 7.3 -> 6.2 s.
 ncpu="$(nproc 2>/dev/null || echo 1)"
 placement="${HUMANOID_CPU_PLACEMENT:-1}"

@@ -4,33 +4,22 @@ the graph's latencies made fixed (a phase switch PHASE_DELAY ticks, an MPC solut
 ticks after the state that caused it), and the bag is judged by the checks of
 scripts/evaluate.py.
 
-Why the front flip is here (and, since session 20, in test_motions.py too): in the graph those
-latencies vary from run to run with the machine's load, and the front flip's landing was
-marginal at some of them.
-Session 15's code fell back off its heels (270 deg) in 1 of ~14 graph runs, one of them a CI
-run; closed loop it fell the same way on perturbation seed 3 at a phase delay of 2 ticks and an
-MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is kept here as a
-regression test, with the default latencies unperturbed. These runs are deterministic: a change
-that breaks them fails every time, not one time in ten.
+Why the front flip is here (it is in test_motions.py too): in the graph those latencies vary
+from run to run with the machine's load, and the front flip's landing was marginal at some of
+them: an earlier version fell back off its heels (270 deg) in 1 of ~14 graph runs, one of them a
+CI run; closed loop it fell the same way on perturbation seed 3 at a phase delay of 2 ticks and
+an MPC delay of 8 (the graph's, measured from its bags: 1-2 and 5-9). That case is kept here as
+a regression test, with the default latencies unperturbed. These runs are deterministic: a
+change that breaks them fails every time, not one time in ten.
 
 The flat back flip is here as a regression test of its landings, not as a claim that it always
-lands: with the CoM task above the body orientation in take-off (session 17) it landed in 5 of 11
-closed-loop runs at the default latencies (seeds 0-10) and 3 of 11 at the graph's 2 / 8; with
-the flight's touchdown timing (session 19, humanoid_wbic/touchdown_timing.py) in 8 of 11 and 5 of
-11. Kept: seed 0 unperturbed at the default latencies, and seed 4 at 2 / 8, a flip that went on
-over (-445 deg) without the timing and stands with it. Session 20 (the heels apart in the tuck,
-the take-off entered at its start, the 30 Hz MPC, delays in the timing): 26 of 37 (seeds 0-25
-at 1 / 2, 0-10 at 2 / 8); seed 4 now puts a forearm on the ground in the push, so the 2 / 8
-case was seed 6, a forward fall (-307 deg) without the delay that stood with it. Session 22
-planned the back flip at a friction coefficient of 0.4 (config/motions.yaml): 32 of 37, none
-clipped in take-off; seed 6 now falls forward after its landing, and the 2 / 8 case is seed 3
-(ground friction 0.63), which clipped 2 % of its take-off, left 2 cm behind the plan and went
-on over (-424 deg) at mu 0.5 and stands at 0.4.
+lands (32 of 37 closed-loop runs: seeds 0-25 at 1 / 2, 0-10 at 2 / 8). Kept: seed 0
+unperturbed at the default latencies, and seed 3 at 2 / 8 (ground friction 0.63), which
+clipped 2 % of its take-off, left 2 cm behind the plan and went on over (-424 deg) when planned
+at mu 0.5 and stands at the 0.4 of config/motions.yaml.
 
-The platform back flip (off 0.4 m) is here from session 21, when session 20's take-off timing
-and 30 Hz MPC took it from 0/11 to 19/37 closed loop and 7/10 in perturbed graph trials; in the
-graph test of test_motions.py too from session 27. Kept: seed 2 at the graph's 2 / 8, which
-stood at both delay pairs with the landing 0.014 / 0.017 m off.
+The platform back flip (off 0.4 m; in the graph test of test_motions.py too): kept, seed 2 at
+the graph's 2 / 8, which stood at both delay pairs with the landing 0.014 / 0.017 m off.
 """
 import json
 import os

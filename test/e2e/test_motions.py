@@ -14,14 +14,10 @@ RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
-# Motions that succeed end to end today (see the README's status table). The front flip since
-# session 20: 12 of 12 graph runs that session (10 perturbed, 2 not) and 10 / 10 in session
-# 18's campaign, 44 / 44 closed loop at the four latency pairs (it stays in
-# test_closed_loop_motions.py too; session 27: 18 / 20 perturbed in the graph, its landing spot
-# 0.065-0.098 m off where 0.1 m is allowed). The flat back flip since session 22 (planned at a
-# friction coefficient of 0.4): 13 of 13 graph runs (10 perturbed, 3 not), 32 / 37 closed
-# loop. The platform back flip since session 27: 27 of the 28 perturbed graph trials that ran
-# (three campaigns), 35 / 37 closed loop; its plan takes ~60 s of this test's time.
+# Motions that succeed end to end (docs/results.md): each stood in at least 9 of 10 perturbed
+# graph trials of its latest campaign. The front flip lands 0.065-0.098 m off its spot where
+# 0.1 m is allowed (it stays in test_closed_loop_motions.py too); the platform back flip's plan
+# takes ~60 s of this test's time.
 WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
                    'frontflip', 'backflip', 'platform_backflip']
 
@@ -58,7 +54,7 @@ def test_evaluation_fails_a_run_without_the_landing_controller(tmp_path):
 def test_no_take_off_on_a_plan_a_consumer_has_not_acknowledged(tmp_path):
     # The phase manager waits for the plan receipt of every node in plan_consumers: with one
     # that does not exist the goal must end PLAN_FAILED, naming it, and the robot stand.
-    # The default 2 s wait: at 0.5 s a loaded CI machine (session 18) had not yet delivered
+    # The default 2 s wait: at 0.5 s a loaded CI machine had not yet delivered
     # the plan to the real wbic_node either, and the message named both.
     out = tmp_path / 'unacknowledged'
     result = run_motion('vertical_jump', out,

@@ -1,8 +1,8 @@
 """The phase manager node alone: a goal that arrives before its first /clock fails cleanly.
 
 With use_sim_time a node's time is 0 until its first /clock. A plan stamped 0, with the plan
-receipt's deadlines timed from 0, expired the moment the clock came (a graph trial lost that
-way, session 27): the node must wait for the clock, and say so when none comes.
+receipt's deadlines timed from 0, expired the moment the clock came (a graph trial was lost
+that way): the node must wait for the clock, and say so when none comes.
 """
 import os
 

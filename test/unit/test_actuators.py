@@ -17,7 +17,7 @@ from humanoid_description.joints import JOINT_NAMES
 TOLERANCE = 0.03  # the 3 %
 NOMINAL_BUS = 60.0
 
-# Table I of the paper / ROBOT.md: joint type -> (max torque N m, max speed at 60 V rad/s).
+# Table I of the paper (docs/robot_model.md): joint -> (max torque N m, max speed at 60 V rad/s).
 TABLE = {
     'hip_yaw': (33.6, 55.0),
     'hip_abad': (33.6, 55.0),

@@ -522,8 +522,8 @@ def test_backflip_aakd_within_limits_kd_not(planner):
     aakd = planner.plan('backflip', 'aakd')
     check_plan(planner, aakd, task)
     # Eq. (14) bounds the stance knots (the take-off), where the exact check must agree. In
-    # flight only |qdd| <= max_joint_acceleration bounds the legs' inertial torques: since
-    # session 22's plan (mu 0.4) the hip ab/ad closes the legs at that bound into the
+    # flight only |qdd| <= max_joint_acceleration bounds the legs' inertial torques: in the
+    # plan at mu 0.4 the hip ab/ad closes the legs at that bound into the
     # touchdown knot and its exact torque there is 1.21 of its limit (the sim clips it; the
     # issue's criteria count the take-off's clipping only).
     assert stance_torque_ratio(planner, aakd) <= 1.0

@@ -90,7 +90,7 @@ def spin_node(node, executor_kind='single', stop=None):
     executor.
 
     'single' and 'multi' are the classic executors. 'events' is rclpy's experimental
-    EventsExecutor, about half the CPU per message (README, "Design decisions"); the sim, the
+    EventsExecutor, about half the CPU per message (docs/architecture.md, Executors); the sim, the
     WBIC, the MPC and the phase manager use it. With the Jazzy 7.1.6 wheel its spin()
     dispatches nothing, so it is spun in 0.1 s slices of spin_until_future_complete on a
     future that never completes (timers fire there too).

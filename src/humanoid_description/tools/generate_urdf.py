@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Write urdf/mit_humanoid.urdf, the one robot description, from the public MIT Humanoid
-geometry (shared/design/ROBOT.md) rescaled to the paper's 21 kg mass split.
+geometry (docs/robot_model.md) rescaled to the paper's 21 kg mass split.
 
 The URDF is committed; this script documents how its numbers were obtained and regenerates
 it. Run: python3 tools/generate_urdf.py (from src/humanoid_description).
@@ -31,9 +31,9 @@ LINKS = {
 PER_SIDE = {'hip_yaw', 'hip_abad', 'upper_leg', 'lower_leg', 'foot', 'shoulder', 'upper_arm',
             'lower_arm'}
 
-# Joint ranges (rad). Knee and ankle from ROBOT.md; the others are not given there: chosen to
-# allow the tucks of flips (hip flexion to -2.6, shoulder pitch all round) while keeping the
-# mirrored ab/ad and yaw joints symmetric (the right side's axes are negated).
+# Joint ranges (rad). Knee and ankle from the public description; the others it does not give:
+# chosen to allow the tucks of flips (hip flexion to -2.6, shoulder pitch all round) while
+# keeping the mirrored ab/ad and yaw joints symmetric (the right side's axes are negated).
 RANGES = {
     'hip_yaw': (-0.8, 0.8),
     'hip_abad': (-0.6, 0.6),
@@ -44,8 +44,8 @@ RANGES = {
     'shoulder_abad': (-0.3, 2.6),
     'elbow': (-2.6, 0.2),
 }
-# Effort and velocity limits written in the URDF are the joint table of ROBOT.md (informative;
-# the sim and planner take the real limits from config/actuators.yaml).
+# Effort and velocity limits written in the URDF are the paper's joint table (docs/robot_model.md;
+# informative: the sim and planner take the real limits from config/actuators.yaml).
 LIMITS = {
     'hip_yaw': (33.6, 55.0), 'hip_abad': (33.6, 55.0), 'hip_pitch': (68.0, 45.0),
     'knee': (136.0, 22.5), 'ankle': (52.2, 35.0), 'shoulder_pitch': (33.6, 55.0),

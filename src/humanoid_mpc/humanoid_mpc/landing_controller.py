@@ -72,7 +72,7 @@ class LumpedMassEstimator:
         and the MPC braked that surplus spin with shear along the flip's travel (on one
         platform landing the impact's solve asked -98 N of shear, with the average -32 N),
         which carries the CoM on towards the heels. Closed loop, seeds 0-25 at phase / MPC
-        delay 1 / 2 ticks and 0-10 at 2 / 8 (session 23): platform back flip 19/37 -> 23/37,
+        delay 1 / 2 ticks and 0-10 at 2 / 8: platform back flip 19/37 -> 23/37,
         back flip 32 -> 33, front flip 36 -> 36; the jumps unchanged (spin, forward, lateral,
         table, vertical: seeds 0-3 at both delays, 39 of 40, the same failure as before).
         """

@@ -154,7 +154,7 @@ def forearm_clearance_function(kinematics):
     per forearm (FOREARM_LINKS), its URDF cylinder's axis points at FOREARM_AXIS_FRACTIONS.
 
     Off the platform the landing's arms, raised forward, swept into its back edge: in four of
-    ten graph runs a forearm struck it 0-30 ms before touchdown (session 23).
+    ten graph runs a forearm struck it 0-30 ms before touchdown.
     """
     x = cs.SX.sym('x', lay.NX)
     edge = cs.SX.sym('edge')

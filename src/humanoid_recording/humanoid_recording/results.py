@@ -6,7 +6,7 @@ Each run's ``report.json`` was written by scripts/evaluate.py (or scripts/dev/cl
 from the bag alone; a trial folder without a readable one counts as a failure with no figures.
 Output: a markdown table, one row per motion (trials, successes, landing error, rotation,
 tilt after touchdown, plan solve time, real-time factor), with a caption that says how many
-trials of which kind it holds, the commit they ran at and their date. The README and
+trials of which kind it holds, the commit they ran at and their date. README.md and
 docs/results.md embed it between BEGIN_MARK and END_MARK; ``replace_block`` rewrites that.
 """
 

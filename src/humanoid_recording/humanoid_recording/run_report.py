@@ -424,7 +424,7 @@ class TouchdownMomentum:
     centimetre of the feet's offset from the CoM moves it by m v_z / 100 (~0.45 kg m^2/s for a
     flip). Its pitch part told the outcome of 33 of 36 closed-loop back flips (two plans):
     landings that stood upright -4.2..-7.1 kg m^2/s, flips that went on over -7.2..-11.8,
-    those that fell forward or knelt -0.1..-4.1 (README, session 17).
+    those that fell forward or knelt -0.1..-4.1 (docs/control_equations.md, Flight).
 
     The capture point turns it into a place: once the turn is stopped L_c is the CoM moving at
     v = (L_c,y, -L_c,x) / (m h) at the height h over the feet, and the linear inverted
@@ -433,7 +433,7 @@ class TouchdownMomentum:
     CoM; outside it cannot without a step. It sorted 55 closed-loop flat back flips on five
     plans: the 18 that stood had -0.054..+0.040 m, the ones that went on over had less, the
     ones that fell forward more; eight failures fell inside that band, four of them on one plan
-    that landed with its knees bent 1.3 rad (README, session 18). NaN where the CoM is not
+    that landed with its knees bent 1.3 rad. NaN where the CoM is not
     over the feet.
     """
 
@@ -509,10 +509,10 @@ class LiftoffMomentum:
     (world axes) of the first state after lift-off, beside the plan's lift-off knot, and the
     flight's duration beside the plan's. In flight both are fixed (gravity changes v_z only),
     so a take-off short of them shows here before the landing does: the platform back flip's
-    seven graph failures of session 26 all left 0.08-0.11 m/s under the plan's v_z and
+    seven failures of five graph campaigns all left 0.08-0.11 m/s under the plan's v_z and
     0.2-0.3 kg m^2/s under its turn (-8.24..-8.30 against -8.53; the flips that stood had
-    -8.46..-8.79), and touched down 8-12 ms early with the arms still swinging (README,
-    "Session 27")."""
+    -8.46..-8.79), and touched down 8-12 ms early with the arms still swinging (the take-off's
+    no-contact ticks braked the hips: docs/control_equations.md, take-off tracking)."""
 
     time: float                        # s, the state's
     com_velocity: np.ndarray           # (3,) m/s

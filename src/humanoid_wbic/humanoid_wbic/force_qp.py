@@ -1,4 +1,4 @@
-"""The WBIC's reaction-force QP (Kim et al. 2019, eq. (12)-(14) there; CONTROL.md step 3).
+"""The WBIC's reaction-force QP (Kim et al. 2019, eq. (12)-(14); docs/control_equations.md).
 
     min  δ_fᵀ Q₁ δ_f + δ_fbᵀ Q₂ δ_fb
     s.t. S_fb (A q̈ + b + g) = S_fb J_cᵀ f_r,   q̈ = q̈^cmd + [δ_fb; 0],   f_r = f_r^ref + δ_f,

@@ -1,4 +1,4 @@
-"""The contact-phase state machine (CONTROL.md), ROS-free: pure transitions on inputs.
+"""The contact-phase state machine (docs/control_equations.md), ROS-free: pure transitions.
 
     STAND ──execute──► TAKEOFF ──all 4 contacts open, or lift-off time passed and no
                                  contact force──► FLIGHT

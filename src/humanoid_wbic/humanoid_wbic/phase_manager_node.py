@@ -16,7 +16,7 @@ EventsExecutor (graph.run_node): nothing here blocks (the execute coroutine awai
 and timers), so one thread serves the 500 Hz state stream and the action. A
 MultiThreadedExecutor cost this node half a core of the 2-core machine in a graph run (its
 Python wait-set machinery on every state message), 1.9x what the SingleThreadedExecutor
-costs; the EventsExecutor roughly halves it again (session 9: 25 -> 17 % of a core). The
+costs; the EventsExecutor roughly halves it again (25 -> 17 % of a core). The
 callback groups (state and watchdog mutually exclusive, the action and the clients
 reentrant) still say what may interleave should the node move to threads again.
 """
@@ -311,7 +311,7 @@ class PhaseManagerNode(Node):
     async def _wait_for_sim_clock(self, timeout):
         # With use_sim_time the node's time is 0 until its first /clock; /robot_state can be
         # matched before /clock on a loaded machine. A plan stamped 0 and ack deadlines timed
-        # from 0 expire on the first clock message (a graph trial lost that way, session 27).
+        # from 0 expire on the first clock message (a graph trial was lost that way).
         deadline = time.monotonic() + timeout
         while self._now() <= 0.0:
             if time.monotonic() > deadline:

@@ -1,7 +1,7 @@
 """Touchdown timing in flight: the capture point a flip's impact will have, predicted mid-flight.
 
-A back flip's landing stands or falls by where the impact leaves the CoM (README, sessions 17-19):
-the ground's impulse acts at the feet, so the whole body's angular momentum about them,
+A back flip's landing stands or falls by where the impact leaves the CoM (docs/control_equations.md,
+Flight): the ground's impulse acts at the feet, so the whole body's angular momentum about them,
 L_c = L_G + (r_G - r_c) x m v_G, carries through the impact; once the landing has stopped the
 turn it is the CoM moving at v = (L_c,y, -L_c,x) / (m h) at its height h over the feet, and the
 linear inverted pendulum stops over xi = (r_G - r_c)_xy + v sqrt(h / g), from the feet's centre
@@ -22,8 +22,8 @@ advance of the plan time: a flip predicted to land with its capture point furthe
 turn than the target has too much turn (it would go on over); running the plan ahead opens the
 tuck sooner, the larger inertia slows the turn and the feet reach out earlier. One short of
 the target is delayed, by at most max_delay_s: the tuck is held longer and the body turns on
-(config/wbic.yaml: with session 19's plan, whose heels were 0.08 m apart in the tuck, delays
-brought the heels together; the back flip's plan now keeps them 0.12 m apart).
+(config/wbic.yaml: with a plan whose heels were 0.08 m apart in the tuck, delays brought the
+heels together; the back flip's plan keeps them 0.12 m apart).
 
 ``LandingHipOffset`` turns the same averaged prediction into an offset of both hip pitches,
 ramped in over the rest of the flight: a flip predicted to land with its capture point short of

@@ -1,4 +1,4 @@
-"""Whole-body impulse control (Kim et al. 2019; CONTROL.md, WBIC section), robot-agnostic.
+"""Whole-body impulse control (Kim et al. 2019; docs/control_equations.md), robot-agnostic.
 
 Given a ``RobotDynamics`` updated at the present (q, v), the active point contacts, the tasks in
 priority order and the reference reaction forces:
