@@ -1,12 +1,13 @@
 #!/usr/bin/env -S python3 -B
 """Print the results table (markdown) of campaign or run folders, stamped with commit and date.
 
-usage: scripts/results_table.py FOLDER... [--write FILE]...
+usage: scripts/results_table.py FOLDER... [--write FILE]... [--note TEXT]
 FOLDER: a campaign folder of scripts/robustness.sh (its <motion>_seed<N>/ trials) or a run
 folder of scripts/run_motion.sh (its report.json). One row per motion: trials, successes,
 landing error, rotation, tilt after touchdown, plan solve time, real-time factor; the caption
 says how many trials of which kind, at which commit, on which date. --write FILE rewrites the
-block between FILE's results-table markers (README.md, docs/results.md) with the table.
+block between FILE's results-table markers (README.md, docs/results.md) with the table;
+--note TEXT is added to the caption (e.g. what else loaded the machine).
 Exit 2 when a folder holds no run or FILE has no marked block. Reads the folders only.
 """
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
@@ -35,13 +36,17 @@ def main(argv=None):
     parser.add_argument('folders', nargs='+', metavar='FOLDER')
     parser.add_argument('--write', action='append', default=[], metavar='FILE',
                         help='rewrite the marked results block of FILE (may be repeated)')
+    parser.add_argument('--note', default='', help='a sentence added to the caption')
     args = parser.parse_args(argv)
     try:
         runs = read_runs(args.folders)
     except ValueError as error:
         print(f'results_table: {error}', file=sys.stderr)
         return 2
-    table = format_markdown(summarize(runs), caption(runs, head_commit(_env.ROOT)))
+    text_caption = caption(runs, head_commit(_env.ROOT))
+    if args.note:
+        text_caption += ' ' + args.note.strip()
+    table = format_markdown(summarize(runs), text_caption)
     for path in args.write:
         try:
             with open(path, encoding='utf-8') as stream:
