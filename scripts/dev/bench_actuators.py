@@ -1,11 +1,11 @@
 #!/usr/bin/env -S python3 -B
 """Microseconds per ActuatorModel.clip / torque_limits call for 16 joints (a figure, not a test).
 
-Run: PYTHONPATH=src/humanoid_actuators:src/humanoid_description .venv/bin/python \
-         scripts/dev/bench_actuators.py
+usage: scripts/dev/bench_actuators.py [--repeat N]
 """
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 
+import argparse
 import timeit
 
 import numpy as np
@@ -19,6 +19,9 @@ def microseconds_per_call(statement, repeat=7, number=20000):
 
 def main():
     """Time the hot-path calls with random speeds and commands."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeat', type=int, default=7, help='best of this many timings')
+    args = parser.parse_args()
     model = load_default_model()
     battery = load_default_battery()
     rng = np.random.default_rng(0)
@@ -35,7 +38,7 @@ def main():
         'numpy a * b (16,), reference': lambda: joint_velocity * tau_command,
     }
     for name, call in calls.items():
-        print(f'{name:32s} {microseconds_per_call(call):7.2f} us per call (16 joints)')
+        print(f'{name:32s} {microseconds_per_call(call, args.repeat):7.2f} us per call (16 joints)')
 
 
 if __name__ == '__main__':

@@ -28,7 +28,11 @@ def fresh_shell_environment():
     venv = env.get('HUMANOID_VENV') or env.get('VIRTUAL_ENV') or ''
     for name in ('HUMANOID_ENV_READY', 'HUMANOID_ROOT', 'HUMANOID_ROS_PREFIX', 'PYTHONPATH',
                  'VIRTUAL_ENV', 'AMENT_PREFIX_PATH', 'CMAKE_PREFIX_PATH', 'LD_LIBRARY_PATH',
-                 'PYTHONDONTWRITEBYTECODE', 'HUMANOID_ENV_REEXEC'):
+                 'PYTHONDONTWRITEBYTECODE', 'HUMANOID_ENV_REEXEC',
+                 # The ROS wheels' own bootstrap (ros_wheels_bootstrapper.pth) sets
+                 # LD_LIBRARY_PATH once and marks it done here: without its paths the mark
+                 # would make rclpy fail to load its libraries.
+                 '_ROS_WHEELS_BOOTSTRAP_COMPLETE'):
         env.pop(name, None)
     if venv:
         env['HUMANOID_VENV'] = venv
