@@ -16,10 +16,12 @@ trials=10
 closed_loop=0
 out="$root/runs/robustness_$(date +%Y%m%d_%H%M%S)"
 declare -a motions=()
+need_value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || {
+    echo "robustness.sh: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
     case "$1" in
-        --trials) trials="$2"; shift 2 ;;
-        --out) out="$2"; shift 2 ;;
+        --trials) need_value "$@"; trials="$2"; shift 2 ;;
+        --out) need_value "$@"; out="$2"; shift 2 ;;
         --closed-loop) closed_loop=1; shift ;;
         -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         --*) echo "robustness.sh: unknown option $1" >&2; exit 2 ;;

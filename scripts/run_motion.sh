@@ -33,15 +33,17 @@ declare -a goal_params=()
 declare -a node_params=()
 declare -a without=()
 nodes="recorder,sim,planner,mpc,wbic,phase_manager"
+need_value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || {
+    echo "run_motion.sh: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
     case "$1" in
-        --out) out="$2"; shift 2 ;;
-        --mode) mode="$2"; shift 2 ;;
-        --seed) seed="$2"; shift 2 ;;
+        --out) need_value "$@"; out="$2"; shift 2 ;;
+        --mode) need_value "$@"; mode="$2"; shift 2 ;;
+        --seed) need_value "$@"; seed="$2"; shift 2 ;;
         --perturb) perturb=1; shift ;;
         --no-report) report=0; shift ;;
-        --node-param) node_params+=("$2"); shift 2 ;;
-        --without) [ "$2" != recorder ] && [ "$2" != sim ] || {
+        --node-param) need_value "$@"; node_params+=("$2"); shift 2 ;;
+        --without) need_value "$@"; [ "$2" != recorder ] && [ "$2" != sim ] || {
                        echo "run_motion.sh: cannot run without $2" >&2; exit 2; }
                    nodes="$(echo "$nodes" | tr ',' '\n' | grep -vx "$2" | paste -sd, -)"
                    without+=("$2"); shift 2 ;;

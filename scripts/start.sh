@@ -20,14 +20,16 @@ nodes="recorder,sim,planner,mpc,wbic,phase_manager"
 record=1
 domain_id="${ROS_DOMAIN_ID:-}"
 declare -a extra_params=()
+need_value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || {
+    echo "start.sh: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
     case "$1" in
-        --run-dir) run_dir="$2"; shift 2 ;;
-        --nodes) nodes="$2"; shift 2 ;;
-        --domain-id) domain_id="$2"; shift 2 ;;
+        --run-dir) need_value "$@"; run_dir="$2"; shift 2 ;;
+        --nodes) need_value "$@"; nodes="$2"; shift 2 ;;
+        --domain-id) need_value "$@"; domain_id="$2"; shift 2 ;;
         --no-record) record=0; shift ;;
         --open-network) export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; shift ;;
-        --param) extra_params+=("$2"); shift 2 ;;
+        --param) need_value "$@"; extra_params+=("$2"); shift 2 ;;
         -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         *) echo "start.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac

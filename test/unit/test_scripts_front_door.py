@@ -82,3 +82,12 @@ def test_run_motion_refuses_an_unknown_option_before_setting_anything_up():
                           timeout=60)
     assert done.returncode == 2
     assert 'see --help' in done.stderr and 'setup' not in done.stdout
+
+
+@pytest.mark.parametrize('args', [['run_motion.sh', 'backflip', '--out'],
+                                  ['robustness.sh', '--trials'], ['start.sh', '--domain-id']])
+def test_an_option_without_its_value_is_named(args):
+    done = subprocess.run([os.path.join(SCRIPTS, args[0]), *args[1:]], capture_output=True,
+                          text=True, env=fresh_shell_environment(), timeout=60)
+    assert done.returncode == 2
+    assert f'{args[-1]} needs a value' in done.stderr, done.stderr
