@@ -7,7 +7,7 @@
 #
 # usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] MOTION [MOTION...]
 # Runs are sequential (each graph already uses both cores); every run has its own domain id.
-# --closed-loop: each trial through scripts/closed_loop.py (the same libraries, messages and
+# --closed-loop: each trial through scripts/dev/closed_loop.py (the same libraries, messages and
 # perturbations in one process, ~5x faster, the plan solved once per motion) instead of the
 # graph; the table says which.
 set -euo pipefail
@@ -16,12 +16,14 @@ trials=10
 closed_loop=0
 out="$root/runs/robustness_$(date +%Y%m%d_%H%M%S)"
 declare -a motions=()
+need_value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || {
+    echo "robustness.sh: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
     case "$1" in
-        --trials) trials="$2"; shift 2 ;;
-        --out) out="$2"; shift 2 ;;
+        --trials) need_value "$@"; trials="$2"; shift 2 ;;
+        --out) need_value "$@"; out="$2"; shift 2 ;;
         --closed-loop) closed_loop=1; shift ;;
-        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         --*) echo "robustness.sh: unknown option $1" >&2; exit 2 ;;
         *) motions+=("$1"); shift ;;
     esac
@@ -38,14 +40,14 @@ if [ "$closed_loop" = 1 ]; then
 fi
 trial() {  # motion seed -> exit status of one perturbed trial
     if [ "$closed_loop" = 1 ]; then
-        python3 "$root/scripts/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
+        python3 "$root/scripts/dev/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
             --perturb --plan-cache "$out/plans"
     else
         "$root/scripts/run_motion.sh" "$1" --out "$out/${1}_seed$2" --seed "$2" --perturb \
             --no-report
     fi
 }
-kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/closed_loop.py)" || echo "graph")
+kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/dev/closed_loop.py)" || echo "graph")
 echo "robustness: $trials perturbed trials per motion, $kind; runs in $out"
 for motion in "${motions[@]}"; do
     for seed in $(seq 1 "$trials"); do

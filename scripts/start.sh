@@ -20,15 +20,17 @@ nodes="recorder,sim,planner,mpc,wbic,phase_manager"
 record=1
 domain_id="${ROS_DOMAIN_ID:-}"
 declare -a extra_params=()
+need_value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || {
+    echo "start.sh: $1 needs a value (see --help)" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
     case "$1" in
-        --run-dir) run_dir="$2"; shift 2 ;;
-        --nodes) nodes="$2"; shift 2 ;;
-        --domain-id) domain_id="$2"; shift 2 ;;
+        --run-dir) need_value "$@"; run_dir="$2"; shift 2 ;;
+        --nodes) need_value "$@"; nodes="$2"; shift 2 ;;
+        --domain-id) need_value "$@"; domain_id="$2"; shift 2 ;;
         --no-record) record=0; shift ;;
         --open-network) export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; shift ;;
-        --param) extra_params+=("$2"); shift 2 ;;
-        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        --param) need_value "$@"; extra_params+=("$2"); shift 2 ;;
+        -h|--help) sed -n 2,12p "$0" | sed "s/^# \{0,1\}//"; exit 0 ;;
         *) echo "start.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -60,6 +62,10 @@ export ROS_DOMAIN_ID="$domain_id"
 
 run_dir="${run_dir:-$root/runs/$(date +%Y%m%d_%H%M%S)_$$}"
 mkdir -p "$run_dir/logs"
+run_dir="$(cd "$run_dir" && pwd)"
+# The nodes run in the run folder: what a process writes into its working directory (MuJoCo's
+# MUJOCO_LOG.TXT when the simulation goes unstable) lands there, never in the checkout.
+cd "$run_dir"
 export ROS_LOG_DIR="$run_dir/logs/ros"
 echo "$ROS_DOMAIN_ID" > "$run_dir/domain_id"
 echo $$ > "$run_dir/start.pid"
@@ -118,7 +124,7 @@ trap 'stop_all' EXIT
 # controller) alternate, one of them running at a time, so they share the last CPU; the nodes
 # outside the lock-step (recorder, planner, MPC, phase manager), which wake on every state too,
 # get the others, and no longer preempt the pair in the middle of a tick. On this 2-core
-# machine (session 9, vertical jump in the graph, recording on): RTF 0.20 -> 0.27, plan
+# machine (vertical jump in the graph, recording on): RTF 0.20 -> 0.27, plan
 # 7.3 -> 6.2 s.
 ncpu="$(nproc 2>/dev/null || echo 1)"
 placement="${HUMANOID_CPU_PLACEMENT:-1}"

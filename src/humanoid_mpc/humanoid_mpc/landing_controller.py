@@ -4,7 +4,7 @@
 the first state of LANDING it latches the touchdown set-point (LandingReference) and the lumped
 inertia of the touchdown posture, then solves the lumped-mass MPC at the first state whose
 stamp reaches each 1/rate_hz boundary of sim time. The node (mpc_node.py) adds the parameters,
-the topics and the staleness check; an in-process closed loop (scripts/closed_loop.py) uses
+the topics and the staleness check; an in-process closed loop (scripts/dev/closed_loop.py) uses
 this class directly. States are humanoid_msgs RobotState messages (plain Python objects).
 """
 import dataclasses
@@ -72,7 +72,7 @@ class LumpedMassEstimator:
         and the MPC braked that surplus spin with shear along the flip's travel (on one
         platform landing the impact's solve asked -98 N of shear, with the average -32 N),
         which carries the CoM on towards the heels. Closed loop, seeds 0-25 at phase / MPC
-        delay 1 / 2 ticks and 0-10 at 2 / 8 (session 23): platform back flip 19/37 -> 23/37,
+        delay 1 / 2 ticks and 0-10 at 2 / 8: platform back flip 19/37 -> 23/37,
         back flip 32 -> 33, front flip 36 -> 36; the jumps unchanged (spin, forward, lateral,
         table, vertical: seeds 0-3 at both delays, 39 of 40, the same failure as before).
         """

@@ -1,7 +1,7 @@
-#!/usr/bin/env python3
+#!/usr/bin/env -S python3 -B
 """Reproduce Table III: KD and AAKD solve times per motion, cold and warm, beside the paper's.
 
-Usage: scripts/bench_planner.py [--motions a,b] [--modes kd,aakd] [--no-warm] [--json PATH]
+Usage: scripts/dev/bench_planner.py [--motions a,b] [--modes kd,aakd] [--no-warm] [--json PATH]
 
 Per motion and mode, one cold solve (IPOPT from the reference, as a first request) of the
 motion's default request; then, for AAKD and motions with a parameter that keeps the NLP's
@@ -10,6 +10,7 @@ of its range away) started from the default's solution, as a user sweeping a par
 Times are IPOPT's, for an already built NLP (the build, once per motion shape and process, is
 its own column), wall and CPU. Run on an otherwise idle machine; never two benchmarks at once.
 """
+import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
 import json
 import sys
