@@ -64,14 +64,11 @@ mpc_node:
     height_offset: 0.05
     pitch_limit: 0.8
 
-    # Lumped mass. body_inertia [ixx, iyy, izz] (or [ixx, iyy, izz, ixy, ixz, iyz]) about the
-    # CoM in the base frame. mpc_node does not use these two: at each touchdown it takes the
-    # mass and the composite (centroidal) inertia of the robot at its touchdown posture from
-    # the URDF through Pinocchio (about diag(1.19, 0.96, 0.37) kg m^2 after a vertical jump).
-    # The values here are the library tests' and the benchmark's round numbers.
-    mass: 21.0
-    body_inertia: [0.6, 0.55, 0.2]
-    gravity: 9.81
+    # The lumped mass, its inertia and gravity are not node parameters: mpc_node takes the
+    # mass and the composite (centroidal) inertia from the URDF through Pinocchio
+    # (humanoid_mpc.config.robot_lumped_mass; at each touchdown the inertia of the touchdown
+    # posture, about diag(1.19, 0.96, 0.37) kg m^2 after a vertical jump); gravity is
+    # humanoid_description.model.GRAVITY. See library_test_body below.
 
     # 'zoh': exact zero-order-hold discretisation of the lumped-mass model; 'euler': eq. (19)
     # literally (forces reach p and Theta one step late). See humanoid_mpc/lumped_mass.py.
@@ -95,3 +92,10 @@ mpc_node:
     full_contact_landing: true
     active_in_stand: false
     stale_state_s: 0.02
+
+# Not read by mpc_node: the round numbers of a lumped body for the MPC library's unit tests and
+# its benchmark (humanoid_mpc.config.load_mpc_config), body_inertia [ixx, iyy, izz] (or
+# [ixx, iyy, izz, ixy, ixz, iyz]) about the CoM in the base frame.
+library_test_body:
+  mass: 21.0
+  body_inertia: [0.6, 0.55, 0.2]

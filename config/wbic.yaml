@@ -4,6 +4,7 @@
 #   l_hip_yaw l_hip_abad l_hip_pitch l_knee l_ankle l_sh_pitch l_sh_abad l_elbow, then right.
 wbic_node:
   ros__parameters:
+    actuator_config: ''          # '' = config/actuators.yaml (read at start)
     # Filtered inverses (humanoid_wbic/linalg.py): eigenvalues of J Jᵀ / J A⁻¹ Jᵀ above eps are
     # inverted exactly, below it the gain ramps to zero (variable-damping least squares).
     # 1e-4 = singular value 0.01: a task direction that needs > 100 rad per unit of task error

@@ -6,6 +6,7 @@
   <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>humanoid_description</exec_depend>
   <exec_depend>humanoid_msgs</exec_depend>
   <export>
     <build_type>ament_python</build_type>

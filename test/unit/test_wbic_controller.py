@@ -64,7 +64,9 @@ def test_config_file_and_checks():
     assert set(DEFAULTS) >= {'stand.tasks', 'mu', 'damping_kd'}
     # The flight's hip offset: the platform back flip's, its bad values refused by name.
     assert config.landing_hip_offset.motions == ('platform_backflip',)
-    assert controller_config({}).landing_hip_offset.motions == ()     # off by default
+    # [''] turns it off (config/wbic.yaml, the base of controller_config, has it on).
+    off = controller_config({'flight.landing_hip_offset.motions': ['']})
+    assert off.landing_hip_offset.motions == ()
     for name, value in (('offset_rate', 0.0), ('max_offset_rad', -0.1),
                         ('gain_rad_per_m', float('nan')), ('window_s', 0.2),
                         ('target_m', float('inf'))):

@@ -12,6 +12,9 @@ from humanoid_description.joints import (BASE_LINK, CONTACT_NAMES, FOOT_LINKS, J
                                          NUM_JOINTS)
 
 SCENES = ('flat', 'platform', 'table')
+# m/s^2, the one gravity of the project: MuJoCo's default opt.gravity, which the sim's model
+# keeps, and Pinocchio's model.gravity (test_invariants checks both).
+GRAVITY = 9.81
 
 # Collision bits (MuJoCo: two geoms collide if contype1 & conaffinity2 or contype2 &
 # conaffinity1). Legs collide with the world and with the other leg; torso and arms with the

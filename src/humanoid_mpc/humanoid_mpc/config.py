@@ -1,7 +1,8 @@
 """Parameters of the landing MPC, read from a ROS parameter file (config/mpc.yaml).
 
-The YAML file is the one source of the values; ``MpcConfig`` has no defaults so that a
-missing parameter is an error, not a silent second copy of a number.
+The YAML file is the one source of the values, the robot description of the lumped mass
+(robot_lumped_mass); ``MpcConfig`` has no defaults so that a missing parameter is an error,
+not a silent second copy of a number.
 """
 
 import dataclasses
@@ -19,6 +20,31 @@ INERTIA_FULL_LEN = 6  # ixx, iyy, izz, ixy, ixz, iyz
 # Parameters of mpc_node itself (same section of the file), not of the MPC.
 NODE_ONLY_PARAMETERS = ('active_in_stand', 'full_contact_landing', 'stale_state_s',
                         'use_sim_time')
+# Fields of MpcConfig that are the robot's, not the node's parameters (robot_lumped_mass).
+ROBOT_FIELDS = ('mass', 'body_inertia', 'gravity')
+# The file's section of a round-number body for the library's tests (not the node's).
+LIBRARY_TEST_BODY_KEY = 'library_test_body'
+
+
+def robot_lumped_mass(pose='stand'):
+    """{mass, body_inertia, gravity} of the robot as one body: the URDF's total mass, its
+    composite inertia about the CoM in the base frame at a named pose ([ixx, iyy, izz, ixy,
+    ixz, iyz]) and the project's gravity."""
+    import numpy as np
+    import pinocchio as pin
+
+    from humanoid_description.model import GRAVITY, load_pinocchio_model
+    from humanoid_description.poses import pose_joint_positions
+    model = load_pinocchio_model()
+    data = model.createData()
+    q = pin.neutral(model)
+    q[7:] = pose_joint_positions(pose)
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    inertia = data.Ig.inertia
+    return {'mass': float(data.Ig.mass),
+            'body_inertia': (inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
+                             inertia[0, 2], inertia[1, 2]),
+            'gravity': GRAVITY}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,7 +131,9 @@ class MpcConfig:
 def load_mpc_config(path, node_name=NODE_NAME, node_only=NODE_ONLY_PARAMETERS):
     """Read ``node_name: ros__parameters: {...}`` of a ROS parameter file into MpcConfig.
 
-    node_only: names of the node's own parameters in the same section, skipped here.
+    node_only: names of the node's own parameters in the same section, skipped here. The
+    lumped body (mass, body_inertia) is the file's library_test_body when it has one, else the
+    robot's (robot_lumped_mass); gravity is the project's.
     """
     with Path(path).open(encoding='utf-8') as stream:
         document = yaml.safe_load(stream)
@@ -113,8 +141,14 @@ def load_mpc_config(path, node_name=NODE_NAME, node_only=NODE_ONLY_PARAMETERS):
         parameters = document[node_name][ROS_PARAMETERS_KEY]
     except (KeyError, TypeError):
         raise ValueError(f'{path}: no {node_name}/{ROS_PARAMETERS_KEY} section') from None
-    return MpcConfig.from_parameters({k: v for k, v in parameters.items()
-                                      if k not in node_only})
+    body = document.get(LIBRARY_TEST_BODY_KEY)
+    if body is None:
+        body = robot_lumped_mass()
+    from humanoid_description.model import GRAVITY
+    return MpcConfig.from_parameters({**{k: v for k, v in parameters.items()
+                                         if k not in node_only},
+                                      'mass': body['mass'], 'body_inertia': body['body_inertia'],
+                                      'gravity': GRAVITY})
 
 
 def _require(condition, name, value, expected):

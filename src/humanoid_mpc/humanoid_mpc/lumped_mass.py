@@ -38,6 +38,7 @@ options:
 
 import numpy as np
 from humanoid_description.joints import NUM_CONTACTS
+from humanoid_description.model import GRAVITY
 
 from humanoid_mpc.rotation import (
     SPATIAL_DIM,
@@ -56,7 +57,7 @@ POSITION = slice(SPATIAL_DIM, 2 * SPATIAL_DIM)
 ANGULAR_VELOCITY = slice(2 * SPATIAL_DIM, 3 * SPATIAL_DIM)
 LINEAR_VELOCITY = slice(3 * SPATIAL_DIM, 4 * SPATIAL_DIM)
 
-STANDARD_GRAVITY = 9.81
+STANDARD_GRAVITY = GRAVITY
 DISCRETISATIONS = ('zoh', 'euler')
 DEFAULT_SUBSTEPS = 50
 

@@ -7,22 +7,47 @@ load. The lumped-mass state comes from the state through Pinocchio (CoM position
 contact points by forward kinematics of the one robot description); the lumped inertia is the
 composite (centroidal) inertia of the robot at its touchdown posture.
 """
-import dataclasses
-import os
-
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from humanoid_actuators import default_config_path, load_default_model
+from humanoid_actuators import load_default_model
 from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model
-from humanoid_mpc.config import MpcConfig, load_mpc_config
+from humanoid_description.parameters import ParameterSet, Spec
+from humanoid_mpc.config import NODE_ONLY_PARAMETERS, MpcConfig, robot_lumped_mass
+from humanoid_mpc.lumped_mass import DISCRETISATIONS, STATE_DIM
 from humanoid_mpc.landing_controller import LandingController, stamp_seconds
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 
-# full_contact_landing: see LandingController.
-NODE_DEFAULTS = {'active_in_stand': False, 'stale_state_s': 0.02, 'full_contact_landing': True}
+def parameter_specs():
+    """The Spec of every mpc_node parameter (config/mpc.yaml holds the values and why each)."""
+    return {
+        'dt': Spec('MPC step, s', 0.0, 1.0, open_low=True),
+        'horizon': Spec('MPC steps', 1, 100),
+        # 500 Hz: the control rate; a faster MPC has no newer state to solve on.
+        'rate_hz': Spec('solves per s of sim time', 0.0, 500.0, open_low=True),
+        'impact_resolve_s': Spec('s after touchdown of the second solve', 0.0, 1.0),
+        # mu <= 2: above any rubber-on-floor friction (the sim's surfaces are 0.6-1.0).
+        'mu': Spec('friction pyramid coefficient', 0.0, 2.0, open_low=True),
+        'f_z_min': Spec('least normal force per contact, N', 0.0, 1000.0),
+        'f_z_max': Spec('largest normal force per contact, N', 0.0, 5000.0, open_low=True),
+        'q_diag': Spec('state weights of eq. (20)', 0.0, 1.0e8, length=STATE_DIM),
+        'r_weight': Spec('force weight of eq. (20)', 0.0, 1.0e3, open_low=True),
+        'height_offset': Spec('m the landing reference stands below the stand height', 0.0,
+                              0.5),
+        'pitch_limit': Spec('rad, largest landing pitch of the reference (< pi/2)', 0.0, 1.5,
+                            open_low=True),
+        'discretisation': Spec('lumped-mass discretisation', choices=DISCRETISATIONS),
+        'osqp_eps_abs': Spec('OSQP absolute tolerance', 0.0, 1.0, open_low=True),
+        'osqp_eps_rel': Spec('OSQP relative tolerance', 0.0, 1.0),
+        'osqp_max_iter': Spec('OSQP iteration limit', 1, 1000000),
+        'osqp_polishing': Spec('OSQP solution polishing'),
+        'osqp_time_limit_s': Spec('OSQP wall time limit, s (0: none)', 0.0, 10.0),
+        'full_contact_landing': Spec('every contact point counts from the touchdown on'),
+        'active_in_stand': Spec('solve in STAND too'),
+        'stale_state_s': Spec('a state older than this (s of sim time) is not solved on', 0.0,
+                              1.0, open_low=True),
+    }
 
 
 class MpcNode(Node):
@@ -30,13 +55,15 @@ class MpcNode(Node):
 
     def __init__(self):
         super().__init__('mpc_node')
-        for name, value in {**_config_defaults(), **NODE_DEFAULTS}.items():
-            self.declare_parameter(name, value)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        config = self._config()
+        # config/mpc.yaml's values, each checked when set; a good change rebuilds the MpcConfig
+        # from all of them (a refused one changes nothing).
+        self._robot = robot_lumped_mass()
+        self.params = ParameterSet(self, 'mpc.yaml', parameter_specs(), derive=self._config,
+                                   apply=self._apply_config)
+        config = self.params.derived
         self.landing = LandingController(
             config, load_pinocchio_model(load_default_model().reflected_inertia),
-            self.get_parameter('full_contact_landing').value)
+            self.params['full_contact_landing'])
         self.phase = None
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
@@ -51,28 +78,16 @@ class MpcNode(Node):
                                f'{config.horizon}, {config.rate_hz} Hz of sim time')
 
     # ----------------------------------------------------------------- parameters
-    def _config(self, overrides=None):
-        values = {n: self.get_parameter(n).value for n in _config_defaults()}
-        values.update(overrides or {})
-        values['q_diag'] = tuple(values['q_diag'])
-        values['body_inertia'] = tuple(values['body_inertia'])
-        return MpcConfig.from_parameters(values)
+    def _config(self, values):
+        config = {name: value for name, value in values.items()
+                  if name not in NODE_ONLY_PARAMETERS}
+        config['q_diag'] = tuple(config['q_diag'])
+        return MpcConfig.from_parameters({**config, **self._robot})
 
-    def _on_set_parameters(self, parameters):
-        overrides = {p.name: p.value for p in parameters if p.name in _config_defaults()}
-        for p in parameters:
-            if p.name == 'stale_state_s' and not p.value > 0.0:
-                return SetParametersResult(successful=False, reason='stale_state_s must be > 0')
-        try:
-            config = self._config(overrides)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _apply_config(self, config, values, changed):
         # Takes effect at the next touchdown (the next restart builds its MPC for this config).
         self.landing.config = config
-        for p in parameters:
-            if p.name == 'full_contact_landing':
-                self.landing.full_contact_landing = bool(p.value)
-        return SetParametersResult(successful=True)
+        self.landing.full_contact_landing = bool(values['full_contact_landing'])
 
     # ----------------------------------------------------------------- callbacks
     def _on_phase(self, msg):
@@ -96,14 +111,14 @@ class MpcNode(Node):
     def _active(self):
         if self.phase == ControlPhase.LANDING:
             return True
-        return self.phase == ControlPhase.STAND and self.get_parameter('active_in_stand').value
+        return self.phase == ControlPhase.STAND and self.params['active_in_stand']
 
     def _on_state(self, state):
         if not self._active():
             return
         now = stamp_seconds(state.header.stamp)
         clock_now = self.get_clock().now().nanoseconds * 1e-9
-        stale = self.get_parameter('stale_state_s').value
+        stale = self.params['stale_state_s']
         if clock_now - now > stale and clock_now > 0.0:
             self.get_logger().warn(f'state {1e3 * (clock_now - now):.0f} ms old: no solve',
                                    throttle_duration_sec=1.0)
@@ -118,13 +133,6 @@ class MpcNode(Node):
         self.solution_pub.publish(solution_message(state, step.mask, step.solution))
         if not step.solution.success:
             self.get_logger().warn(f'MPC: {step.solution.status}', throttle_duration_sec=1.0)
-
-
-def _config_defaults():
-    """Declared parameter defaults: config/mpc.yaml itself (one source of the numbers)."""
-    path = os.path.join(os.path.dirname(default_config_path()), 'mpc.yaml')
-    values = dataclasses.asdict(load_mpc_config(path))
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
 def solution_message(state, mask, solution):

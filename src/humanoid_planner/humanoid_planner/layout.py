@@ -6,9 +6,10 @@ kinematics.py). Forces are stored in N in every array outside the NLP; inside it
 variables are scaled by FORCE_SCALE (a quarter of the body weight) for conditioning.
 """
 
+from humanoid_description.model import GRAVITY  # noqa: F401 (the planner's gravity)
+
 from humanoid_planner.kinematics import NC, NJ, NQ
 
-GRAVITY = 9.80665
 BLOCKS = (
     ('base_position', 3), ('base_orientation', 3), ('joint_position', NJ),
     ('base_velocity', 3), ('base_angular_rate', 3), ('joint_velocity', NJ),

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS, SIDES, joint_index
+from humanoid_description.parameters import yaml_parameters
 
 from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
@@ -29,48 +30,42 @@ SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
 # mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
 SYMMETRY_TOLERANCE = 0.01
 
-DEFAULT_WEIGHTS = {
-    # eq. (8) weights Q_X, one per block of X_k, in the order of the formulation (layout.py).
-    'base_position': 2.0,
-    'base_orientation': 5.0,
-    'joint_position': 0.5,
-    'base_velocity': 0.01,
-    'base_angular_rate': 0.01,
-    'joint_velocity': 0.002,
-    'com_position': 2.0,
-    'com_velocity': 0.05,
-    'com_acceleration': 1e-4,
-    'cam': 0.01,
-    'cam_rate': 1e-4,
-    'contact_position': 0.0,
-    'contact_force': 2e-6,       # per N^2
-}
+# config/planner.yaml is the one source of the tunables' values (the node declares them from
+# it; PlannerSettings() is that file's planner).
+FILE_VALUES = yaml_parameters('planner.yaml', 'planner_node')
+# eq. (8) weights Q_X, one per block of X_k, in the order of the formulation (layout.py).
+DEFAULT_WEIGHTS = {name[len('weights.'):]: float(value) for name, value in FILE_VALUES.items()
+                   if name.startswith('weights.')}
+
+
+def _file(name):
+    return FILE_VALUES[name]
 
 
 @dataclass
 class PlannerSettings:
     """Tunables of the planner (the node declares each as a ROS parameter; planner.yaml)."""
 
-    # mu of the pyramid |f_x|, |f_y| <= mu f_z: config/planner.yaml's (0.5, below the WBIC's 0.6)
-    friction_coefficient: float = 0.5
-    nominal_bus_voltage: float = 60.0      # V, full battery
-    bus_droop_margin: float = 12.0         # V planned below nominal for the AAKD lines
-    torque_margin: float = 0.80            # AAKD uses this share of the linear limits
-    max_contact_force: float = 600.0       # N, f_z bound per point contact
-    min_contact_force: float = 0.0         # N, f_z floor per point contact in stance
-    max_joint_acceleration: float = 150.0  # rad/s^2, |qdd_j| bound (see optimizer)
-    max_flight_hip_adduction: float = 0.05  # rad, legs apart in flight (no self-collision)
-    min_flight_foot_separation: float = 0.08  # m, left-right toe / heel distance in flight
-    min_stance_base_height: float = 0.33      # m, base origin above the start surface in stance
-    touchdown_hip_yaw_limit: float = 0.15     # rad, |hip yaw| at the touchdown knot
-    touchdown_hip_abduction_limit: float = 0.15  # rad, hip ab/ad at touchdown in [-0.05, this]
-    terminal_posture_weight: float = 20.0  # x joint_position weight at the touchdown knot
-    acceleration_smoothing: float = 2e-5   # weight of ||qdd||^2 (not in eq. 8; see optimizer)
-    time_limit_s: float = 30.0             # default IPOPT max_wall_time per solve
-    max_iterations: int = 1000
-    tolerance: float = 1e-6                # IPOPT tol and constr_viol_tol
-    residual_tolerance: float = 1e-5       # a plan's dynamics gap must stay below this
-    cache_size: int = 32
+    # mu of the pyramid |f_x|, |f_y| <= mu f_z (below the WBIC's and the MPC's: see the file)
+    friction_coefficient: float = float(_file('friction_coefficient'))
+    nominal_bus_voltage: float = float(_file('nominal_bus_voltage'))        # V, full battery
+    bus_droop_margin: float = float(_file('bus_droop_margin'))  # V below nominal for AAKD
+    torque_margin: float = float(_file('torque_margin'))  # AAKD's share of the linear limits
+    max_contact_force: float = float(_file('max_contact_force'))  # N, f_z per point contact
+    min_contact_force: float = float(_file('min_contact_force'))  # N, f_z floor in stance
+    max_joint_acceleration: float = float(_file('max_joint_acceleration'))  # rad/s^2, |qdd_j|
+    max_flight_hip_adduction: float = float(_file('max_flight_hip_adduction'))  # rad
+    min_flight_foot_separation: float = float(_file('min_flight_foot_separation'))  # m
+    min_stance_base_height: float = float(_file('min_stance_base_height'))  # m, in stance
+    touchdown_hip_yaw_limit: float = float(_file('touchdown_hip_yaw_limit'))  # rad
+    touchdown_hip_abduction_limit: float = float(_file('touchdown_hip_abduction_limit'))  # rad
+    terminal_posture_weight: float = float(_file('terminal_posture_weight'))
+    acceleration_smoothing: float = float(_file('acceleration_smoothing'))
+    time_limit_s: float = float(_file('time_limit_s'))  # default and most IPOPT wall time
+    max_iterations: int = int(_file('max_iterations'))
+    tolerance: float = float(_file('tolerance'))      # IPOPT tol and constr_viol_tol
+    residual_tolerance: float = float(_file('residual_tolerance'))  # a plan's dynamics gap
+    cache_size: int = int(_file('cache_size'))
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
 
     RANGES = {

@@ -24,7 +24,7 @@ import rclpy
 from humanoid_description.graph import MOTION_PLAN, PLAN_MOTION_SERVICE, latched_qos
 from humanoid_msgs.msg import MotionPlan
 from humanoid_msgs.srv import PlanMotion
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from humanoid_description.parameters import ParameterSet, Spec
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -47,35 +47,63 @@ class _Job:
     error: str = ''
 
 
+_TEXT = {
+    'friction_coefficient': 'mu of the contact friction pyramid',
+    'nominal_bus_voltage': 'V, full battery',
+    'bus_droop_margin': 'V planned below nominal for the AAKD torque-speed lines',
+    'torque_margin': "AAKD's share of the linear torque limits",
+    'max_contact_force': 'N, f_z bound per point contact',
+    'min_contact_force': 'N, f_z floor per point contact in stance',
+    'max_joint_acceleration': 'rad/s^2, |qdd| bound per joint',
+    'max_flight_hip_adduction': 'rad, most hip adduction in flight',
+    'min_flight_foot_separation': 'm, least left-right toe / heel distance in flight',
+    'min_stance_base_height': 'm, base origin above the start surface in stance',
+    'touchdown_hip_yaw_limit': 'rad, |hip yaw| at the touchdown knot',
+    'touchdown_hip_abduction_limit': 'rad, largest hip ab/ad at touchdown',
+    'terminal_posture_weight': 'x joint_position weight at the touchdown knot',
+    'acceleration_smoothing': 'weight of the joint / base acceleration term',
+    'time_limit_s': 'default and largest IPOPT wall time per solve, s',
+    'max_iterations': 'IPOPT iteration limit',
+    'tolerance': 'IPOPT tol and constr_viol_tol',
+    'residual_tolerance': 'largest dynamics / continuity gap of an accepted plan',
+    'cache_size': 'plans kept for identical requests',
+}
+# 100 waiting requests: each is one solve of up to time_limit_s; more is a client's bug.
+QUEUE_SIZE_MAX = 100
+
+
+def parameter_specs():
+    """The Spec of every planner_node parameter (config/planner.yaml holds the values)."""
+    specs = {name: Spec(_TEXT[name], *PlannerSettings.RANGES[name])
+             for name in PlannerSettings.scalar_names()}
+    specs.update({f'weights.{name}': Spec(f'eq. (8) weight of the {name} block of X_k', 0.0,
+                                          1.0e6) for name in DEFAULT_WEIGHTS})
+    specs.update({
+        'motions_file': Spec("motion library file ('' = config/motions.yaml)", read_only=True),
+        'queue_size': Spec('requests waiting for the solver; more are refused', 1,
+                           QUEUE_SIZE_MAX, read_only=True),
+        'prebuild': Spec("motions whose NLPs are compiled at start ('' = none)", kind='str[]',
+                         read_only=True),
+        'plan_cache_dir': Spec("folder of plans kept between runs ('' = none)", read_only=True),
+    })
+    return specs
+
+
 class PlannerNode(Node):
     """Serves /plan_motion and publishes /motion_plan."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        defaults = PlannerSettings()
-        for name in PlannerSettings.scalar_names():
-            low, high = PlannerSettings.RANGES[name]
-            self.declare_parameter(name, getattr(defaults, name), ParameterDescriptor(
-                description=f'planner setting, range [{low}, {high}]'))
-        for name, value in DEFAULT_WEIGHTS.items():
-            self.declare_parameter(f'weights.{name}', float(value), ParameterDescriptor(
-                description='eq. (8) weight of this block of X_k, >= 0'))
-        self.declare_parameter('motions_file', '')
-        self.declare_parameter('queue_size', 4, ParameterDescriptor(
-            description='requests waiting for the solver; more are refused (1-100)'))
-        self.declare_parameter('prebuild', [''], ParameterDescriptor(
-            description='motions whose NLPs are compiled at start'))
-        self.declare_parameter('plan_cache_dir', '', ParameterDescriptor(
-            description="folder of plans kept between runs ('' = none; read at start)"))
-        settings = self._settings_from(self._current_values())
-        queue_size = int(self.get_parameter('queue_size').value)
-        if not 1 <= queue_size <= 100:
-            raise ValueError(f'queue_size = {queue_size} outside [1, 100]')
-        motions_file = self.get_parameter('motions_file').value or None
-        cache_dir = self.get_parameter('plan_cache_dir').value
+        # config/planner.yaml's values, each checked when set; a good change rebuilds the
+        # PlannerSettings from all of them (a refused one changes nothing).
+        self.params = ParameterSet(self, 'planner.yaml', parameter_specs(),
+                                   derive=self._settings_from, apply=self._apply_settings)
+        settings = self.params.derived
+        queue_size = int(self.params['queue_size'])
+        motions_file = self.params['motions_file'] or None
+        cache_dir = self.params['plan_cache_dir']
         self._planner = Planner(settings, motions_file,
                                 plan_cache=PlanCache(cache_dir) if cache_dir else None)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publisher = self.create_publisher(MotionPlan, MOTION_PLAN, latched_qos())
         self._service = self.create_service(PlanMotion, PLAN_MOTION_SERVICE, self._on_request,
                                             callback_group=ReentrantCallbackGroup())
@@ -84,57 +112,24 @@ class PlannerNode(Node):
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work, name='planner_solver', daemon=True)
         self._worker.start()
-        prebuild = [m for m in self.get_parameter('prebuild').value if m]
+        prebuild = [m for m in self.params['prebuild'] if m]
         if prebuild:
             threading.Thread(target=self._prebuild, args=(prebuild,), daemon=True).start()
         self.get_logger().info(f'planner ready: motions {", ".join(self._planner.library.names())}')
 
     # ---- parameters ------------------------------------------------------------------------
 
-    def _current_values(self):
-        values = {name: self.get_parameter(name).value
-                  for name in PlannerSettings.scalar_names()}
-        values['weights'] = {name: self.get_parameter(f'weights.{name}').value
-                             for name in DEFAULT_WEIGHTS}
-        return values
-
     @staticmethod
     def _settings_from(values):
-        values = dict(values)
-        for name in _INT_SETTINGS:
-            value = values[name]
-            if isinstance(value, float) and value.is_integer():
-                values[name] = int(value)
-            if not isinstance(values[name], int) or isinstance(values[name], bool):
-                raise ValueError(f'{name} must be an integer, got {value!r}')
-        for name, value in values.items():
-            if name not in _INT_SETTINGS and name != 'weights':
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ValueError(f'{name} must be a number, got {value!r}')
-                values[name] = float(value)
-        values['weights'] = {k: float(v) for k, v in values['weights'].items()}
-        return PlannerSettings(**values)
+        settings = {name: values[name] for name in PlannerSettings.scalar_names()}
+        settings['weights'] = {name: float(values[f'weights.{name}']) for name in DEFAULT_WEIGHTS}
+        for name in PlannerSettings.scalar_names():
+            if name not in _INT_SETTINGS:
+                settings[name] = float(settings[name])
+        return PlannerSettings(**settings)
 
-    def _on_set_parameters(self, parameters):
-        values = self._current_values()
-        for param in parameters:
-            name = param.name
-            if name.startswith('weights.') and name[8:] in DEFAULT_WEIGHTS:
-                if not isinstance(param.value, (int, float)) or isinstance(param.value, bool):
-                    return SetParametersResult(successful=False,
-                                               reason=f'{name} must be a number')
-                values['weights'][name[8:]] = param.value
-            elif name in values:
-                values[name] = param.value
-            elif name in ('motions_file', 'prebuild', 'queue_size', 'plan_cache_dir'):
-                return SetParametersResult(successful=False,
-                                           reason=f'{name} is read at start-up only')
-        try:
-            settings = self._settings_from(values)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _apply_settings(self, settings, values, changed):
         self._planner.settings = settings
-        return SetParametersResult(successful=True)
 
     # ---- requests --------------------------------------------------------------------------
 

@@ -26,11 +26,12 @@ import rclpy
 import rclpy.exceptions
 import rclpy.logging
 import rclpy.signals
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+
+from humanoid_description.parameters import ParameterSet, Spec
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, BagError
@@ -47,34 +48,45 @@ def clock_qos() -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def parameter_specs():
+    """The Spec of every player_node parameter (config/recording.yaml holds the values)."""
+    fixed = {'read_only': True}
+    return {
+        'bag': Spec('bag folder (or .mcap file) to play', **fixed),
+        # 1000x: a 10 s bag in 10 ms of wall time, already faster than DDS delivers.
+        'rate': Spec('playback speed factor; may be changed while playing', 0.0, 1000.0,
+                     open_low=True),
+        'start_offset': Spec('s of the bag skipped at the start', 0.0, 1.0e6, **fixed),
+        'topics': Spec('topics to play; empty = all', kind='str[]', **fixed),
+        'loop': Spec('play again from the start offset when done', **fixed),
+        'publish_clock': Spec('publish /clock from the log times (the bag /clock topic is '
+                              'then not played)', **fixed),
+        'clock_hz': Spec('rate of the generated /clock (wall time)', 0.0, 1000.0,
+                         open_low=True, **fixed),
+        'start_delay_s': Spec('s of wall time before the first message (discovery)', 0.0,
+                              600.0, **fixed),
+        'wait_for_subscribers_s': Spec('at most this long after the delay, wait until every '
+                                       'publisher has a subscriber', 0.0, 600.0, **fixed),
+        'queue_depth': Spec('history depth of each publisher', 1, 1000000, **fixed),
+        'exit_when_done': Spec('exit after the last message (when not looping)', **fixed),
+    }
+
+
+def _check_bag(values):
+    if not values['bag']:
+        raise ValueError('bag must be a path (bag:=<folder or .mcap file>)')
+    return None
+
+
 class PlayerNode(Node):
     """Publishes the messages of a bag with the recorded timing."""
-
-    # name: (default, description, read-only after start)
-    PARAMETERS = {
-        'bag': ('', 'bag folder (or .mcap file) to play', True),
-        'rate': (1.0, 'playback speed factor (> 0); may be changed while playing', False),
-        'start_offset': (0.0, 's of the bag skipped at the start', True),
-        'topics': ([], 'topics to play; empty = all', True),
-        'loop': (False, 'play again from the start offset when done', True),
-        'publish_clock': (False, 'publish /clock from the log times (the bag /clock topic '
-                                 'is then not played)', True),
-        'clock_hz': (100.0, 'rate of the generated /clock (wall time)', True),
-        'start_delay_s': (0.5, 's of wall time before the first message (discovery)', True),
-        'wait_for_subscribers_s': (0.0, 'at most this long after the delay, wait until every '
-                                        'publisher has a subscriber', True),
-        'queue_depth': (1000, 'history depth of each publisher', True),
-        'exit_when_done': (True, 'exit after the last message (when not looping)', True),
-    }
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._playback: PlaybackClock | None = None  # the on-set check below may look at it
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        for name, (default, text, read_only) in self.PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, read_only=read_only,
-                dynamic_typing=isinstance(default, list)))
+        # config/recording.yaml's values, checked when given; only the rate may change.
+        self.params = ParameterSet(self, 'recording.yaml', parameter_specs(),
+                                   derive=_check_bag, apply=self._apply_parameters)
         self.exit_code = 0
         self.stopping = threading.Event()
         self.played = 0
@@ -91,36 +103,14 @@ class PlayerNode(Node):
 
     def param(self, name: str):
         """The value of a parameter (string lists normalised)."""
-        value = self.get_parameter(name).value
+        value = self.params[name]
         return ros_types.str_list(value) if name == 'topics' else value
 
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Check values; a new ``rate`` takes effect at once."""
-        for p in parameters:
-            v = p.value
-            number = isinstance(v, (int, float)) and not isinstance(v, bool)
-            if p.name == 'bag' and not (isinstance(v, str) and v):
-                return SetParametersResult(successful=False, reason='bag must be a path')
-            if p.name in ('rate', 'clock_hz') and not (number and 0 < v <= 1000):
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name} must be in (0, 1000]')
-            if p.name in ('start_offset', 'start_delay_s', 'wait_for_subscribers_s') and not (
-                    number and v >= 0):
-                return SetParametersResult(successful=False, reason=f'{p.name} must be >= 0')
-            if p.name == 'queue_depth' and not (isinstance(v, int) and not isinstance(v, bool)
-                                                and v > 0):
-                return SetParametersResult(successful=False,
-                                           reason='queue_depth must be an integer > 0')
-            if p.name == 'topics' and ros_types.str_list(v) is None:
-                return SetParametersResult(successful=False,
-                                           reason='topics must be a list of topic names')
-            if p.name in ('loop', 'publish_clock', 'exit_when_done') and not isinstance(v, bool):
-                return SetParametersResult(successful=False, reason=f'{p.name} must be a bool')
-        for p in parameters:
-            if p.name == 'rate' and self._playback is not None:
-                self._playback.set_rate(float(p.value))
-                self.get_logger().info(f'rate {p.value}')
-        return SetParametersResult(successful=True)
+    def _apply_parameters(self, derived, values, changed) -> None:
+        """A new ``rate`` takes effect at once (the others are read-only)."""
+        if 'rate' in changed and self._playback is not None:
+            self._playback.set_rate(float(values['rate']))
+            self.get_logger().info(f'rate {values["rate"]}')
 
     # -- set-up -----------------------------------------------------------------------------
 

@@ -34,10 +34,11 @@ import rclpy
 import rclpy.exceptions
 import rclpy.logging
 import rclpy.signals
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+
+from humanoid_description.parameters import ParameterSet, Spec
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_writer import (COMPRESSIONS, BagWriteError, BagWriter,
@@ -53,34 +54,43 @@ def _hidden(topic: str) -> bool:
     return any(part.startswith('_') for part in topic.split('/'))
 
 
+def parameter_specs():
+    """The Spec of every recorder_node parameter (config/recording.yaml holds the values)."""
+    fixed = {'read_only': True}
+    return {
+        'output': Spec("bag folder to create; '' = rosbag2_<date>-<time> in the working "
+                       'directory. Never overwritten.', **fixed),
+        'topics': Spec('topics to record; empty = every topic of the graph', kind='str[]',
+                       **fixed),
+        'exclude_topics': Spec('topics never recorded', kind='str[]', **fixed),
+        'include_hidden_topics': Spec("also record hidden topics such as actions' "
+                                      '/<name>/_action/feedback and status', **fixed),
+        'compression': Spec('MCAP chunk compression', choices=tuple(sorted(COMPRESSIONS)),
+                            **fixed),
+        # 1 GiB: a chunk is held in memory until it is closed.
+        'chunk_size': Spec('bytes after which a chunk is closed before the flush', 1, 2 ** 30,
+                           **fixed),
+        'flush_period_s': Spec('s between chunk flushes (the most a kill -9 loses)', 0.0, 60.0,
+                               open_low=True, **fixed),
+        'discovery_period_s': Spec('s between polls of the graph for new topics', 0.0, 60.0,
+                                   open_low=True, **fixed),
+        'queue_depth': Spec('history depth of each subscription', 1, 1000000, **fixed),
+        'max_queue_messages': Spec('messages waiting for the writer beyond which new ones '
+                                   'are dropped (and counted): bounds memory', 1, 100000000,
+                                   **fixed),
+        'executor': Spec('events (rclpy EventsExecutor, fast) or single',
+                         choices=('events', 'single'), **fixed),
+    }
+
+
 class RecorderNode(Node):
     """Records the graph's topics as raw CDR bytes into a rosbag2 MCAP bag."""
 
     # name: (default, description)
-    PARAMETERS = {
-        'output': ('', "bag folder to create; '' = rosbag2_<date>-<time> in the working "
-                       'directory. Never overwritten.'),
-        'topics': ([], 'topics to record; empty = every topic of the graph'),
-        'exclude_topics': ([], 'topics never recorded'),
-        'include_hidden_topics': (True, "also record hidden topics such as actions' "
-                                        '/<name>/_action/feedback and status'),
-        'compression': ('zstd', 'MCAP chunk compression: zstd, lz4 or none'),
-        'chunk_size': (1024 * 1024, 'bytes after which a chunk is closed before the flush'),
-        'flush_period_s': (0.5, 's between chunk flushes (the most a kill -9 loses)'),
-        'discovery_period_s': (0.5, 's between polls of the graph for new topics'),
-        'queue_depth': (1000, 'history depth of each subscription'),
-        'max_queue_messages': (200000, 'messages waiting for the writer beyond which new ones '
-                                       'are dropped (and counted): bounds memory'),
-        'executor': ('events', 'events (rclpy EventsExecutor, fast) or single'),
-    }
-
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        for name, (default, text) in self.PARAMETERS.items():
-            dynamic = isinstance(default, list)
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, read_only=True, dynamic_typing=dynamic))
+        # config/recording.yaml's values, checked when given; all are read at start only.
+        self.params = ParameterSet(self, 'recording.yaml', parameter_specs())
         self.exit_code = 0
         self.stopping = threading.Event()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -107,39 +117,10 @@ class RecorderNode(Node):
 
     def param(self, name: str):
         """The value of a parameter (topic lists normalised to absolute names)."""
-        value = self.get_parameter(name).value
+        value = self.params[name]
         if name in ('topics', 'exclude_topics'):
             return [t if t.startswith('/') else '/' + t for t in ros_types.str_list(value)]
         return value
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Check every parameter value (they are read-only after start)."""
-        for p in parameters:
-            v = p.value
-            if p.name in ('topics', 'exclude_topics') and ros_types.str_list(v) is None:
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name} must be a list of topic names')
-            if p.name == 'output' and not isinstance(v, str):
-                return SetParametersResult(successful=False, reason='output must be a path')
-            if p.name == 'compression' and v not in COMPRESSIONS:
-                return SetParametersResult(successful=False,
-                                           reason=f'compression must be one of '
-                                                  f'{sorted(COMPRESSIONS)}, not {v!r}')
-            if p.name in ('chunk_size', 'queue_depth', 'max_queue_messages') and not (
-                    isinstance(v, int) and not isinstance(v, bool) and v > 0):
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name} must be an integer > 0')
-            if p.name in ('flush_period_s', 'discovery_period_s') and not (
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 60):
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name} must be in (0, 60] s')
-            if p.name == 'executor' and v not in ('events', 'single'):
-                return SetParametersResult(successful=False,
-                                           reason="executor must be 'events' or 'single'")
-            if p.name == 'include_hidden_topics' and not isinstance(v, bool):
-                return SetParametersResult(successful=False,
-                                           reason='include_hidden_topics must be a bool')
-        return SetParametersResult(successful=True)
 
     # -- set-up -----------------------------------------------------------------------------
 

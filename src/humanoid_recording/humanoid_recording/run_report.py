@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from humanoid_description.model import GRAVITY
 from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_CONTACTS,
                                          NUM_JOINTS)
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
@@ -453,7 +454,7 @@ class TouchdownMomentum:
 
 
 def impact_capture_point(momentum_about_feet, feet_offset, mass: float,
-                         gravity: float = 9.81) -> np.ndarray:
+                         gravity: float = GRAVITY) -> np.ndarray:
     """(2,) m: where the linear inverted pendulum of the landing stops, from the feet's centre
     (x y, world), when the momentum about the feet L_c is the CoM's horizontal motion at the
     height h = -feet_offset_z over them (TouchdownMomentum). feet_offset: feet's centre - CoM."""

@@ -10,7 +10,18 @@ from rclpy.node import Node
 
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, LEG_JOINTS
+from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_description.poses import POSE_LEG_FLEXION, pose_joint_positions
+
+
+def parameter_specs():
+    """The Spec of every pd_stand_node parameter (config/pd_stand.yaml holds the values)."""
+    # 1000 N m/rad, 50 N m s/rad: the WBIC's joint gain bounds (humanoid_wbic.config).
+    return {'pose': Spec('pose held', choices=tuple(POSE_LEG_FLEXION)),
+            'leg_kp': Spec('leg joint stiffness, N m/rad', 0.0, 1000.0),
+            'leg_kd': Spec('leg joint damping, N m s/rad', 0.0, 50.0),
+            'arm_kp': Spec('arm joint stiffness, N m/rad', 0.0, 1000.0),
+            'arm_kd': Spec('arm joint damping, N m s/rad', 0.0, 50.0)}
 
 
 class PdStandNode(Node):
@@ -18,31 +29,18 @@ class PdStandNode(Node):
 
     def __init__(self):
         super().__init__('pd_stand_node')
-        self.declare_parameter('pose', 'stand')
-        self.declare_parameter('leg_kp', 300.0)
-        self.declare_parameter('leg_kd', 6.0)
-        self.declare_parameter('arm_kp', 20.0)
-        self.declare_parameter('arm_kd', 0.5)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # config/pd_stand.yaml's values, each checked when set.
+        self.params = ParameterSet(self, 'pd_stand.yaml', parameter_specs())
         self.command_pub = self.create_publisher(JointCommand, graph.JOINT_COMMAND,
                                                  graph.stream_qos())
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
                                  graph.stream_qos())
 
-    def _on_set_parameters(self, parameters):
-        from rcl_interfaces.msg import SetParametersResult
-        for p in parameters:
-            if p.name == 'pose' and p.value not in POSE_LEG_FLEXION:
-                return SetParametersResult(successful=False, reason=f'unknown pose {p.value}')
-            if p.name.endswith(('_kp', '_kd')) and p.value < 0.0:
-                return SetParametersResult(successful=False, reason=f'{p.name} must be >= 0')
-        return SetParametersResult(successful=True)
-
     def _gains(self):
         leg = np.array([name.split('_', 1)[1] in LEG_JOINTS for name in JOINT_NAMES])
-        value = self.get_parameter
-        kp = np.where(leg, value('leg_kp').value, value('arm_kp').value)
-        kd = np.where(leg, value('leg_kd').value, value('arm_kd').value)
+        value = self.params
+        kp = np.where(leg, value['leg_kp'], value['arm_kp'])
+        kd = np.where(leg, value['leg_kd'], value['arm_kd'])
         return kp, kd
 
     def _on_state(self, state):
@@ -52,7 +50,7 @@ class PdStandNode(Node):
         command.control_tick = state.control_tick
         command.source = 'pd_stand'
         command.name = list(JOINT_NAMES)
-        command.q_des = pose_joint_positions(self.get_parameter('pose').value).tolist()
+        command.q_des = pose_joint_positions(self.params['pose']).tolist()
         command.qd_des = [0.0] * len(JOINT_NAMES)
         command.tau_ff = [0.0] * len(JOINT_NAMES)
         command.kp = kp.tolist()

@@ -14,7 +14,6 @@ from builtin_interfaces.msg import Time
 from humanoid_msgs.msg import ActuatorState, JointCommand, RobotState
 from humanoid_msgs.srv import ApplyPush, ResetSim
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
@@ -23,6 +22,8 @@ from humanoid_actuators import ActuatorModel, Battery, default_config_path
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_description.model import SCENES
+from humanoid_description.parameters import ParameterSet, Spec
+from humanoid_description.poses import POSE_LEG_FLEXION
 from humanoid_sim.simulator import (HumanoidSimulator, JointCommandArrays, Perturbation,
                                     damping_command)
 
@@ -39,9 +40,10 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__('sim_node')
-        self._declare_parameters()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        p = self._params()
+        # config/sim.yaml's values, each checked when set; the model's are read at start only.
+        self.params = ParameterSet(self, 'sim.yaml', parameter_specs(), derive=check_rates,
+                                   apply=self._apply_parameters)
+        p = dict(self.params.values)
         # The parameters read every tick, as the on-set callback last accepted them (a
         # get_parameter per read cost four lookups per 2 ms tick on the lock-step's path).
         self._live = dict(p)
@@ -88,44 +90,8 @@ class SimNode(Node):
         self._publish_state()
 
     # ----------------------------------------------------------------- parameters
-    _DEFAULTS = {
-        'scene': 'flat', 'scene_height': 0.0, 'initial_pose': 'stand',
-        'physics_rate_hz': 1000.0, 'control_rate_hz': 500.0, 'lock_step': True,
-        'command_timeout_s': 0.5, 'real_time_factor': 1.0, 'no_command_damping_s': 0.05,
-        'damping_kd': 1.0, 'actuator_config': '', 'actuator_plugin': True,
-        'ground_friction': 0.8, 'seed': 0, 'perturb': False, 'perturb_mass_scale': 0.05,
-        'perturb_friction_min': 0.6, 'perturb_friction_max': 1.0, 'perturb_joint_noise': 0.0,
-        'perturb_contact_jitter_s': 0.0, 'clock_rate_hz': 100.0,
-    }
-
-    def _declare_parameters(self):
-        for name, value in self._DEFAULTS.items():
-            self.declare_parameter(name, value)
-
-    def _params(self):
-        return {name: self.get_parameter(name).value for name in self._DEFAULTS}
-
-    def _on_set_parameters(self, parameters):
-        for parameter in parameters:
-            name, value = parameter.name, parameter.value
-            if name == 'scene' and value not in SCENES:
-                return SetParametersResult(successful=False,
-                                           reason=f'scene must be one of {SCENES}')
-            if name in ('physics_rate_hz', 'control_rate_hz', 'command_timeout_s',
-                        'real_time_factor', 'no_command_damping_s',
-                        'clock_rate_hz') and not value > 0.0:
-                return SetParametersResult(successful=False, reason=f'{name} must be > 0')
-            if name in ('damping_kd', 'perturb_mass_scale', 'perturb_joint_noise',
-                        'perturb_contact_jitter_s', 'scene_height') and value < 0.0:
-                return SetParametersResult(successful=False, reason=f'{name} must be >= 0')
-            if name in ('physics_rate_hz', 'control_rate_hz', 'scene', 'scene_height',
-                        'actuator_config', 'actuator_plugin', 'seed', 'perturb') and \
-                    hasattr(self, 'sim'):
-                return SetParametersResult(successful=False,
-                                           reason=f'{name} is fixed after start; use reset')
-        if hasattr(self, '_live'):
-            self._live.update((parameter.name, parameter.value) for parameter in parameters)
-        return SetParametersResult(successful=True)
+    def _apply_parameters(self, derived, values, changed):
+        self._live.update(values)
 
     # ----------------------------------------------------------------- callbacks
     def _on_joint_command(self, msg):
@@ -282,6 +248,61 @@ class SimNode(Node):
         self.actuator_pub.publish(actuator)
         if clear_counters:
             sim.clear_step_counters()
+
+
+def parameter_specs():
+    """The Spec of every sim_node parameter (config/sim.yaml holds the values)."""
+    fixed = {'read_only': True}
+    return {
+        'scene': Spec('scene of the start (a reset may change it)', choices=SCENES, **fixed),
+        # 1 m: above every scene's box (platform 0.2-0.5 m, table 0.1-0.35 m in motions.yaml).
+        'scene_height': Spec("box height of the platform or table scene, m (0 = the scene's "
+                             'default)', 0.0, 1.0, **fixed),
+        'initial_pose': Spec('pose of the start', choices=tuple(POSE_LEG_FLEXION), **fixed),
+        # 1 kHz: the simulator's floor; 10 kHz: ten times it, more buys nothing at 500 Hz.
+        'physics_rate_hz': Spec('MuJoCo step rate, Hz', 1000.0, 10000.0, **fixed),
+        'control_rate_hz': Spec('control tick rate, Hz (divides the physics rate)', 1.0, 1000.0,
+                                **fixed),
+        'clock_rate_hz': Spec('rate of /clock, Hz (at most one per tick)', 1.0, 1000.0),
+        'lock_step': Spec('advance a tick when its command arrives (else free-run)', **fixed),
+        # 10 s of wall time: a controller silent that long is dead, not slow.
+        'command_timeout_s': Spec("wall s to wait for a tick's command before advancing", 0.0,
+                                  10.0, open_low=True),
+        'real_time_factor': Spec('speed of the free-running mode', 0.0, 100.0, open_low=True,
+                                 **fixed),
+        'no_command_damping_s': Spec('sim s without a command before the joints are damped',
+                                     0.0, 10.0, open_low=True),
+        # 50 N m s/rad: the WBIC's largest joint kd bound (humanoid_wbic.config).
+        'damping_kd': Spec('joint damping of the damping mode, N m s/rad', 0.0, 50.0),
+        'actuator_config': Spec("actuator model file ('' = config/actuators.yaml)", **fixed),
+        'actuator_plugin': Spec('clip torques to the actuator/battery model', **fixed),
+        # 2: above any rubber-on-floor friction; > 0: MuJoCo needs a cone.
+        'ground_friction': Spec('Coulomb friction of every surface', 0.0, 2.0, open_low=True,
+                                **fixed),
+        'seed': Spec('seed of the perturbations and the sensor noise', 0, 2 ** 31 - 1, **fixed),
+        'perturb': Spec('perturb masses, friction and sensors', **fixed),
+        'perturb_mass_scale': Spec('link masses x U(1 - s, 1 + s)', 0.0, 0.5, **fixed),
+        'perturb_friction_min': Spec('lowest perturbed friction', 0.0, 2.0, open_low=True,
+                                     **fixed),
+        'perturb_friction_max': Spec('highest perturbed friction', 0.0, 2.0, open_low=True,
+                                     **fixed),
+        # 0.1 rad: ten times the encoder noise a perturbed trial uses (0.002).
+        'perturb_joint_noise': Spec('rad std on published joint angles', 0.0, 0.1, **fixed),
+        # 0.1 s: 50 ticks, longer than a landing's impact.
+        'perturb_contact_jitter_s': Spec('s of the contact flags\' random delay', 0.0, 0.1,
+                                         **fixed),
+    }
+
+
+def check_rates(values):
+    """The sim parameters' cross checks (ValueError naming the parameter)."""
+    steps = values['physics_rate_hz'] / values['control_rate_hz']
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise ValueError(f'physics_rate_hz {values["physics_rate_hz"]} must be an integer '
+                         f'multiple of control_rate_hz {values["control_rate_hz"]}')
+    if values['perturb_friction_min'] > values['perturb_friction_max']:
+        raise ValueError('perturb_friction_min must be <= perturb_friction_max')
+    return values
 
 
 def robot_state_message(sim, stamp=None):

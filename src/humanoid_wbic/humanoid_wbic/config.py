@@ -2,14 +2,17 @@
 
 The ROS parameter file config/wbic.yaml (``wbic_node: ros__parameters:``) nests per-phase
 groups; ROS flattens them to dotted names ('stand.tasks', 'landing.com_position.kp'). ``DEFAULTS``
-lists every parameter with its default; ``controller_config(params)`` checks a flat dict and
-returns a ``ControllerConfig`` (ValueError with the parameter's name on a bad value).
+is that file's values (the one source); ``parameter_specs()`` gives each parameter's
+description and range for the node's declaration; ``controller_config(params)`` checks a flat
+dict over DEFAULTS and returns a ``ControllerConfig`` (ValueError with the parameter's name on
+a bad value).
 """
 from dataclasses import dataclass
 
 import numpy as np
 
 from humanoid_description.joints import NUM_JOINTS
+from humanoid_description.parameters import Spec, yaml_parameters
 from humanoid_wbic.touchdown_timing import HipOffsetSettings, TimingSettings
 from humanoid_wbic.wbic import WbicSettings
 
@@ -17,78 +20,128 @@ TASK_NAMES = ('body_orientation', 'centroidal_momentum', 'com_position', 'foot_p
               'joint_posture')
 WBIC_PHASES = ('stand', 'takeoff', 'landing')
 
-_LEG = [20.0, 20.0, 30.0, 30.0, 20.0]
-_ARM = [10.0, 10.0, 10.0]
-_PHASE_DEFAULTS = {
-    'tasks': ['body_orientation', 'com_position', 'joint_posture'],
-    'body_orientation.kp': [100.0, 100.0, 50.0],
-    'body_orientation.kd': [20.0, 20.0, 14.0],
-    'centroidal_momentum.kd': [10.0, 10.0, 10.0],
-    'com_position.kp': [60.0, 60.0, 100.0],
-    'com_position.kd': [15.0, 15.0, 20.0],
-    'foot_position.kp': [100.0, 100.0, 100.0],
-    'foot_position.kd': [20.0, 20.0, 20.0],
-    'joint_posture.kp': [50.0] * NUM_JOINTS,
-    'joint_posture.kd': [10.0] * NUM_JOINTS,
-    'joint_kp': (_LEG + _ARM) * 2,
-    'joint_kd': [1.0, 1.0, 1.5, 1.5, 1.0, 0.5, 0.5, 0.5] * 2,
-    'force_weight': 1.0,
-    'floating_base_weight': [100.0] * 6,
-}
+# config/wbic.yaml is the one source of every value: DEFAULTS is its wbic_node section (without
+# the node's own actuator_config), so a controller_config({...}) of a few names is the tuned
+# controller with those changed.
+NODE_ONLY_PARAMETERS = ('actuator_config',)
+DEFAULTS = {name: value for name, value in
+            yaml_parameters('wbic.yaml', 'wbic_node').items()
+            if name not in NODE_ONLY_PARAMETERS}
+TASK_DIMS = {'body_orientation': 3, 'centroidal_momentum': 3, 'com_position': 3,
+             'foot_position': 3, 'joint_posture': NUM_JOINTS}
 
-DEFAULTS = {
-    'pinv_eps_kinematic': 1.0e-4,
-    'pinv_eps_dynamic': 1.0e-4,
-    'mu': 0.6,
-    'fz_min': 0.0,
-    'fz_max': 400.0,
-    'stale_state_s': 0.02,
-    'mpc_max_age_s': 0.25,
-    'mpc_grace_s': 0.05,
-    'max_delta_q': 0.5,
-    'torque_limit_share': 0.95,
-    'torque_limit_bus_voltage': 48.0,
-    'damping_kd': [2.0, 2.0, 3.0, 3.0, 2.0, 1.0, 1.0, 1.0] * 2,
-    'flight.joint_kp': [40.0, 40.0, 60.0, 60.0, 40.0, 20.0, 20.0, 20.0] * 2,
-    'flight.joint_kd': [1.5, 1.5, 2.0, 2.0, 1.5, 0.8, 0.8, 0.8] * 2,
-    'flight.foot_placement_hip_limit': 0.5,
-    'flight.max_hip_adduction': 0.05,
-    'flight.turn_sync_window_s': 0.06,
-    'flight.turn_sync_min_angle': 4.0,
-    'flight.feedforward_share': 1.0,
-    'flight.touchdown_timing.motions': ['backflip'],
-    'flight.touchdown_timing.decision_time_s': 0.1,
-    'flight.touchdown_timing.window_s': 0.04,
-    'flight.touchdown_timing.target_m': -0.075,
-    'flight.touchdown_timing.gain_s_per_m': 0.6,
-    'flight.touchdown_timing.max_advance_s': 0.05,
-    'flight.touchdown_timing.advance_rate': 0.4,
-    'flight.touchdown_timing.body_turn_share': 0.5,
-    'flight.touchdown_timing.max_delay_s': 0.0,
-    'flight.landing_hip_offset.motions': [''],
-    'flight.landing_hip_offset.decision_time_s': 0.1,
-    'flight.landing_hip_offset.window_s': 0.04,
-    'flight.landing_hip_offset.target_m': -0.045,
-    'flight.landing_hip_offset.gain_rad_per_m': 1.0,
-    'flight.landing_hip_offset.max_offset_rad': 0.15,
-    'flight.landing_hip_offset.offset_rate': 0.6,
-    'landing_contact_hold_s': 0.03,
-    'takeoff_release_s': 0.05,
-    'stand.com_height': 0.0,
-    'stand.com_height_rate': 0.05,
-    'stand.posture_rate': 0.5,
-    'stand.com_offset_x': 0.0,
-}
-for _phase in WBIC_PHASES:
-    for _name, _value in _PHASE_DEFAULTS.items():
-        DEFAULTS[f'{_phase}.{_name}'] = list(_value) if isinstance(_value, list) else _value
-# The QP weights of config/wbic.yaml (see the why-comments there).
-DEFAULTS.update({'stand.force_weight': 0.01, 'stand.floating_base_weight': [1000.0] * 6,
-                 'takeoff.force_weight': 0.1, 'takeoff.floating_base_weight': [100.0] * 6,
-                 'landing.force_weight': 1.0, 'landing.floating_base_weight': [10.0] * 6})
-DEFAULTS['takeoff.tasks'] = ['com_position', 'body_orientation', 'joint_posture']
-DEFAULTS['landing.tasks'] = ['foot_position', 'body_orientation', 'centroidal_momentum',
-                             'com_position', 'joint_posture']
+# Bounds of the gains, well inside the stability of the 2 ms control tick (kp dt^2 << 1):
+# task kp <= 1e4 1/s^2 (100 rad/s, a fifth of the tick's 1571 rad/s Nyquist), kd <= 1e3 1/s;
+# joint kp <= 1000 N m/rad and kd <= 50 N m s/rad (5x the stiffest PD the project uses, the
+# 300 / 6 of pd_stand.yaml, and its flight 60 / 2).
+TASK_KP_MAX, TASK_KD_MAX, JOINT_KP_MAX, JOINT_KD_MAX = 1.0e4, 1.0e3, 1000.0, 50.0
+QP_WEIGHT_MAX = 1.0e6
+
+
+def _phase_specs(phase):
+    specs = {f'{phase}.tasks': Spec(f'{phase}: task list, highest priority first',
+                                    choices=TASK_NAMES, min_length=1, kind='str[]'),
+             f'{phase}.joint_kp': Spec(f'{phase}: joint PD stiffness sent with q_des, N m/rad',
+                                       0.0, JOINT_KP_MAX, length=NUM_JOINTS),
+             f'{phase}.joint_kd': Spec(f'{phase}: joint PD damping, N m s/rad', 0.0,
+                                       JOINT_KD_MAX, length=NUM_JOINTS),
+             f'{phase}.force_weight': Spec(f'{phase}: QP weight Q1 on the contact forces\' '
+                                           'change, per N^2', 0.0, QP_WEIGHT_MAX,
+                                           open_low=True),
+             f'{phase}.floating_base_weight': Spec(f'{phase}: QP weights Q2 on the floating '
+                                                   'base acceleration change', 1e-9,
+                                                   QP_WEIGHT_MAX, length=6)}
+    for task, dim in TASK_DIMS.items():
+        if task != 'centroidal_momentum':
+            specs[f'{phase}.{task}.kp'] = Spec(f'{phase}: {task} task stiffness, 1/s^2', 0.0,
+                                               TASK_KP_MAX, length=dim)
+        specs[f'{phase}.{task}.kd'] = Spec(f'{phase}: {task} task damping, 1/s', 0.0,
+                                           TASK_KD_MAX, length=dim)
+    return specs
+
+
+def _decision_specs(group, gain, gain_unit, limit, limit_text, rate_text):
+    prefix = f'flight.{group}.'
+    return {prefix + 'motions': Spec(f'{group}: motions it acts in ([\'\']: none)',
+                                     kind='str[]'),
+            prefix + 'decision_time_s': Spec(f'{group}: s after lift-off of the decision', 0.0,
+                                             1.0, open_low=True),
+            prefix + 'window_s': Spec(f'{group}: s of prediction averaged before it', 0.0, 1.0),
+            prefix + 'target_m': Spec(f'{group}: target capture point along the turn, m',
+                                      -1.0, 1.0),
+            prefix + gain: Spec(f'{group}: gain, {gain_unit}', 0.0, 10.0),
+            prefix + limit: Spec(f'{group}: {limit_text}', 0.0, 0.5),
+            prefix + rate_text[0]: Spec(f'{group}: {rate_text[1]}', 0.0, 10.0, open_low=True)}
+
+
+def parameter_specs():
+    """The Spec of every wbic_node parameter (config/wbic.yaml holds the values)."""
+    joint = NUM_JOINTS
+    specs = {
+        'actuator_config': Spec("actuator model file ('' = config/actuators.yaml)",
+                                read_only=True),
+        'pinv_eps_kinematic': Spec('damping of the kinematic pseudo-inverses', 0.0, 1.0,
+                                   open_low=True),
+        'pinv_eps_dynamic': Spec('damping of the dynamically consistent pseudo-inverses', 0.0,
+                                 1.0, open_low=True),
+        # mu <= 2: above any rubber-on-floor friction (the sim's surfaces are 0.6-1.0).
+        'mu': Spec('friction pyramid coefficient of the QP', 0.0, 2.0, open_low=True),
+        'fz_min': Spec('least normal force per contact point, N', 0.0, 1000.0),
+        'fz_max': Spec('largest normal force per contact point, N', 0.0, 5000.0,
+                       open_low=True),
+        'stale_state_s': Spec('a state older than this (s of sim time) is stale: damping', 0.0,
+                              1.0, open_low=True),
+        'mpc_max_age_s': Spec('s an MPC solution is used in landing', 0.0, 5.0, open_low=True),
+        'mpc_grace_s': Spec('s of landing without an MPC solution before damping', 0.0, 5.0),
+        'landing_contact_hold_s': Spec('s a landed contact stays in the QP after its sensor '
+                                       'opens', 0.0, 1.0),
+        'takeoff_release_s': Spec('s before the planned lift-off that open sensors release '
+                                  'their contact', 0.0, 1.0),
+        # pi: a joint offset beyond half a turn is no correction.
+        'max_delta_q': Spec('largest joint offset of q_des, rad', 0.0, 3.1416, open_low=True),
+        'torque_limit_share': Spec('share of the actuator torque interval the QP may use '
+                                   '(0: no torque rows)', 0.0, 1.0),
+        # 60 V: the full battery (actuators.yaml); the bus never exceeds it.
+        'torque_limit_bus_voltage': Spec('bus voltage of the torque rows without a fresh '
+                                         'reading, V', 0.0, 60.0, open_low=True),
+        'damping_kd': Spec('joint damping of the safe mode, N m s/rad', 0.0, JOINT_KD_MAX,
+                           length=joint),
+        'flight.joint_kp': Spec('flight joint PD stiffness, N m/rad', 0.0, JOINT_KP_MAX,
+                                length=joint),
+        'flight.joint_kd': Spec('flight joint PD damping, N m s/rad', 0.0, JOINT_KD_MAX,
+                                length=joint),
+        'flight.foot_placement_hip_limit': Spec('largest hip change of the foot placement, '
+                                                'rad', 0.0, 1.6),
+        # 0.6 rad: the planner's range of its own max_flight_hip_adduction.
+        'flight.max_hip_adduction': Spec('most hip adduction in flight, rad', 0.0, 0.6),
+        'flight.turn_sync_window_s': Spec('s the legs may follow the plan off the clock in a '
+                                          'turn (0: off)', 0.0, 1.0),
+        'flight.turn_sync_min_angle': Spec('least turn (rad) the synchronisation acts in', 0.0,
+                                           20.0),
+        'flight.feedforward_share': Spec('share of the plan\'s inverse dynamics sent as tau_ff '
+                                         'in flight', 0.0, 1.0),
+        'stand.com_height': Spec('CoM height offset from the nominal stand, m (a crouch is '
+                                 'negative; +0.05: the legs near straight)', -0.15, 0.05),
+        'stand.com_height_rate': Spec('rate of the CoM height reference, m/s', 0.0, 0.5,
+                                      open_low=True),
+        'stand.posture_rate': Spec('rate of the stand posture reference, rad/s', 0.0, 5.0,
+                                   open_low=True),
+        # +-0.05 m: the foot is 0.14 m long, so the CoM stays 2 cm inside its edges.
+        'stand.com_offset_x': Spec('CoM target forward of the feet\' centre, m', -0.05, 0.05),
+    }
+    specs.update(_decision_specs('touchdown_timing', 'gain_s_per_m', 's of plan time per m',
+                                 'max_advance_s', 'largest advance, s',
+                                 ('advance_rate', 'rate of the advance, s/s')))
+    specs['flight.touchdown_timing.body_turn_share'] = Spec(
+        'touchdown_timing: share of the body\'s turn in the prediction', 0.0, 1.0)
+    specs['flight.touchdown_timing.max_delay_s'] = Spec('touchdown_timing: largest delay, s',
+                                                        0.0, 0.5)
+    specs.update(_decision_specs('landing_hip_offset', 'gain_rad_per_m', 'rad per m',
+                                 'max_offset_rad', 'largest hip pitch offset, rad',
+                                 ('offset_rate', 'rate of the offset, rad/s')))
+    for phase in WBIC_PHASES:
+        specs.update(_phase_specs(phase))
+    return specs
 
 
 @dataclass
@@ -151,6 +204,13 @@ def _scalar(params, name, minimum=0.0, strict=False):
     return value
 
 
+def _finite(params, name):
+    value = float(params[name])
+    if not np.isfinite(value):
+        raise ValueError(f'{name}: must be finite, got {value}')
+    return value
+
+
 def _share(params, name):
     value = float(params[name])
     if not (np.isfinite(value) and 0.0 <= value <= 1.0):
@@ -198,10 +258,8 @@ def _phase(params, phase):
             raise ValueError(f'{phase}.tasks: unknown task {task!r}; tasks are {TASK_NAMES}')
     if len(set(tasks)) != len(tasks) or not tasks:
         raise ValueError(f'{phase}.tasks: must be a non-empty list without repeats')
-    dims = {'body_orientation': 3, 'centroidal_momentum': 3, 'com_position': 3,
-            'foot_position': 3, 'joint_posture': NUM_JOINTS}
     task_kp, task_kd = {}, {}
-    for task, dim in dims.items():
+    for task, dim in TASK_DIMS.items():
         if task != 'centroidal_momentum':
             task_kp[task] = _vector(params, f'{phase}.{task}.kp', dim)
         task_kd[task] = _vector(params, f'{phase}.{task}.kd', dim)
@@ -244,10 +302,10 @@ def controller_config(params):
         landing_hip_offset=_landing_hip_offset(merged),
         landing_contact_hold_s=_scalar(merged, 'landing_contact_hold_s'),
         takeoff_release_s=_scalar(merged, 'takeoff_release_s'),
-        stand_com_height=float(merged['stand.com_height']),
+        stand_com_height=_finite(merged, 'stand.com_height'),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
         stand_posture_rate=_scalar(merged, 'stand.posture_rate', 0, True),
-        stand_com_offset_x=float(merged['stand.com_offset_x']))
+        stand_com_offset_x=_finite(merged, 'stand.com_offset_x'))
 
 
 def flatten_ros_parameters(tree, node_name='wbic_node'):
@@ -263,6 +321,8 @@ def flatten_ros_parameters(tree, node_name='wbic_node'):
             flat[prefix] = value
     walk('', params)
     flat.pop('use_sim_time', None)
+    for name in NODE_ONLY_PARAMETERS:
+        flat.pop(name, None)
     return flat
 
 

@@ -28,6 +28,7 @@ import pinocchio as pin
 
 from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS, SIDES,
                                          joint_index)
+from humanoid_description.model import GRAVITY
 from humanoid_description.poses import pose_joint_positions, stand_com_height
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
@@ -47,7 +48,6 @@ from humanoid_wbic.wbic import TorqueLimits, WbicSolver
 PHASE_START_TOLERANCE_S = 1e-6
 
 MODE_TRACK, MODE_DAMPING = 0, 1      # JointCommand constants
-GRAVITY = 9.81
 
 
 @dataclass
@@ -141,6 +141,9 @@ class WbicController:
     def configure(self, config):
         """New parameters (already checked by config.controller_config)."""
         self.config = config
+        if not all(ref is None or np.all(np.isfinite(ref))
+                   for ref in (self._com_height_ref, self._posture_ref)):
+            self.restart_references()
         self.solver = WbicSolver(config.settings)
         dyn = self.dyn
         self.tasks = {
@@ -152,6 +155,15 @@ class WbicController:
         self.foot_tasks = [FramePositionTask(dyn, name) for name in dyn.contact_frames]
         if self.plan is not None:
             self.set_plan(self.plan)     # the touchdown timing's motions may have changed
+
+    def restart_references(self):
+        """Drop the rate-limited stand references and the phase entry (a sim reset, or a
+        reference made non-finite): the next tick starts them again from the state."""
+        self._com_height_ref = None
+        self._posture_ref = None
+        self._phase_entry = None
+        self._last_time = None
+        self._last_closed = {}
 
     # ----- inputs -----
     def set_phase(self, phase, start_time, motion=''):
@@ -446,7 +458,7 @@ class WbicController:
         target_height = ground + self._nominal_com_height + cfg.stand_com_height
         dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time)
         self._last_time = now
-        if self._com_height_ref is None:
+        if self._com_height_ref is None or not np.isfinite(self._com_height_ref):
             self._com_height_ref = float(dyn.com[2])
         step = cfg.stand_com_height_rate * dt
         delta = np.clip(target_height - self._com_height_ref, -step, step)

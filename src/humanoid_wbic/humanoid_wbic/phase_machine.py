@@ -38,6 +38,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from humanoid_description.parameters import yaml_parameters
+
+_FILE = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
+
 STAND, TAKEOFF, FLIGHT, LANDING, FALLEN, DAMPING = range(6)   # ControlPhase constants
 PHASE_NAMES = ('STAND', 'TAKEOFF', 'FLIGHT', 'LANDING', 'FALLEN', 'DAMPING')
 TERMINAL = (FALLEN, DAMPING)
@@ -49,24 +53,25 @@ STOOD, OUT_FALLEN, ABORTED, PLAN_FAILED, CANCELED, OUT_DAMPING = (
 
 @dataclass
 class PhaseMachineConfig:
-    """Thresholds of the machine (s, m, rad, m/s, rad/s); see config/phase_manager.yaml."""
+    """Thresholds of the machine (s, m, rad, m/s, rad/s); the values (and why each) are
+    config/phase_manager.yaml's, their one source."""
 
-    stale_state_s: float = 0.02
-    liftoff_late_s: float = 0.15
-    liftoff_early_s: float = 0.1
-    liftoff_confirm_s: float = 0.01
-    liftoff_force_n: float = 20.0
-    flight_timeout_s: float = 0.5
-    touchdown_earliest_fraction: float = 0.5
-    landing_min_contacts: int = 2
-    landing_partial_s: float = 0.004
-    mpc_timeout_s: float = 0.25
-    settle_time_s: float = 0.5
-    settle_linear_speed: float = 0.1
-    settle_angular_speed: float = 0.3
-    landing_time_limit_s: float = 4.0
-    fallen_tilt_rad: float = 1.0
-    fallen_height_m: float = 0.3
+    stale_state_s: float = float(_FILE['stale_state_s'])
+    liftoff_late_s: float = float(_FILE['liftoff_late_s'])
+    liftoff_early_s: float = float(_FILE['liftoff_early_s'])
+    liftoff_confirm_s: float = float(_FILE['liftoff_confirm_s'])
+    liftoff_force_n: float = float(_FILE['liftoff_force_n'])
+    flight_timeout_s: float = float(_FILE['flight_timeout_s'])
+    touchdown_earliest_fraction: float = float(_FILE['touchdown_earliest_fraction'])
+    landing_min_contacts: int = int(_FILE['landing_min_contacts'])
+    landing_partial_s: float = float(_FILE['landing_partial_s'])
+    mpc_timeout_s: float = float(_FILE['mpc_timeout_s'])
+    settle_time_s: float = float(_FILE['settle_time_s'])
+    settle_linear_speed: float = float(_FILE['settle_linear_speed'])
+    settle_angular_speed: float = float(_FILE['settle_angular_speed'])
+    landing_time_limit_s: float = float(_FILE['landing_time_limit_s'])
+    fallen_tilt_rad: float = float(_FILE['fallen_tilt_rad'])
+    fallen_height_m: float = float(_FILE['fallen_height_m'])
 
     def __post_init__(self):
         for name, value in self.__dict__.items():

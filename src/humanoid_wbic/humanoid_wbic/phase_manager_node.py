@@ -25,7 +25,6 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -34,22 +33,70 @@ from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from humanoid_description import graph
+from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from humanoid_msgs.srv import PlanMotion
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.messages import phase_inputs_from_msg, stamp_seconds
 
-MACHINE_PARAMETERS = {name: value for name, value in pm.PhaseMachineConfig().__dict__.items()}
-NODE_DEFAULTS = {'surface_height': 0.0, 'plan_time_limit_s': 0.0, 'plan_ack_wait_s': 2.0,
-                 'plan_republish_s': 0.2, 'takeoff_lead_s': 0.05,
-                 'feedback_period_s': 0.05, 'watchdog_period_s': 0.01,
-                 'state_silence_wall_s': 0.25, 'planner_wait_s': 30.0,
-                 'stand_still_s': 1.0, 'stand_still_wait_s': 5.0}
+MACHINE_PARAMETERS = tuple(pm.PhaseMachineConfig().__dict__)
 
-# The nodes that must hold the plan before a take-off (their /plan_ack): the WBIC tracks it,
-# the MPC lands to its landing orientation.
-PLAN_CONSUMERS = ['wbic_node', 'mpc_node']
+
+def parameter_specs():
+    """The Spec of every phase_manager_node parameter (config/phase_manager.yaml holds the
+    values and why each). Times in s, bounded by 10 s (a landing's limit is 4 s) or, for the
+    waits on other processes, 600 s."""
+    def seconds(text, high=10.0, **kw):
+        return Spec(text, 0.0, high, open_low=True, **kw)
+    return {
+        'stale_state_s': seconds('sim s after which a state is stale: DAMPING'),
+        'liftoff_force_n': Spec('N of the four sensors together below which the feet are off',
+                                0.0, 1000.0, open_low=True),
+        'liftoff_late_s': seconds('s after the planned lift-off still loaded: ABORTED'),
+        'liftoff_early_s': seconds('s before the planned lift-off that open sensors are the '
+                                   'crouch'),
+        'liftoff_confirm_s': seconds('s the sensors stay open before an early lift-off counts'),
+        'flight_timeout_s': seconds('s after the planned touchdown without one: DAMPING'),
+        'touchdown_earliest_fraction': Spec('share of the planned flight before which a '
+                                            'contact is a dragging foot', 0.0, 1.0,
+                                            open_low=True),
+        'landing_min_contacts': Spec('contact points that start LANDING', 1, 4),
+        'landing_partial_s': seconds('s after the first of them'),
+        'mpc_timeout_s': seconds('s of LANDING without an MPC solution: DAMPING'),
+        'settle_time_s': seconds('s of stillness that ends the landing'),
+        'settle_linear_speed': Spec('m/s below which the base is still', 0.0, 10.0,
+                                    open_low=True),
+        'settle_angular_speed': Spec('rad/s below which the base is still', 0.0, 10.0,
+                                     open_low=True),
+        'landing_time_limit_s': seconds('s of LANDING before it ends unsettled', 60.0),
+        'fallen_tilt_rad': Spec('torso tilt that is FALLEN, rad', 0.0, 3.1416, open_low=True),
+        'fallen_height_m': Spec('base height above the surface below which it is FALLEN, m',
+                                0.0, 1.0, open_low=True),
+        # 1 m: the highest scene box (sim.yaml's scene_height bound).
+        'surface_height': Spec('height of the start surface, m', 0.0, 1.0),
+        'plan_time_limit_s': Spec("planner time limit of the goals' plans, s (0: the "
+                                  "planner's)", 0.0, 600.0),
+        'plan_consumers': Spec('nodes that acknowledge a plan before TAKEOFF', kind='str[]'),
+        'plan_ack_wait_s': seconds('sim s to wait for the acknowledgements', 600.0),
+        'plan_republish_s': seconds('sim s before the plan is published again'),
+        'takeoff_lead_s': seconds('s the TAKEOFF phase is published ahead of its start', 1.0),
+        'feedback_period_s': seconds('s between action feedbacks'),
+        'watchdog_period_s': seconds('s between staleness checks', 1.0, read_only=True),
+        'state_silence_wall_s': seconds('wall s without a state before staleness counts'),
+        'planner_wait_s': seconds('wall s to wait for the planner', 600.0),
+        'stand_still_s': seconds('sim s of stillness before a take-off'),
+        'stand_still_wait_s': seconds('sim s a goal waits for it', 600.0),
+    }
+
+
+def derive_machine_config(values):
+    consumers = values['plan_consumers']
+    if not consumers or not all(consumers):
+        raise ValueError('plan_consumers must be a non-empty list of node names')
+    return pm.PhaseMachineConfig(**{name: values[name] for name in MACHINE_PARAMETERS})
+
+
 PLAN_ACK_DEPTH = 10                # /plan_ack subscription history: > the consumers
 PLAN_IDENTITIES_KEPT = 16          # plans seen on /motion_plan whose acks can still count
 STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
@@ -104,11 +151,11 @@ def plan_receipt(acks, identity, identities_by_stamp, consumers):
 class PhaseManagerNode(Node):
     def __init__(self):
         super().__init__('phase_manager_node')
-        for name, value in {**MACHINE_PARAMETERS, **NODE_DEFAULTS}.items():
-            self.declare_parameter(name, value)
-        self.declare_parameter('plan_consumers', PLAN_CONSUMERS)
-        self.machine = pm.PhaseMachine(self._machine_config())
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # config/phase_manager.yaml's values, each checked when set; a good change rebuilds
+        # the machine's thresholds from all of them (a refused one changes nothing).
+        self.params = ParameterSet(self, 'phase_manager.yaml', parameter_specs(),
+                                   derive=derive_machine_config, apply=self._apply_config)
+        self.machine = pm.PhaseMachine(self.params.derived)
         self._lock = threading.Lock()
         self._state = None
         self._state_time = None
@@ -138,7 +185,7 @@ class PhaseManagerNode(Node):
         self.create_subscription(PlanAck, graph.PLAN_ACK, self._on_plan_ack,
                                  graph.latched_qos(depth=PLAN_ACK_DEPTH),
                                  callback_group=state_group)
-        self.create_timer(self.get_parameter('watchdog_period_s').value, self._on_watchdog,
+        self.create_timer(self.params['watchdog_period_s'], self._on_watchdog,
                           callback_group=state_group)
         self.plan_client = self.create_client(PlanMotion, graph.PLAN_MOTION_SERVICE,
                                               callback_group=action_group)
@@ -150,25 +197,8 @@ class PhaseManagerNode(Node):
         self._publish(pm.Transition(pm.STAND, pm.STAND, 'start', 0.0))
 
     # ----- parameters -----
-    def _machine_config(self, overrides=None):
-        values = {name: self.get_parameter(name).value for name in MACHINE_PARAMETERS}
-        values.update(overrides or {})
-        return pm.PhaseMachineConfig(**values)
-
-    def _on_set_parameters(self, changes):
-        overrides = {c.name: c.value for c in changes if c.name in MACHINE_PARAMETERS}
-        try:
-            config = self._machine_config(overrides)
-            for change in changes:
-                if change.name in NODE_DEFAULTS and not float(change.value) >= 0.0:
-                    raise ValueError(f'{change.name} must be >= 0')
-                if change.name == 'plan_consumers' and not all(
-                        isinstance(name, str) and name for name in change.value):
-                    raise ValueError('plan_consumers must be a list of node names')
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _apply_config(self, config, values, changed):
         self.machine.config = config
-        return SetParametersResult(successful=True)
 
     # ----- inputs -----
     def _now(self):
@@ -176,7 +206,7 @@ class PhaseManagerNode(Node):
 
     def _inputs(self, now):
         return phase_inputs_from_msg(self._state, now,
-                                     self.get_parameter('surface_height').value, self._mpc_time)
+                                     self.params['surface_height'], self._mpc_time)
 
     def _on_state(self, msg):
         with self._lock:
@@ -199,7 +229,7 @@ class PhaseManagerNode(Node):
         # ticks; only a real silence of the state stream (sim or link dead) counts.
         with self._lock:
             if self._state is None or time.monotonic() - self._state_wall < \
-                    self.get_parameter('state_silence_wall_s').value:
+                    self.params['state_silence_wall_s']:
                 return
             self._step(self._now())
 
@@ -256,7 +286,7 @@ class PhaseManagerNode(Node):
         motion = self.machine.motion
         if goal is None or motion is None or not goal.is_active:
             return
-        if now - self._last_feedback < self.get_parameter('feedback_period_s').value:
+        if now - self._last_feedback < self.params['feedback_period_s']:
             return
         self._last_feedback = now
         feedback = ExecuteMotion.Feedback()
@@ -320,17 +350,17 @@ class PhaseManagerNode(Node):
         return True
 
     async def _get_plan(self, request):
-        if not await self._wait_for_sim_clock(self.get_parameter('planner_wait_s').value):
+        if not await self._wait_for_sim_clock(self.params['planner_wait_s']):
             return None, 'no sim time: the node has had no /clock message'
         if plan_matches(self._plan, request):
             return self._plan, ''
-        if not await self._wait_for_planner(self.get_parameter('planner_wait_s').value):
+        if not await self._wait_for_planner(self.params['planner_wait_s']):
             return None, f'the planner ({graph.PLAN_MOTION_SERVICE}) is not available'
         call = PlanMotion.Request()
         call.motion, call.mode = request.motion, request.mode
         call.parameter_names = list(request.parameter_names)
         call.parameter_values = list(request.parameter_values)
-        call.time_limit_s = float(self.get_parameter('plan_time_limit_s').value)
+        call.time_limit_s = float(self.params['plan_time_limit_s'])
         call.use_cache = True
         response = await self.plan_client.call_async(call)
         if response is None or not response.success:
@@ -346,12 +376,12 @@ class PhaseManagerNode(Node):
     async def _wait_for_plan_receipt(self, plan):
         """'' once every plan consumer holds plan, else why not (a rejection, or no receipt
         within plan_ack_wait_s of sim time; the wall bound: a sim that stops)."""
-        consumers = list(self.get_parameter('plan_consumers').value)
-        wait = self.get_parameter('plan_ack_wait_s').value
+        consumers = list(self.params['plan_consumers'])
+        wait = self.params['plan_ack_wait_s']
         deadline = self._now() + wait
         wall_deadline = time.monotonic() + PLAN_ACK_WALL_LIMIT_S
         identity = plan_identity(plan)
-        republish = self.get_parameter('plan_republish_s').value
+        republish = self.params['plan_republish_s']
         published = self._now()
         while True:
             with self._lock:
@@ -377,12 +407,12 @@ class PhaseManagerNode(Node):
         # A plan starts from rest: with a cached plan the goal can arrive while the robot is
         # still settling onto its feet after the sim's start (PhaseMachine.standing_still).
         # The wall bound: a sim that stops leaves the sim clock (and this wait) standing.
-        deadline = self._now() + self.get_parameter('stand_still_wait_s').value
+        deadline = self._now() + self.params['stand_still_wait_s']
         wall_deadline = time.monotonic() + STAND_STILL_WALL_LIMIT_S
         while True:
             with self._lock:
                 still = self._state_time is not None and self.machine.standing_still(
-                    self._state_time, self.get_parameter('stand_still_s').value)
+                    self._state_time, self.params['stand_still_s'])
                 in_stand = self.machine.phase == pm.STAND
             if still:
                 return True
@@ -406,7 +436,7 @@ class PhaseManagerNode(Node):
                 return self._result(pm.PLAN_FAILED, reason)
             if not await self._wait_standing_still():
                 reason = (f'the robot did not stand still within '
-                          f'{self.get_parameter("stand_still_wait_s").value:.1f} s of sim time')
+                          f'{self.params["stand_still_wait_s"]:.1f} s of sim time')
                 self.get_logger().error(f'{request.motion}: {reason}')
                 goal_handle.abort()
                 return self._result(pm.ABORTED, reason)
@@ -416,7 +446,7 @@ class PhaseManagerNode(Node):
             with self._lock:
                 # TAKEOFF starts takeoff_lead_s ahead: the WBIC gets the phase before its start
                 # (holding the plan's first knot until then) instead of a few ticks into it.
-                start = self._now() + self.get_parameter('takeoff_lead_s').value
+                start = self._now() + self.params['takeoff_lead_s']
                 transition, reason = self.machine.execute(request.motion, plan.liftoff_time,
                                                           plan.touchdown_time, start)
                 self._done = Future()

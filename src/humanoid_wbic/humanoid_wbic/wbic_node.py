@@ -11,15 +11,16 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # small matrices: threads o
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import BatteryState  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
+from humanoid_description.parameters import ParameterSet  # noqa: E402
 from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
                                MpcSolution, PlanAck, RobotState)
-from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
+from humanoid_wbic.config import (NODE_ONLY_PARAMETERS, controller_config,  # noqa: E402
+                                  parameter_specs)
 from humanoid_wbic.controller import WbicController  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
                                     state_from_msg)
@@ -35,16 +36,15 @@ def load_actuators(path=''):
 class WbicNode(Node):
     def __init__(self):
         super().__init__('wbic_node')
-        self.declare_parameter('actuator_config', '')
-        for name, value in DEFAULTS.items():
-            self.declare_parameter(name, value)
-        params = {name: self.get_parameter(name).value for name in DEFAULTS}
-        config = controller_config(params)
-        actuators = load_actuators(self.get_parameter('actuator_config').value)
+        # config/wbic.yaml's values, each checked when set; a good change rebuilds the
+        # controller's configuration from all the values (a refused one changes nothing).
+        self.params = ParameterSet(self, 'wbic.yaml', parameter_specs(), derive=_config,
+                                   apply=self._apply_config)
+        actuators = load_actuators(self.params['actuator_config'])
         armature = np.asarray(actuators.reflected_inertia)
-        self.controller = WbicController(load_pinocchio_model(armature=armature), config,
-                                         actuators)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.controller = WbicController(load_pinocchio_model(armature=armature),
+                                         self.params.derived, actuators)
+        self._last_tick = None
         self._times = []
         self._last_reason = ''
         self._last_report = time.monotonic()
@@ -61,20 +61,8 @@ class WbicNode(Node):
         self.create_subscription(BatteryState, graph.BATTERY, self._on_battery, stream)
         self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
 
-    def _on_set_parameters(self, changes):
-        params = {name: self.get_parameter(name).value for name in DEFAULTS}
-        for change in changes:
-            if change.name == 'actuator_config':
-                return SetParametersResult(successful=False,
-                                           reason='actuator_config is read at start only')
-            if change.name in params:
-                params[change.name] = change.value
-        try:
-            config = controller_config(params)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _apply_config(self, config, values, changed):
         self.controller.configure(config)
-        return SetParametersResult(successful=True)
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
@@ -83,6 +71,10 @@ class WbicNode(Node):
         start = time.perf_counter()
         try:
             state = state_from_msg(msg)
+            if self._last_tick is not None and msg.control_tick < self._last_tick:
+                # A sim reset: the references held from before it start again from the state.
+                self.controller.restart_references()
+            self._last_tick = msg.control_tick
         except (ValueError, TypeError, AttributeError) as error:
             command = self.controller.damping(f'malformed robot state: {error}')
         else:
@@ -132,6 +124,11 @@ class WbicNode(Node):
             self.controller.set_mpc(mpc_from_msg(msg))
         except (ValueError, TypeError) as error:
             self.get_logger().error(f'ignoring a malformed MPC solution: {error}')
+
+
+def _config(values):
+    return controller_config({name: value for name, value in values.items()
+                              if name not in NODE_ONLY_PARAMETERS})
 
 
 def main(args=None):
