@@ -21,7 +21,7 @@ from sensor_msgs.msg import BatteryState, JointState
 from humanoid_actuators import ActuatorModel, Battery, default_config_path
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
-from humanoid_description.model import SCENES
+from humanoid_description.model import SCENES, scene_surface_height
 from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_description.poses import POSE_LEG_FLEXION
 from humanoid_sim.simulator import (HumanoidSimulator, JointCommandArrays, Perturbation,
@@ -165,15 +165,17 @@ class SimNode(Node):
                                     for f in ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd')))
 
     def _on_reset(self, request, response):
+        # Everything is checked before anything is done: a refused reset leaves the
+        # simulation (and /clock) as it was.
         try:
-            if request.scene and (request.scene != self.sim.scene
-                                  or request.scene_height != (self.sim.scene_height or 0.0)):
-                self.sim.build(request.scene, request.scene_height or None)
-            self.sim.reset(request.initial_pose or 'stand',
-                           list(request.base_position) or None)
+            scene, height, pose, position = self._checked_reset(request)
         except ValueError as error:
-            response.success, response.message = False, str(error)
+            response.success, response.message = False, f'reset refused: {error}'
+            self.get_logger().warn(response.message)
             return response
+        if scene != self.sim.scene or height != self.sim.scene_height:
+            self.sim.build(scene, height)
+        self.sim.reset(pose, position)
         self._last_command_sim_time = 0.0
         self._damping = False
         response.success = True
@@ -182,12 +184,32 @@ class SimNode(Node):
         self._publish_state()
         return response
 
+    def _checked_reset(self, request):
+        """(scene, scene height, pose, base position) of a ResetSim request, checked."""
+        scene = request.scene or self.sim.scene
+        if scene not in SCENES:
+            raise ValueError(f'scene must be one of {SCENES}, not {request.scene!r}')
+        height = self.sim.scene_height
+        if request.scene:
+            if not math.isfinite(request.scene_height):
+                raise ValueError(f'scene_height must be finite, not {request.scene_height}')
+            height = request.scene_height or None
+            scene_surface_height(scene, height)     # the scene's own range (ValueError)
+        pose = request.initial_pose or 'stand'
+        if pose not in POSE_LEG_FLEXION:
+            raise ValueError(f'initial_pose must be one of {tuple(POSE_LEG_FLEXION)}, not '
+                             f'{pose!r}')
+        position = list(request.base_position) or None
+        self.sim.start_position(pose, position, scene, height)
+        return scene, height, pose, position
+
     def _on_push(self, request, response):
         impulse = [request.impulse.x, request.impulse.y, request.impulse.z]
         try:
             self.sim.apply_push(request.body or 'base', impulse, request.duration or 0.01)
         except ValueError as error:
-            response.success, response.message = False, str(error)
+            response.success, response.message = False, f'push refused: {error}'
+            self.get_logger().warn(response.message)
             return response
         response.success = True
         response.message = f'TEST DISTURBANCE: impulse {impulse} N s on {request.body or "base"}'
@@ -255,9 +277,9 @@ def parameter_specs():
     fixed = {'read_only': True}
     return {
         'scene': Spec('scene of the start (a reset may change it)', choices=SCENES, **fixed),
-        # 1 m: above every scene's box (platform 0.2-0.5 m, table 0.1-0.35 m in motions.yaml).
+        # 0.6 m: the scenes' own bound (humanoid_description.model.scene_surface_height).
         'scene_height': Spec("box height of the platform or table scene, m (0 = the scene's "
-                             'default)', 0.0, 1.0, **fixed),
+                             'default)', 0.0, 0.6, **fixed),
         'initial_pose': Spec('pose of the start', choices=tuple(POSE_LEG_FLEXION), **fixed),
         # 1 kHz: the simulator's floor; 10 kHz: ten times it, more buys nothing at 500 Hz.
         'physics_rate_hz': Spec('MuJoCo step rate, Hz', 1000.0, 10000.0, **fixed),

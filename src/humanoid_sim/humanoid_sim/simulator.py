@@ -25,6 +25,17 @@ from humanoid_description.poses import base_height_on_surface, pose_joint_positi
 # A touch sensor reading above this force (N) counts as contact: well above the sensor noise of
 # resting contact jitter, well below a foot's share of the weight (21 kg * 9.81 / 4 = 52 N).
 CONTACT_FORCE_THRESHOLD = 5.0
+# m/s: the largest speed change a push may give the pushed body, free-floating (before any
+# contact acts). The motions' fastest moment is the platform back flip's 3.3 m/s fall onto its
+# feet; 5 m/s (a fall from 1.3 m) is a hard shove, not a launch.
+MAX_PUSH_SPEED_CHANGE = 5.0
+# m: the lowest contact point of a reset may start this far below the start surface (MuJoCo's
+# soft contacts sink ~1 mm under the weight) ...
+MAX_START_PENETRATION = 0.005
+# ... and this far above it: a 1 m drop lands at 4.4 m/s, under MAX_PUSH_SPEED_CHANGE.
+MAX_START_DROP = 1.0
+# m: |x|, |y| of a reset's base; the scenes' boxes are within 1 m of the origin.
+MAX_START_XY = 10.0
 
 
 @dataclass
@@ -149,17 +160,43 @@ class HumanoidSimulator:
                     sides[body] = side
         return sides
 
-    def reset(self, pose='stand', base_position=None):
-        """Reset time, state, battery and command to a named pose on the start surface."""
+    def start_position(self, pose='stand', base_position=None, scene=None, scene_height=None):
+        """The base position of a reset to a pose (on the start surface of the scene, this one's
+        by default), checked: ValueError with the limit if it is not 3 finite numbers, is
+        beyond MAX_START_XY, or puts the lowest contact point more than MAX_START_PENETRATION
+        under the start surface or more than MAX_START_DROP above it. Changes nothing."""
+        scene = self.scene if scene is None else scene
+        scene_height = self.scene_height if scene is None else scene_height
         q_joints = pose_joint_positions(pose)
-        mujoco.mj_resetData(self.model, self.data)
-        surface = start_surface_height(self.scene, self.scene_height)
+        surface = start_surface_height(scene, scene_height)
         height = base_height_on_surface(self._pin_model, q_joints, surface)
-        position = np.array([0.0, 0.0, height + 0.002])
-        if base_position is not None:
-            position = np.asarray(base_position, dtype=float)
-            if position.shape != (3,) or not np.all(np.isfinite(position)):
-                raise ValueError('base_position must be 3 finite numbers')
+        if base_position is None:
+            return np.array([0.0, 0.0, height + 0.002])
+        position = np.asarray(base_position, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ValueError(f'base_position must be 3 finite numbers (x, y, z), not '
+                             f'{np.asarray(base_position).tolist()}')
+        if np.any(np.abs(position[:2]) > MAX_START_XY):
+            raise ValueError(f'base_position x, y {position[:2].tolist()} m: at most '
+                             f'{MAX_START_XY} m from the origin')
+        lowest = position[2] - height + surface     # the lowest contact point's z
+        if lowest < surface - MAX_START_PENETRATION:
+            raise ValueError(f'base_position z {position[2]:.3f} m puts the feet '
+                             f'{surface - lowest:.3f} m under the start surface (z '
+                             f'{surface:.3f} m): the base must be at least at z '
+                             f'{height - MAX_START_PENETRATION:.3f} m in pose {pose!r}')
+        if lowest > surface + MAX_START_DROP:
+            raise ValueError(f'base_position z {position[2]:.3f} m puts the feet '
+                             f'{lowest - surface:.3f} m above the start surface: at most '
+                             f'{MAX_START_DROP} m (base z <= {height + MAX_START_DROP:.3f} m)')
+        return position
+
+    def reset(self, pose='stand', base_position=None):
+        """Reset time, state, battery and command to a named pose on the start surface
+        (ValueError, with nothing changed, for a bad pose or base position)."""
+        q_joints = pose_joint_positions(pose)
+        position = self.start_position(pose, base_position)
+        mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[0:3] = position
         self.data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
         self.data.qpos[self._joint_qpos] = q_joints
@@ -264,16 +301,38 @@ class HumanoidSimulator:
             validate_command(command)
         self.command = command
 
-    def apply_push(self, body, impulse, duration):
-        """TEST-ONLY DISTURBANCE: spread an impulse (N s, world) on a body over duration s."""
+    def push_speed_change(self, body_id, impulse):
+        """(3,) m/s: the velocity change of a body's CoM from an impulse (N s, world) on it,
+        the robot free-floating in its present configuration (J M^-1 J^T impulse)."""
+        jacp = np.zeros((3, self.model.nv))
+        mujoco.mj_jacBodyCom(self.model, self.data, jacp, None, body_id)
+        solved = np.zeros_like(jacp)
+        mujoco.mj_solveM(self.model, self.data, solved, jacp)
+        return (jacp @ solved.T) @ np.asarray(impulse, dtype=float)
+
+    def check_push(self, body, impulse, duration):
+        """The body id of a push, checked (ValueError with the limit; changes nothing)."""
         impulse = np.asarray(impulse, dtype=float)
         if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
             raise ValueError('impulse must be 3 finite numbers')
-        if not 0.0 < duration <= 1.0:
-            raise ValueError('duration must be in (0, 1] s')
+        if not (np.isfinite(duration) and 0.0 < duration <= 1.0):
+            raise ValueError(f'duration must be in (0, 1] s, not {duration}')
         body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
         if body_id < 1:
             raise ValueError(f'unknown body {body!r}')
+        change = float(np.linalg.norm(self.push_speed_change(body_id, impulse)))
+        if change > MAX_PUSH_SPEED_CHANGE:
+            largest = np.linalg.norm(impulse) * MAX_PUSH_SPEED_CHANGE / change
+            raise ValueError(f'an impulse of {np.linalg.norm(impulse):.3g} N s on {body} would '
+                             f'change its speed by {change:.3g} m/s (free-floating), above the '
+                             f'{MAX_PUSH_SPEED_CHANGE} m/s limit: at most {largest:.3g} N s '
+                             'in this direction')
+        return body_id
+
+    def apply_push(self, body, impulse, duration):
+        """TEST-ONLY DISTURBANCE: spread an impulse (N s, world) on a body over duration s."""
+        body_id = self.check_push(body, impulse, duration)
+        impulse = np.asarray(impulse, dtype=float)
         steps = max(1, int(round(duration / self.physics_dt)))
         self._push_body = body_id
         self._push_force = impulse / (steps * self.physics_dt)

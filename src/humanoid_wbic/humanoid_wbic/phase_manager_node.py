@@ -73,8 +73,8 @@ def parameter_specs():
         'fallen_tilt_rad': Spec('torso tilt that is FALLEN, rad', 0.0, 3.1416, open_low=True),
         'fallen_height_m': Spec('base height above the surface below which it is FALLEN, m',
                                 0.0, 1.0, open_low=True),
-        # 1 m: the highest scene box (sim.yaml's scene_height bound).
-        'surface_height': Spec('height of the start surface, m', 0.0, 1.0),
+        # 0.6 m: the highest scene box (humanoid_description.model.scene_surface_height).
+        'surface_height': Spec('height of the start surface, m', 0.0, 0.6),
         'plan_time_limit_s': Spec("planner time limit of the goals' plans, s (0: the "
                                   "planner's)", 0.0, 600.0),
         'plan_consumers': Spec('nodes that acknowledge a plan before TAKEOFF', kind='str[]'),
