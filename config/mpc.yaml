@@ -93,9 +93,11 @@ mpc_node:
     active_in_stand: false
     stale_state_s: 0.02
 
-# Not read by mpc_node: the round numbers of a lumped body for the MPC library's unit tests and
-# its benchmark (humanoid_mpc.config.load_mpc_config), body_inertia [ixx, iyy, izz] (or
-# [ixx, iyy, izz, ixy, ixz, iyz]) about the CoM in the base frame.
+# Not read by mpc_node (no node has this name; ROS passes it to none): the round numbers of a
+# lumped body for the MPC library's unit tests and its benchmark
+# (humanoid_mpc.config.load_mpc_config), body_inertia [ixx, iyy, izz] (or [ixx, iyy, izz, ixy,
+# ixz, iyz]) about the CoM in the base frame.
 library_test_body:
-  mass: 21.0
-  body_inertia: [0.6, 0.55, 0.2]
+  ros__parameters:
+    mass: 21.0
+    body_inertia: [0.6, 0.55, 0.2]

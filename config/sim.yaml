@@ -30,3 +30,11 @@ sim_node:
     perturb_friction_max: 1.0
     perturb_joint_noise: 0.0     # rad std on published joint angles
     perturb_contact_jitter_s: 0.0
+
+# The perturbed trial of scripts/run_motion.sh --perturb and scripts/closed_loop.py --perturb
+# (robustness.sh): sim_node's values it changes. No node has this name (ROS passes it to none).
+perturbed_trial:
+  ros__parameters:
+    perturb: true
+    perturb_joint_noise: 0.002      # rad std on the measured joint angles
+    perturb_contact_jitter_s: 0.004 # s of contact-flag timing jitter (2 ticks)

@@ -28,7 +28,9 @@ import yaml
 from rclpy.serialization import serialize_message
 
 from humanoid_actuators import default_config_path, load_default_battery, load_default_model
+from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model, scene_surface_height
+from humanoid_description.parameters import yaml_parameters
 from humanoid_mpc.config import load_mpc_config
 from humanoid_mpc.landing_controller import LandingController
 from humanoid_mpc.mpc_node import solution_message
@@ -51,21 +53,21 @@ CONFIG = os.path.dirname(default_config_path())
 STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)
 AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
 AFTER_FALL_S = 0.3
-# --perturb: as scripts/run_motion.sh --perturb (masses and friction from config/sim.yaml).
-PERTURB_JOINT_NOISE = 0.002       # rad std on the measured joint angles
-PERTURB_CONTACT_JITTER_S = 0.004  # s of contact-flag timing jitter
-TOPICS = {'/robot_state': 'humanoid_msgs/msg/RobotState',
-          '/actuator_state': 'humanoid_msgs/msg/ActuatorState',
-          '/motion_plan': 'humanoid_msgs/msg/MotionPlan',
-          '/control_phase': 'humanoid_msgs/msg/ControlPhase',
-          '/mpc_solution': 'humanoid_msgs/msg/MpcSolution',
-          '/joint_command': 'humanoid_msgs/msg/JointCommand'}
+# --perturb: as scripts/run_motion.sh --perturb (config/sim.yaml's sim_node values with its
+# perturbed_trial section over them).
+TOPICS = {graph.ROBOT_STATE: 'humanoid_msgs/msg/RobotState',
+          graph.ACTUATOR_STATE: 'humanoid_msgs/msg/ActuatorState',
+          graph.MOTION_PLAN: 'humanoid_msgs/msg/MotionPlan',
+          graph.CONTROL_PHASE: 'humanoid_msgs/msg/ControlPhase',
+          graph.MPC_SOLUTION: 'humanoid_msgs/msg/MpcSolution',
+          graph.JOINT_COMMAND: 'humanoid_msgs/msg/JointCommand'}
 
 
 def ros_parameters(file_name):
+    """The flat parameters of a file's first node section (its node's)."""
     with open(os.path.join(CONFIG, file_name)) as stream:
         document = yaml.safe_load(stream)
-    return next(iter(document.values()))['ros__parameters']
+    return yaml_parameters(file_name, next(iter(document)))
 
 
 def parse_pairs(pairs):
@@ -172,10 +174,13 @@ def main():
 
     actuators = load_default_model()
     sim_params = ros_parameters('sim.yaml')
+    if args.perturb:
+        sim_params.update(yaml_parameters('sim.yaml', 'perturbed_trial'))
     perturbation = Perturbation(
         sim_params['perturb_mass_scale'],
         (sim_params['perturb_friction_min'], sim_params['perturb_friction_max']),
-        PERTURB_JOINT_NOISE, PERTURB_CONTACT_JITTER_S) if args.perturb else None
+        sim_params['perturb_joint_noise'],
+        sim_params['perturb_contact_jitter_s']) if sim_params['perturb'] else None
     sim = HumanoidSimulator(actuators, load_default_battery(), spec.scene,
                             scene_surface_height(spec.scene, height or None),
                             sim_params['physics_rate_hz'], sim_params['control_rate_hz'],
@@ -202,7 +207,7 @@ def main():
     controller.set_plan(plan_from_msg(plan_msg))
     landing.set_landing_orientation(plan_msg.landing_base_orientation)
     recorder = Recorder(os.path.join(args.out, 'bag'))
-    recorder.write('/motion_plan', plan_msg)
+    recorder.write(graph.MOTION_PLAN, plan_msg)
 
     pending = []          # (deliver at tick, kind, payload): the graph's latencies
     mpc_time = None
@@ -212,9 +217,9 @@ def main():
     controller.set_phase(pm.STAND, 0.0, '')
     while True:
         state = robot_state_message(sim)
-        recorder.write('/robot_state', state)
+        recorder.write(graph.ROBOT_STATE, state)
         actuator_state = actuator_state_message(sim, state.header.stamp)
-        recorder.write('/actuator_state', actuator_state)
+        recorder.write(graph.ACTUATOR_STATE, actuator_state)
         controller.set_bus_voltage(actuator_state.bus_voltage, sim.time)
         sim.clear_step_counters()
         now = sim.time
@@ -226,12 +231,14 @@ def main():
             executed = True
             print(f'{now:7.3f} s  STAND -> {transition.name}: {transition.cause}')
             pending.append((sim.tick + args.phase_delay, 'phase', transition))
-            recorder.write('/control_phase', phase_message(transition, machine, state.header.stamp))
+            recorder.write(graph.CONTROL_PHASE,
+                           phase_message(transition, machine, state.header.stamp))
         transition = machine.step(phase_inputs_from_msg(state, now, surface, mpc_time))
         if transition is not None:
             print(f'{now:7.3f} s  {pm.PHASE_NAMES[transition.previous]} -> {transition.name}: '
                   f'{transition.cause}')
-            recorder.write('/control_phase', phase_message(transition, machine, state.header.stamp))
+            recorder.write(graph.CONTROL_PHASE,
+                           phase_message(transition, machine, state.header.stamp))
             pending.append((sim.tick + args.phase_delay, 'phase', transition))
             if transition.phase == pm.LANDING:
                 landing.restart()
@@ -244,7 +251,7 @@ def main():
                 print(f'{now:7.3f} s  {step.started}')
             if step.solution is not None:
                 msg = solution_message(state, step.mask, step.solution)
-                recorder.write('/mpc_solution', msg)
+                recorder.write(graph.MPC_SOLUTION, msg)
                 pending.append((sim.tick + args.mpc_delay, 'mpc', msg))
                 if msg.success or msg.from_fallback:
                     mpc_time = now
@@ -255,7 +262,7 @@ def main():
             else:
                 controller.set_mpc(mpc_from_msg(item[2]))
         command = controller.compute(state_from_msg(state), now)
-        recorder.write('/joint_command', command_to_msg(command, state.control_tick,
+        recorder.write(graph.JOINT_COMMAND, command_to_msg(command, state.control_tick,
                                                         state.header.stamp))
         sim.set_command(JointCommandArrays(command.q_des, command.qd_des, command.tau_ff,
                                            command.kp, command.kd))

@@ -92,9 +92,13 @@ mkdir -p "$out"
 declare -a start_args=(--run-dir "$out" --nodes "$nodes" --param "sim:scene:=$scene"
                        --param "sim:scene_height:=$scene_height" --param "sim:seed:=$seed"
                        --param "phase_manager:surface_height:=0.0")
-[ "$perturb" = 1 ] && start_args+=(--param "sim:perturb:=true"
-                                   --param "sim:perturb_joint_noise:=0.002"
-                                   --param "sim:perturb_contact_jitter_s:=0.004")
+if [ "$perturb" = 1 ]; then
+    # The perturbed trial's sim values: config/sim.yaml's perturbed_trial section.
+    while IFS= read -r pair; do start_args+=(--param "sim:$pair"); done < <(python3 -c "
+from humanoid_description.parameters import yaml_parameters
+for name, value in yaml_parameters('sim.yaml', 'perturbed_trial').items():
+    print(f'{name}:={str(value).lower() if isinstance(value, bool) else value}')")
+fi
 # A deliberately bad run: the phase manager waits for no plan receipt from a node left out
 # (config/phase_manager.yaml plan_consumers), so the motion starts and fails in the air.
 consumers="$(printf '%s\n' wbic_node mpc_node | grep -vxF -f <(printf '%s_node\n' \

@@ -141,7 +141,7 @@ def load_mpc_config(path, node_name=NODE_NAME, node_only=NODE_ONLY_PARAMETERS):
         parameters = document[node_name][ROS_PARAMETERS_KEY]
     except (KeyError, TypeError):
         raise ValueError(f'{path}: no {node_name}/{ROS_PARAMETERS_KEY} section') from None
-    body = document.get(LIBRARY_TEST_BODY_KEY)
+    body = (document.get(LIBRARY_TEST_BODY_KEY) or {}).get(ROS_PARAMETERS_KEY)
     if body is None:
         body = robot_lumped_mass()
     from humanoid_description.model import GRAVITY

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_recording.bag_reader import BagError, read_bag
 
@@ -49,7 +50,7 @@ MOTION_TARGETS = {
     'vertical_jump': ('pitch', 0.0),
 }
 
-REQUIRED_TOPICS = ('/robot_state', '/actuator_state', '/motion_plan', '/control_phase')
+REQUIRED_TOPICS = (graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.MOTION_PLAN, graph.CONTROL_PHASE)
 
 
 @dataclass
@@ -241,16 +242,16 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
     """Evaluate a run's bag; raises BagError if the path is not a bag."""
     available = read_bag(bag_path, decode=False)
     missing = [t for t in REQUIRED_TOPICS if t not in available]
-    if '/robot_state' in missing or '/actuator_state' in missing:
+    if graph.ROBOT_STATE in missing or graph.ACTUATOR_STATE in missing:
         return Evaluation({'error': 'the bag lacks /robot_state or /actuator_state'}, {},
                           missing)
     topics = [t for t in REQUIRED_TOPICS if t in available] + (
-        ['/joint_states'] if '/joint_states' in available else [])
+        [graph.JOINT_STATES] if graph.JOINT_STATES in available else [])
     data = read_bag(bag_path, topics)
     figures, checks = {}, {}
-    state = data['/robot_state']
-    plan = data['/motion_plan'].messages[-1] if '/motion_plan' in data and len(
-        data['/motion_plan']) else None
+    state = data[graph.ROBOT_STATE]
+    plan = data[graph.MOTION_PLAN].messages[-1] if graph.MOTION_PLAN in data and len(
+        data[graph.MOTION_PLAN]) else None
     motion = plan.motion if plan is not None else ''
     figures['motion'] = motion
     time = state.publish_time_s
@@ -322,7 +323,7 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
 
 
 def _torque_figures(data, actuator_model, liftoff, figures, checks):
-    actuator = data['/actuator_state']
+    actuator = data[graph.ACTUATOR_STATE]
     time = actuator.publish_time_s
     bus = actuator.field('bus_voltage')
     applied = np.asarray(actuator.field('tau_applied'))
@@ -342,8 +343,8 @@ def _torque_figures(data, actuator_model, liftoff, figures, checks):
     figures['torque_samples_checked'] = int(excess.shape[0])
     checks['applied_torque_inside_model'] = (figures['max_applied_torque_excess_nm']
                                              <= TORQUE_TOLERANCE)
-    if '/joint_states' in data and len(data['/joint_states']) == len(actuator):
-        speed = np.asarray(data['/joint_states'].field('velocity'))
+    if graph.JOINT_STATES in data and len(data[graph.JOINT_STATES]) == len(actuator):
+        speed = np.asarray(data[graph.JOINT_STATES].field('velocity'))
         model_min, model_max = actuator_model.torque_limits(speed, bus[:, None])
         # Informative: the published speed is after the step, the clip's is before it.
         figures['interval_vs_model_at_published_speed_nm'] = float(np.max(np.abs(
@@ -362,9 +363,9 @@ def _torque_figures(data, actuator_model, liftoff, figures, checks):
 
 def _phase_mask(data, time, phase_name):
     """Samples of `time` inside the named phase, from /control_phase; None if never entered."""
-    if '/control_phase' not in data or not len(data['/control_phase']):
+    if graph.CONTROL_PHASE not in data or not len(data[graph.CONTROL_PHASE]):
         return None
-    phases = data['/control_phase'].messages
+    phases = data[graph.CONTROL_PHASE].messages
     starts = [(p.phase_start_time, p.phase_name) for p in phases]
     mask = np.zeros_like(time, dtype=bool)
     entered = False

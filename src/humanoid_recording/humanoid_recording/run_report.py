@@ -43,24 +43,25 @@ from pathlib import Path
 
 import numpy as np
 
-from humanoid_description.model import GRAVITY
+from humanoid_description import graph
 from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_CONTACTS,
                                          NUM_JOINTS)
+from humanoid_description.model import GRAVITY
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
 from humanoid_recording.evaluation import (first_liftoff_and_touchdown, joint_matrix,
                                            quaternion_to_matrix, support_contacts)
 
 # The topics a report reads, and what each output needs.
-REPORT_TOPICS = ('/robot_state', '/joint_states', '/actuator_state', '/joint_command',
-                 '/motion_plan', '/control_phase', '/mpc_solution')
+REPORT_TOPICS = (graph.ROBOT_STATE, graph.JOINT_STATES, graph.ACTUATOR_STATE, graph.JOINT_COMMAND,
+                 graph.MOTION_PLAN, graph.CONTROL_PHASE, graph.MPC_SOLUTION)
 OUTPUT_NEEDS = {
-    'torque.png': ('/joint_states', '/actuator_state'),
-    'tracking_joints.png': ('/joint_command', '/joint_states'),
-    'tracking_centroidal.png': ('/robot_state', '/motion_plan'),
+    'torque.png': (graph.JOINT_STATES, graph.ACTUATOR_STATE),
+    'tracking_joints.png': (graph.JOINT_COMMAND, graph.JOINT_STATES),
+    'tracking_centroidal.png': (graph.ROBOT_STATE, graph.MOTION_PLAN),
     'timeline.png': (),  # any of its panels; each panel names what it lacks
-    'keyframes.png': ('/robot_state',),
-    'landing.png': ('/robot_state',),
-    'run.mp4': ('/robot_state',),
+    'keyframes.png': (graph.ROBOT_STATE,),
+    'landing.png': (graph.ROBOT_STATE,),
+    'run.mp4': (graph.ROBOT_STATE,),
 }
 LEG_JOINT_INDICES = tuple(i for i, name in enumerate(JOINT_NAMES)
                           if name.split('_', 1)[1] in LEG_JOINTS)
@@ -73,8 +74,8 @@ PAPER_TABLE_III = {
 }
 # Periodic topics: a message stamped earlier than one logged before it is dropped (see
 # _drop_out_of_order); the event topics (/motion_plan, /control_phase) are kept as they are.
-PERIODIC_TOPICS = ('/robot_state', '/joint_states', '/actuator_state', '/joint_command',
-                   '/mpc_solution')
+PERIODIC_TOPICS = (graph.ROBOT_STATE, graph.JOINT_STATES, graph.ACTUATOR_STATE, graph.JOINT_COMMAND,
+                   graph.MPC_SOLUTION)
 # Margin of the motion window before the take-off starts, s.
 WINDOW_LEAD_S = 0.3
 # How long after touchdown the landing strip looks, s.
@@ -195,21 +196,21 @@ def _drop_out_of_order(series: TopicSeries) -> tuple[TopicSeries, list[float]]:
 
 def _find_key_times(run: RunData) -> None:
     times = [s.publish_time_s for s in run.series.values() if len(s)
-             and s.topic not in ('/motion_plan', '/control_phase')]
+             and s.topic not in (graph.MOTION_PLAN, graph.CONTROL_PHASE)]
     if times:
         run.start_time = float(min(t.min() for t in times))
         run.end_time = float(max(t.max() for t in times))
-    if run.has('/motion_plan'):
-        run.plan = run.series['/motion_plan'].messages[-1]
-    if run.has('/control_phase'):
+    if run.has(graph.MOTION_PLAN):
+        run.plan = run.series[graph.MOTION_PLAN].messages[-1]
+    if run.has(graph.CONTROL_PHASE):
         entries = sorted({(float(m.phase_start_time), m.phase_name, m.cause)
-                          for m in run.series['/control_phase'].messages})
+                          for m in run.series[graph.CONTROL_PHASE].messages})
         for i, (start, name, cause) in enumerate(entries):
             end = entries[i + 1][0] if i + 1 < len(entries) else max(run.end_time, start)
             run.phases.append(PhaseSpan(name, start, end, cause))
         run.end_time = max(run.end_time, run.phases[-1].start)
-    if run.has('/robot_state'):
-        state = run.series['/robot_state']
+    if run.has(graph.ROBOT_STATE):
+        state = run.series[graph.ROBOT_STATE]
         contacts = np.asarray(state.field('foot_contact'), dtype=bool)
         run.liftoff, run.touchdown = first_liftoff_and_touchdown(
             state.publish_time_s, contacts, support_contacts(state, run.plan))
@@ -282,8 +283,8 @@ class TorqueCurves:
 def torque_curves(run: RunData, actuator_model) -> TorqueCurves:
     """Applied torque against the recomputed actuator limit (needs /joint_states and
     /actuator_state)."""
-    joints = run.series['/joint_states']
-    actuator = run.series['/actuator_state']
+    joints = run.series[graph.JOINT_STATES]
+    actuator = run.series[graph.ACTUATOR_STATE]
     order = _sorted(joints)
     time = joints.publish_time_s[order]
     velocity = joint_matrix(joints, 'velocity')[order]
@@ -312,13 +313,13 @@ def joint_tracking(run: RunData) -> JointTracking:
 
     A target counts only where the command tracked it: mode TRACK and kp > 0.
     """
-    command = run.series['/joint_command']
+    command = run.series[graph.JOINT_COMMAND]
     order = _sorted(command)
     q_des = joint_matrix(command, 'q_des')[order]
     kp = joint_matrix(command, 'kp')[order]
     mode = np.asarray([m.mode for m in command.messages])[order]
     q_des[(mode[:, None] != 0) | ~(kp > 0.0)] = np.nan
-    joints = run.series['/joint_states']
+    joints = run.series[graph.JOINT_STATES]
     j_order = _sorted(joints)
     return JointTracking(command.publish_time_s[order], q_des, joints.publish_time_s[j_order],
                          joint_matrix(joints, 'position')[j_order],
@@ -342,7 +343,7 @@ class StateArrays:
 
 def state_arrays(run: RunData) -> StateArrays:
     """/robot_state as arrays in project joint order."""
-    state = run.series['/robot_state']
+    state = run.series[graph.ROBOT_STATE]
     order = _sorted(state)
     quat = np.stack([np.asarray(state.field(f'base_pose.orientation.{a}'), dtype=float)
                      for a in 'wxyz'], -1)
@@ -596,8 +597,8 @@ def force_curves(run: RunData, states: StateArrays | None) -> ForceCurves:
     """MPC first-step forces, measured forces and planned forces (whichever are recorded)."""
     empty3 = np.zeros((0, NUM_CONTACTS, 3))
     mpc_time, mpc_force, mpc_ok = np.zeros(0), empty3, np.zeros(0, dtype=bool)
-    if run.has('/mpc_solution'):
-        mpc = run.series['/mpc_solution']
+    if run.has(graph.MPC_SOLUTION):
+        mpc = run.series[graph.MPC_SOLUTION]
         order = _sorted(mpc)
         rows, ok = [], []
         for i in order:
@@ -825,8 +826,8 @@ def plot_timeline(run: RunData, forces: ForceCurves, path: Path) -> list[str]:
         _no_data(ax, 'no /control_phase in the bag')
     ax.set_yticks([])
     ax.set_title('Timeline. Phases (/control_phase: name @ start, cause below)', fontsize=10)
-    if run.has('/actuator_state'):
-        actuator = run.series['/actuator_state']
+    if run.has(graph.ACTUATOR_STATE):
+        actuator = run.series[graph.ACTUATOR_STATE]
         order = _sorted(actuator)
         time = actuator.publish_time_s[order]
         keep = _mask(time, window)
@@ -1195,7 +1196,7 @@ def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
         report.joints = joint_tracking(run)
         plot_joint_tracking(run, report.joints, out / 'tracking_joints.png')
         report.files['tracking_joints.png'] = out / 'tracking_joints.png'
-    states = state_arrays(run) if run.has('/robot_state') else None
+    states = state_arrays(run) if run.has(graph.ROBOT_STATE) else None
     pin_model = _pinocchio_model() if states is not None else None
     if skip_unless('tracking_centroidal.png'):
         if run.plan.knots:

@@ -20,7 +20,11 @@ from humanoid_actuators.plugin import ActuatorPlugin
 from humanoid_description.joints import CONTACT_NAMES, FOOT_LINKS, JOINT_NAMES, NUM_JOINTS
 from humanoid_description.model import (build_mujoco_spec, load_pinocchio_model,
                                         start_surface_height)
+from humanoid_description.parameters import yaml_parameters
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+
+# config/sim.yaml, the one source of the simulator's defaults (the sim node's parameters).
+_FILE = yaml_parameters('sim.yaml', 'sim_node')
 
 # A touch sensor reading above this force (N) counts as contact: well above the sensor noise of
 # resting contact jitter, well below a foot's share of the weight (21 kg * 9.81 / 4 = 52 N).
@@ -73,10 +77,13 @@ def validate_command(command):
 class Perturbation:
     """Sim-only model changes for robustness trials (controllers are not told)."""
 
-    link_mass_scale: float = 0.05        # each link's mass scaled by U(1 - s, 1 + s)
-    ground_friction_range: tuple = (0.6, 1.0)
-    joint_position_noise: float = 0.0    # rad, std of the noise on published joint angles
-    contact_jitter_s: float = 0.0        # s, max delay of the contact flags
+    # each link's mass scaled by U(1 - s, 1 + s)
+    link_mass_scale: float = _FILE['perturb_mass_scale']
+    ground_friction_range: tuple = (_FILE['perturb_friction_min'],
+                                    _FILE['perturb_friction_max'])
+    # rad, std of the noise on published joint angles
+    joint_position_noise: float = _FILE['perturb_joint_noise']
+    contact_jitter_s: float = _FILE['perturb_contact_jitter_s']  # s, most delay of the flags
 
 
 class HumanoidSimulator:
@@ -86,9 +93,11 @@ class HumanoidSimulator:
     perturbations and sensor noise; the model is validated when built.
     """
 
-    def __init__(self, actuator_model, battery, scene='flat', scene_height=None,
-                 physics_rate_hz=1000.0, control_rate_hz=500.0, ground_friction=0.8,
-                 actuator_plugin=True, rng=None, perturbation=None):
+    def __init__(self, actuator_model, battery, scene=_FILE['scene'], scene_height=None,
+                 physics_rate_hz=_FILE['physics_rate_hz'],
+                 control_rate_hz=_FILE['control_rate_hz'],
+                 ground_friction=_FILE['ground_friction'],
+                 actuator_plugin=_FILE['actuator_plugin'], rng=None, perturbation=None):
         if physics_rate_hz < 1000.0:
             raise ValueError(f'physics rate {physics_rate_hz} Hz is below 1 kHz')
         steps = physics_rate_hz / control_rate_hz
