@@ -16,6 +16,7 @@ import sys
 
 import numpy as np
 
+from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.run_report import (liftoff_momentum, load_run, state_arrays,
@@ -54,7 +55,7 @@ def pair(measured, planned, digits):
 def row(run_dir, pin_model):
     """One table row of a run folder."""
     run = load_run(os.path.join(run_dir, 'bag'))
-    if not run.has('/robot_state') or run.plan is None:
+    if not run.has(graph.ROBOT_STATE) or run.plan is None:
         return f'{os.path.basename(run_dir):34s} no /robot_state or /motion_plan'
     states = state_arrays(run)
     liftoff = liftoff_momentum(run, states, pin_model)

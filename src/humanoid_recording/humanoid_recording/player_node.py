@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from humanoid_description import graph
 from humanoid_description.parameters import ParameterSet, Spec
 
 from humanoid_recording import ros_types
@@ -38,7 +39,7 @@ from humanoid_recording.bag_reader import Bag, BagError
 from humanoid_recording.playback import PlaybackClock
 
 NODE_NAME = 'player_node'
-CLOCK_TOPIC = '/clock'
+CLOCK_TOPIC = graph.CLOCK
 
 
 def clock_qos() -> QoSProfile:

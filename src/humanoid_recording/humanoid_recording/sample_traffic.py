@@ -25,6 +25,7 @@ import time
 import rclpy
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from geometry_msgs.msg import Point, Vector3
+from humanoid_description import graph
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import (ActuatorState, ControlPhase, JointCommand, MotionPlan,
                                MpcSolution, PlanKnot, RobotState)
@@ -203,18 +204,18 @@ def _qos(depth: int, latched: bool = False) -> QoSProfile:
 
 # topic: (factory, message class, published every n-th tick, latched)
 STREAM = {
-    '/robot_state': (robot_state, RobotState, 1, False),
-    '/joint_states': (joint_state, JointState, 1, False),
-    '/joint_command': (joint_command, JointCommand, 1, False),
+    graph.ROBOT_STATE: (robot_state, RobotState, 1, False),
+    graph.JOINT_STATES: (joint_state, JointState, 1, False),
+    graph.JOINT_COMMAND: (joint_command, JointCommand, 1, False),
 }
 OTHERS = {
-    '/actuator_state': (actuator_state, ActuatorState, 1, False),
-    '/odom': (odometry, Odometry, 1, False),
-    '/battery': (battery, BatteryState, 1, False),
-    '/clock': (clock, Clock, 1, False),
-    '/mpc_solution': (mpc_solution, MpcSolution, 5, False),
-    '/control_phase': (control_phase, ControlPhase, 10, True),
-    '/motion_plan': (motion_plan, MotionPlan, 20, True),
+    graph.ACTUATOR_STATE: (actuator_state, ActuatorState, 1, False),
+    graph.ODOM: (odometry, Odometry, 1, False),
+    graph.BATTERY: (battery, BatteryState, 1, False),
+    graph.CLOCK: (clock, Clock, 1, False),
+    graph.MPC_SOLUTION: (mpc_solution, MpcSolution, 5, False),
+    graph.CONTROL_PHASE: (control_phase, ControlPhase, 10, True),
+    graph.MOTION_PLAN: (motion_plan, MotionPlan, 20, True),
     '/rosout': (log, Log, 10, True),
     '/execute_motion/_action/feedback': (feedback, ExecuteMotion.Impl.FeedbackMessage, 5,
                                          False),
