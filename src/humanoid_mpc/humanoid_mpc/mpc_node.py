@@ -91,6 +91,9 @@ class MpcNode(Node):
 
     # ----------------------------------------------------------------- callbacks
     def _on_phase(self, msg):
+        if msg.phase > ControlPhase.DAMPING:
+            self.get_logger().error(f'ignoring a control phase of unknown value {msg.phase}')
+            return
         entering_landing = msg.phase == ControlPhase.LANDING and self.phase != msg.phase
         self.phase = msg.phase
         if entering_landing or msg.phase not in (ControlPhase.LANDING, ControlPhase.STAND):

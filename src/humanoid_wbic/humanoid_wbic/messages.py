@@ -5,7 +5,7 @@ built. Every reader raises ValueError on a malformed message (wrong sizes, non-f
 """
 import numpy as np
 
-from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
+from humanoid_description.joints import JOINT_NAMES, NUM_CONTACTS, NUM_JOINTS
 from humanoid_wbic.controller import StateData
 from humanoid_wbic.phase_machine import PhaseInputs
 from humanoid_wbic.references import MpcData, PlanData
@@ -36,6 +36,26 @@ def state_from_msg(msg):
         joint_position=np.array(msg.joint_position, dtype=float),
         joint_velocity=np.array(msg.joint_velocity, dtype=float),
         foot_contact=tuple(bool(c) for c in msg.foot_contact))
+
+
+def robot_state_problem(msg):
+    """'' if a RobotState is well formed (array lengths, finite numbers, a unit base
+    quaternion), else what is wrong with it."""
+    if len(msg.joint_position) != NUM_JOINTS or len(msg.joint_velocity) != NUM_JOINTS:
+        return f'needs {NUM_JOINTS} joint positions and velocities'
+    if len(msg.foot_contact) != NUM_CONTACTS or len(msg.foot_normal_force) != NUM_CONTACTS:
+        return f'needs {NUM_CONTACTS} foot contacts and normal forces'
+    pose, twist = msg.base_pose, msg.base_twist
+    quat = [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
+    values = np.concatenate([_vec3(pose.position), quat, _vec3(twist.linear),
+                             _vec3(twist.angular), msg.joint_position, msg.joint_velocity,
+                             msg.foot_normal_force])
+    if not np.all(np.isfinite(values)):
+        return 'holds NaN or inf'
+    # 0.01: the sim's quaternions are unit to rounding; a further one is no rotation.
+    if abs(np.linalg.norm(quat) - 1.0) > 0.01:
+        return f'base quaternion norm {np.linalg.norm(quat):.3f} is not 1'
+    return ''
 
 
 def phase_inputs_from_msg(msg, now, surface_height=0.0, mpc_time=None):

@@ -38,7 +38,7 @@ from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from humanoid_msgs.srv import PlanMotion
 from humanoid_wbic import phase_machine as pm
-from humanoid_wbic.messages import phase_inputs_from_msg, stamp_seconds
+from humanoid_wbic.messages import phase_inputs_from_msg, robot_state_problem, stamp_seconds
 
 MACHINE_PARAMETERS = tuple(pm.PhaseMachineConfig().__dict__)
 
@@ -209,6 +209,14 @@ class PhaseManagerNode(Node):
                                      self.params['surface_height'], self._mpc_time)
 
     def _on_state(self, msg):
+        problem = robot_state_problem(msg)
+        if problem:
+            # Not taken as the latest state: a sim whose states all go bad falls silent here,
+            # and the watchdog's staleness moves to DAMPING (a stray bad message does not).
+            self.get_logger().error(f'refusing a malformed robot state (tick '
+                                    f'{msg.control_tick}): {problem}',
+                                    throttle_duration_sec=1.0)
+            return
         with self._lock:
             if self._last_tick is not None and msg.control_tick < self._last_tick:
                 self._mpc_time = None

@@ -22,8 +22,9 @@ from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: 
 from humanoid_wbic.config import (NODE_ONLY_PARAMETERS, controller_config,  # noqa: E402
                                   parameter_specs)
 from humanoid_wbic.controller import WbicController  # noqa: E402
+from humanoid_wbic.phase_machine import PHASE_NAMES  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
-                                    state_from_msg)
+                                    robot_state_problem, state_from_msg)
 
 
 def load_actuators(path=''):
@@ -71,10 +72,12 @@ class WbicNode(Node):
         start = time.perf_counter()
         try:
             state = state_from_msg(msg)
-            if self._last_tick is not None and msg.control_tick < self._last_tick:
-                # A sim reset: the references held from before it start again from the state.
-                self.controller.restart_references()
-            self._last_tick = msg.control_tick
+            if not robot_state_problem(msg):
+                if self._last_tick is not None and msg.control_tick < self._last_tick:
+                    # A sim reset: the references held from before it start again from the
+                    # state.
+                    self.controller.restart_references()
+                self._last_tick = msg.control_tick
         except (ValueError, TypeError, AttributeError) as error:
             command = self.controller.damping(f'malformed robot state: {error}')
         else:
@@ -105,6 +108,10 @@ class WbicNode(Node):
         self.controller.set_bus_voltage(msg.voltage, stamp)
 
     def _on_phase(self, msg):
+        if msg.phase not in PHASES or not np.isfinite(msg.phase_start_time):
+            self.get_logger().error(f'ignoring a malformed control phase: phase {msg.phase}, '
+                                    f'start {msg.phase_start_time}')
+            return
         self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
 
     def _on_plan(self, msg):
@@ -124,6 +131,9 @@ class WbicNode(Node):
             self.controller.set_mpc(mpc_from_msg(msg))
         except (ValueError, TypeError) as error:
             self.get_logger().error(f'ignoring a malformed MPC solution: {error}')
+
+
+PHASES = tuple(range(len(PHASE_NAMES)))
 
 
 def _config(values):
