@@ -65,6 +65,10 @@ phase_manager_node:
     # Wall time without any state before the watchdog judges staleness on sim time: this node
     # is outside the lock-step and can lag a loaded machine by a few ticks without a fault.
     state_silence_wall_s: 0.25
+    # Wall time without any state in TAKEOFF, FLIGHT or LANDING before the sim counts as lost
+    # (its clock stops with it, so sim time cannot tell) -> DAMPING, the goal ends. 10x the
+    # sim's command_timeout_s (0.5 s), the longest a live lock-step sim waits between states.
+    sim_lost_wall_s: 5.0
     # Wall time to wait for /plan_motion to be discovered (and, before it, for this node's
     # first /clock: its sim time is 0 until then) before a goal fails PLAN_FAILED.
     planner_wait_s: 30.0

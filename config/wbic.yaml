@@ -5,6 +5,10 @@
 wbic_node:
   ros__parameters:
     actuator_config: ''          # '' = config/actuators.yaml (read at start)
+    # s of sim time without the phase manager's heartbeat (graph.PHASE_MANAGER_HEARTBEAT, the
+    # state stamps it stepped on) before a take-off, flight or landing is damped: nobody would
+    # switch the phase any more. The phase manager's own MPC timeout, 0.25 s.
+    phase_manager_timeout_s: 0.25
     # Filtered inverses (humanoid_wbic/linalg.py): eigenvalues of J Jᵀ / J A⁻¹ Jᵀ above eps are
     # inverted exactly, below it the gain ramps to zero (variable-damping least squares).
     # 1e-4 = singular value 0.01: a task direction that needs > 100 rad per unit of task error

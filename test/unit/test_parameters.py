@@ -218,7 +218,7 @@ def test_file_values_are_the_code_defaults():
     """The classes' defaults are the yaml's (no second copy of a number)."""
     from humanoid_planner.planner import PlannerSettings
     from humanoid_wbic import phase_machine as pm
-    from humanoid_wbic.config import DEFAULTS
+    from humanoid_wbic.config import DEFAULTS, NODE_ONLY_PARAMETERS
     planner = yaml_parameters('planner.yaml', 'planner_node')
     settings = PlannerSettings()
     for name in PlannerSettings.scalar_names():
@@ -228,4 +228,4 @@ def test_file_values_are_the_code_defaults():
     for name, value in pm.PhaseMachineConfig().__dict__.items():
         assert value == machine[name], name
     wbic = yaml_parameters('wbic.yaml', 'wbic_node')
-    assert {k: v for k, v in wbic.items() if k != 'actuator_config'} == DEFAULTS
+    assert {k: v for k, v in wbic.items() if k not in NODE_ONLY_PARAMETERS} == DEFAULTS

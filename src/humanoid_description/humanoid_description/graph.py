@@ -32,6 +32,10 @@ PLAN_MOTION_SERVICE = '/plan_motion'
 EXECUTE_MOTION_ACTION = '/execute_motion'
 RESET_SERVICE = '/sim/reset'
 PUSH_SERVICE = '/sim/apply_push_disturbance'
+# std_msgs/Header: the phase manager alive, stamped with the latest state it has stepped on
+# (every HEARTBEAT_PERIOD_S of those stamps); the WBIC damps a motion when it stops.
+PHASE_MANAGER_HEARTBEAT = '/phase_manager/heartbeat'
+HEARTBEAT_PERIOD_S = 0.01
 
 STREAM_DEPTH = 50
 

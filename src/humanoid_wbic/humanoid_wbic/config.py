@@ -23,7 +23,7 @@ WBIC_PHASES = ('stand', 'takeoff', 'landing')
 # config/wbic.yaml is the one source of every value: DEFAULTS is its wbic_node section (without
 # the node's own actuator_config), so a controller_config({...}) of a few names is the tuned
 # controller with those changed.
-NODE_ONLY_PARAMETERS = ('actuator_config',)
+NODE_ONLY_PARAMETERS = ('actuator_config', 'phase_manager_timeout_s')
 DEFAULTS = {name: value for name, value in
             yaml_parameters('wbic.yaml', 'wbic_node').items()
             if name not in NODE_ONLY_PARAMETERS}
@@ -80,6 +80,8 @@ def parameter_specs():
     specs = {
         'actuator_config': Spec("actuator model file ('' = config/actuators.yaml)",
                                 read_only=True),
+        'phase_manager_timeout_s': Spec('sim s without the phase manager\'s heartbeat before '
+                                        'a motion is damped', 0.0, 10.0, open_low=True),
         'pinv_eps_kinematic': Spec('damping of the kinematic pseudo-inverses', 0.0, 1.0,
                                    open_low=True),
         'pinv_eps_dynamic': Spec('damping of the dynamically consistent pseudo-inverses', 0.0,

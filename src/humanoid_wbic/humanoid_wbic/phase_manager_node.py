@@ -30,6 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from humanoid_description import graph
@@ -84,6 +85,8 @@ def parameter_specs():
         'feedback_period_s': seconds('s between action feedbacks'),
         'watchdog_period_s': seconds('s between staleness checks', 1.0, read_only=True),
         'state_silence_wall_s': seconds('wall s without a state before staleness counts'),
+        'sim_lost_wall_s': seconds('wall s without a state in a motion: the sim is lost',
+                                   600.0),
         'planner_wait_s': seconds('wall s to wait for the planner', 600.0),
         'stand_still_s': seconds('sim s of stillness before a take-off'),
         'stand_still_wait_s': seconds('sim s a goal waits for it', 600.0),
@@ -173,6 +176,9 @@ class PhaseManagerNode(Node):
         self._action_group = action_group
         stream, latched = graph.stream_qos(), graph.latched_qos()
         self.phase_pub = self.create_publisher(ControlPhase, graph.CONTROL_PHASE, latched)
+        self.heartbeat_pub = self.create_publisher(Header, graph.PHASE_MANAGER_HEARTBEAT,
+                                                   graph.latest_state_qos())
+        self._heartbeat = None
         self.plan_pub = self.create_publisher(MotionPlan, graph.MOTION_PLAN, latched)
         self.create_subscription(RobotState, graph.ROBOT_STATE, self._on_state,
                                  graph.latest_state_qos(), callback_group=state_group)
@@ -225,6 +231,12 @@ class PhaseManagerNode(Node):
                                                      'sim reset'))
             self._last_tick = msg.control_tick
             self._state = msg
+            stamp = stamp_seconds(msg.header.stamp)
+            if self._heartbeat is None or stamp - self._heartbeat >= graph.HEARTBEAT_PERIOD_S \
+                    or stamp < self._heartbeat:
+                self._heartbeat = stamp
+                self.heartbeat_pub.publish(Header(stamp=msg.header.stamp,
+                                                  frame_id=self.machine.phase_name))
             self._state_time = stamp_seconds(msg.header.stamp)
             self._state_wall = time.monotonic()
             # The machine runs on the state's own stamp: this node is not in the lock-step,
@@ -236,9 +248,13 @@ class PhaseManagerNode(Node):
         # wall time. This node is outside the lock-step and may lag a loaded machine by several
         # ticks; only a real silence of the state stream (sim or link dead) counts.
         with self._lock:
-            if self._state is None or time.monotonic() - self._state_wall < \
-                    self.params['state_silence_wall_s']:
+            silence = time.monotonic() - self._state_wall
+            if self._state is None or silence < self.params['state_silence_wall_s']:
                 return
+            if silence > self.params['sim_lost_wall_s'] and \
+                    self.machine.phase in (pm.TAKEOFF, pm.FLIGHT, pm.LANDING):
+                self._publish(self.machine.fail(f'no robot state for {silence:.1f} s of wall '
+                                                'time: the sim is lost', self._now()))
             self._step(self._now())
 
     def _step(self, now):

@@ -13,6 +13,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import BatteryState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
@@ -22,6 +23,7 @@ from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: 
 from humanoid_wbic.config import (NODE_ONLY_PARAMETERS, controller_config,  # noqa: E402
                                   parameter_specs)
 from humanoid_wbic.controller import WbicController  # noqa: E402
+from humanoid_wbic import phase_machine as pm  # noqa: E402
 from humanoid_wbic.phase_machine import PHASE_NAMES  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
                                     robot_state_problem, state_from_msg)
@@ -60,6 +62,9 @@ class WbicNode(Node):
         # joint arrays, and decoding those 500 times a second cost this process, which the
         # lock-step waits on, more than the voltage is worth.
         self.create_subscription(BatteryState, graph.BATTERY, self._on_battery, stream)
+        self._heartbeat = None
+        self.create_subscription(Header, graph.PHASE_MANAGER_HEARTBEAT, self._on_heartbeat,
+                                 graph.latest_state_qos())
         self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
 
     def _apply_config(self, config, values, changed):
@@ -86,6 +91,9 @@ class WbicNode(Node):
             # be dispatched after the state. A clock ahead of the state (a backlog in
             # free-run) still reads as a stale state.
             command = self.controller.compute(state, max(self._now(), state.stamp))
+            silent = self._phase_manager_silence(state.stamp)
+            if silent:
+                command = self.controller.damping(silent, state)
         computed = time.perf_counter()
         self.command_pub.publish(command_to_msg(command, msg.control_tick, msg.header.stamp))
         # The publish is timed apart: it wakes the sim, which may run before it returns.
@@ -102,6 +110,20 @@ class WbicNode(Node):
                                    f'{np.median(publish):.2f} ms')
             self._times = []
             self._last_report = time.monotonic()
+
+    def _phase_manager_silence(self, now):
+        """'' while the phase manager is heard from, or in STAND, FALLEN and DAMPING (they
+        need no switch); else why the motion is damped."""
+        if self.controller.phase not in (pm.TAKEOFF, pm.FLIGHT, pm.LANDING):
+            return ''
+        timeout = self.params['phase_manager_timeout_s']
+        if self._heartbeat is not None and now - self._heartbeat <= timeout:
+            return ''
+        return (f'no phase manager heartbeat for {timeout:.2f} s of sim time in '
+                f'{pm.PHASE_NAMES[self.controller.phase]}')
+
+    def _on_heartbeat(self, msg):
+        self._heartbeat = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
 
     def _on_battery(self, msg):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
