@@ -17,7 +17,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from humanoid_description.model import load_pinocchio_model  # noqa: E402
+from humanoid_description.model import GRAVITY, load_pinocchio_model  # noqa: E402
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions  # noqa
 from humanoid_wbic import phase_machine as pm  # noqa: E402
 from humanoid_wbic.config import load_config_file  # noqa: E402
@@ -76,7 +76,7 @@ def fake_mpc(controller, stamp):
     x = np.zeros(12)
     x[3:6] = dyn.com
     force = np.zeros((15, 4, 3))
-    force[:, :, 2] = dyn.mass * 9.81 / 4
+    force[:, :, 2] = dyn.mass * GRAVITY / 4
     return MpcData(stamp, 0.1, [True] * 4, force, np.tile(x, (16, 1)))
 
 

@@ -104,6 +104,7 @@ PLAN_ACK_DEPTH = 10                # /plan_ack subscription history: > the consu
 PLAN_IDENTITIES_KEPT = 16          # plans seen on /motion_plan whose acks can still count
 STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
 PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
+SIM_LOST_CHECK_PERIOD_S = 0.5      # wall s between checks of sim_lost_wall_s (a tenth of it)
 
 
 def plan_matches(plan, goal):
@@ -193,6 +194,8 @@ class PhaseManagerNode(Node):
                                  callback_group=state_group)
         self.create_timer(self.params['watchdog_period_s'], self._on_watchdog,
                           callback_group=state_group)
+        self.create_timer(SIM_LOST_CHECK_PERIOD_S, self._on_sim_lost_check,
+                          callback_group=state_group, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.plan_client = self.create_client(PlanMotion, graph.PLAN_MOTION_SERVICE,
                                               callback_group=action_group)
         self.create_service(Trigger, '~/reset', self._on_reset, callback_group=state_group)
@@ -248,13 +251,20 @@ class PhaseManagerNode(Node):
         # wall time. This node is outside the lock-step and may lag a loaded machine by several
         # ticks; only a real silence of the state stream (sim or link dead) counts.
         with self._lock:
-            silence = time.monotonic() - self._state_wall
-            if self._state is None or silence < self.params['state_silence_wall_s']:
+            if self._state is None or time.monotonic() - self._state_wall < \
+                    self.params['state_silence_wall_s']:
                 return
-            if silence > self.params['sim_lost_wall_s'] and \
-                    self.machine.phase in (pm.TAKEOFF, pm.FLIGHT, pm.LANDING):
-                self._publish(self.machine.fail(f'no robot state for {silence:.1f} s of wall '
-                                                'time: the sim is lost', self._now()))
+            self._step(self._now())
+
+    def _on_sim_lost_check(self):
+        # On wall time: a dead sim stops the sim clock, and with it every sim-time timer.
+        with self._lock:
+            silence = time.monotonic() - self._state_wall
+            if self._state is None or silence <= self.params['sim_lost_wall_s'] or \
+                    self.machine.phase not in (pm.TAKEOFF, pm.FLIGHT, pm.LANDING):
+                return
+            self._publish(self.machine.fail(f'no robot state for {silence:.1f} s of wall time: '
+                                            'the sim is lost', self._now()))
             self._step(self._now())
 
     def _step(self, now):

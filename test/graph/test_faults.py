@@ -1,0 +1,339 @@
+"""Faults: each node killed (SIGKILL) in a vertical jump's flight or landing, in turn.
+
+The others notice within a bound, stated per node in sim time (or in wall time where sim time
+stops with the sim), the robot is damped where a controller is lost, the recorder's bag stays
+readable, and afterwards scripts/run_motion.sh works. Two graphs on one host (two domain ids)
+never see each other.
+
+Bounds (the first tick after them counts; +2 control ticks for the reading):
+- wbic: the sim damps the joints no_command_damping_s (sim.yaml) after its last command;
+- phase_manager: the WBIC damps phase_manager_timeout_s (wbic.yaml) after its last heartbeat;
+- mpc (in LANDING): the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after
+  the last solution, and the WBIC damps;
+- sim: sim time stops; the phase manager goes DAMPING sim_lost_wall_s of wall time after the
+  last state (+ its 0.5 s check period), and the goal ends DAMPING;
+- planner, recorder: no one needs them in flight: the jump ends as it would, the next goal
+  that needs a plan fails PLAN_FAILED within planner_wait_s (set to 3 s here) for the planner,
+  and the killed recorder's bag opens (it loses at most flush_period_s).
+"""
+import json
+import os
+import re
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from graph_harness import ROOT, free_domain_id, process_group_alive, running_graph, spin_until
+from humanoid_msgs.action import ExecuteMotion
+from humanoid_msgs.msg import ActuatorState, ControlPhase, JointCommand, MpcSolution, RobotState
+from humanoid_msgs.srv import ResetSim
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from humanoid_description import graph
+from humanoid_description.parameters import yaml_parameters
+
+pytestmark = pytest.mark.slow
+
+DOMAIN = (free_domain_id(200) + 7 - 200) % 32 + 200
+MOTION = 'vertical_jump'
+NODES = ['recorder', 'sim', 'planner', 'mpc', 'wbic', 'phase_manager']
+TICK = 1.0 / yaml_parameters('sim.yaml', 'sim_node')['control_rate_hz']
+SIM = yaml_parameters('sim.yaml', 'sim_node')
+WBIC = yaml_parameters('wbic.yaml', 'wbic_node')
+MANAGER = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
+PLANNER_WAIT_S = 3.0
+# (node killed, phase it is killed in)
+FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
+          ('mpc', ControlPhase.LANDING), ('sim', ControlPhase.FLIGHT),
+          ('planner', ControlPhase.FLIGHT), ('recorder', ControlPhase.FLIGHT)]
+DETECTION = {}     # node -> (detection time, its bound, unit), printed at the end
+
+
+def seconds(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+@pytest.fixture(scope='module')
+def probe():
+    os.environ['ROS_DOMAIN_ID'] = str(DOMAIN)
+    rclpy.init()
+    node = Node('fault_probe')
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+class Watch:
+    """What the probe hears: states, phases, commands, MPC solutions, heartbeats."""
+
+    def __init__(self, node):
+        self.node = node
+        self.states, self.phases, self.commands, self.solutions = [], [], [], []
+        self.heartbeats, self.actuators, self.joints, self.phase_walls = [], [], [], []
+        stream, latched = graph.stream_qos(), graph.latched_qos()
+        self.subs = [
+            node.create_subscription(RobotState, graph.ROBOT_STATE, self.states.append,
+                                     stream),
+            node.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase,
+                                     latched),
+            node.create_subscription(JointCommand, graph.JOINT_COMMAND, self.commands.append,
+                                     stream),
+            node.create_subscription(MpcSolution, graph.MPC_SOLUTION, self.solutions.append,
+                                     stream),
+            node.create_subscription(Header, graph.PHASE_MANAGER_HEARTBEAT,
+                                     self.heartbeats.append, graph.latest_state_qos()),
+            node.create_subscription(ActuatorState, graph.ACTUATOR_STATE, self.actuators.append,
+                                     stream),
+            node.create_subscription(JointState, graph.JOINT_STATES, self.joints.append,
+                                     stream)]
+
+    def _on_phase(self, msg):
+        self.phase_walls.append(time.monotonic())
+        self.phases.append(msg)
+
+    def close(self):
+        for sub in self.subs:
+            self.node.destroy_subscription(sub)
+
+    def phase(self):
+        return self.phases[-1].phase if self.phases else None
+
+
+def node_pids(run_dir):
+    with open(os.path.join(run_dir, 'start.out')) as stream:
+        return {m.group(1): int(m.group(2))
+                for m in re.finditer(r'start\.sh: (\w+) \(pid (\d+)\)', stream.read())}
+
+
+def sim_damped_at(watch, after):
+    """Sim time of the first published tick after `after` whose requested torque is the sim's
+    damping -damping_kd qd on every joint (the joints in damping), or None."""
+    velocity = {seconds(j.header.stamp): np.asarray(j.velocity) for j in watch.joints}
+    for actuator in watch.actuators:
+        t = seconds(actuator.header.stamp)
+        if t <= after or t not in velocity:
+            continue
+        requested = np.asarray(actuator.tau_requested)
+        if np.allclose(requested, -SIM['damping_kd'] * velocity[t], atol=1e-6) and \
+                np.abs(velocity[t]).max() > 1e-3:
+            return t
+    return None
+
+
+def wbic_damping_at(watch, after, reason=''):
+    for command in watch.commands:
+        t = seconds(command.header.stamp)
+        if t > after and command.mode == JointCommand.MODE_DAMPING and reason in command.source:
+            return t
+    return None
+
+
+def open_bag(run_dir):
+    from humanoid_recording.bag_reader import Bag, read_bag
+    bag = Bag(os.path.join(run_dir, 'bag'))
+    states = read_bag(os.path.join(run_dir, 'bag'), topics=[graph.ROBOT_STATE])
+    return bag, len(states[graph.ROBOT_STATE])
+
+
+@pytest.mark.parametrize('victim, phase', FAULTS, ids=[f[0] for f in FAULTS])
+def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
+    watch = Watch(probe)
+    client = ActionClient(probe, ExecuteMotion, graph.EXECUTE_MOTION_ACTION)
+    params = [f'phase_manager:planner_wait_s:={PLANNER_WAIT_S}']
+    try:
+        with running_graph(tmp_path, NODES, DOMAIN, params=params) as process:
+            assert spin_until(probe, client.server_is_ready, 180.0), 'no /execute_motion'
+            assert spin_until(probe, lambda: watch.states and
+                              seconds(watch.states[-1].header.stamp) > 1.0, 180.0)
+            pids = node_pids(tmp_path)
+            sent = client.send_goal_async(ExecuteMotion.Goal(motion=MOTION))
+            assert spin_until(probe, sent.done, 30.0) and sent.result().accepted
+            result = sent.result().get_result_async()
+            # The plan (cached after the first run) can take minutes on a loaded machine.
+            assert spin_until(probe, lambda: watch.phase() == phase or result.done(), 900.0)
+            assert watch.phase() == phase, f'no {phase}: {result.result()}'
+            os.kill(pids[victim], signal.SIGKILL)
+            killed_wall = time.monotonic()
+            killed_sim = seconds(watch.states[-1].header.stamp)
+            check = globals()[f'_check_{victim}']
+            check(probe, watch, result, killed_sim, killed_wall, client)
+            # The others are alive.
+            alive = set(probe.get_node_names())
+            for name in NODES:
+                if name != victim:
+                    assert f'{name}_node' in alive, f'{name} went with {victim}'
+            assert process.poll() is None and process_group_alive(process.pid)
+        # The bag opens and holds the run (recovered when the recorder was the one killed).
+        bag, count = open_bag(tmp_path)
+        assert count > 100, f'{count} states in the bag'
+        if victim == 'recorder':
+            assert bag.recovered
+    finally:
+        client.destroy()
+        watch.close()
+
+
+def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
+    bound = SIM['no_command_damping_s'] + 2 * TICK
+    # In lock-step each tick without a command waits command_timeout_s of wall time.
+    wait = 60.0 + bound / TICK * SIM['command_timeout_s']
+    assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None, wait)
+    last = max(seconds(c.header.stamp) for c in watch.commands if c.source.startswith('wbic'))
+    detected = sim_damped_at(watch, killed_sim) - last
+    DETECTION['wbic'] = (detected, bound, 's sim')
+    assert detected <= bound, f'sim damped {detected:.3f} s after the last WBIC command'
+
+
+def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
+    bound = WBIC['phase_manager_timeout_s'] + 2 * TICK
+    assert spin_until(probe, lambda: wbic_damping_at(watch, killed_sim, 'heartbeat'), 120.0)
+    last = max(seconds(h.stamp) for h in watch.heartbeats)
+    detected = wbic_damping_at(watch, killed_sim, 'heartbeat') - last
+    DETECTION['phase_manager'] = (detected, bound, 's sim')
+    assert detected <= bound, f'WBIC damped {detected:.3f} s after the last heartbeat'
+    assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None or
+                      all(c.mode == JointCommand.MODE_DAMPING for c in watch.commands[-20:]),
+                      30.0)
+
+
+def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
+    bound = MANAGER['mpc_timeout_s'] + 2 * TICK
+    assert spin_until(probe, lambda: watch.phase() == ControlPhase.DAMPING, 120.0), \
+        f'phase {watch.phase()}'
+    damping = watch.phases[-1]
+    landing = next(p for p in reversed(watch.phases) if p.phase == ControlPhase.LANDING)
+    last = max([seconds(s.header.stamp) for s in watch.solutions] +
+               [landing.phase_start_time])
+    detected = damping.phase_start_time - last
+    DETECTION['mpc'] = (detected, bound, 's sim')
+    assert detected <= bound, f'DAMPING {detected:.3f} s after the last MPC solution'
+    assert 'MPC' in damping.cause or 'mpc' in damping.cause, damping.cause
+    assert spin_until(probe, lambda: wbic_damping_at(watch, damping.phase_start_time - TICK),
+                      30.0), 'the WBIC did not damp'
+    assert spin_until(probe, result.done, 60.0)
+    assert result.result().result.outcome == 'DAMPING'
+
+
+def _check_sim(probe, watch, result, killed_sim, killed_wall, client):
+    bound = MANAGER['sim_lost_wall_s'] + 0.5 + 1.0
+    assert spin_until(probe, lambda: watch.phase() == ControlPhase.DAMPING, bound + 30.0)
+    damping = watch.phases[-1]
+    detected = watch.phase_walls[-1] - killed_wall
+    DETECTION['sim'] = (detected, bound, 's wall (sim time stops)')
+    assert detected <= bound and 'sim is lost' in damping.cause, (detected, damping.cause)
+    assert spin_until(probe, result.done, 30.0)
+    assert result.result().result.outcome == 'DAMPING'
+
+
+def _check_planner(probe, watch, result, killed_sim, killed_wall, client):
+    assert spin_until(probe, result.done, 600.0), 'the jump did not end'
+    outcome = result.result().result
+    assert outcome.outcome in ('STOOD', 'FALLEN'), outcome     # the jump ran to its end
+    if outcome.outcome == 'STOOD':
+        # A goal that needs a plan notices: PLAN_FAILED within planner_wait_s.
+        start = time.monotonic()
+        sent = client.send_goal_async(ExecuteMotion.Goal(motion='forward_jump'))
+        assert spin_until(probe, sent.done, 30.0) and sent.result().accepted
+        failed = sent.result().get_result_async()
+        assert spin_until(probe, failed.done, PLANNER_WAIT_S + 30.0)
+        detected = time.monotonic() - start
+        DETECTION['planner'] = (detected, PLANNER_WAIT_S + 2.0, 's wall (next goal)')
+        assert failed.result().result.outcome == 'PLAN_FAILED'
+        assert detected <= PLANNER_WAIT_S + 2.0
+
+
+def _check_recorder(probe, watch, result, killed_sim, killed_wall, client):
+    assert spin_until(probe, result.done, 600.0), 'the jump did not end'
+    assert result.result().result.outcome in ('STOOD', 'FALLEN')
+    DETECTION['recorder'] = (0.0, 0.0, 'none needed (nobody depends on it)')
+
+
+def test_next_run_motion_works_and_detection_times(tmp_path):
+    out = tmp_path / 'run'
+    run = subprocess.run([os.path.join(ROOT, 'scripts', 'run_motion.sh'), MOTION, '--out',
+                          str(out), '--no-report'], capture_output=True, text=True,
+                         timeout=1500)
+    with open(out / 'execute_result.json') as stream:
+        executed = json.load(stream)
+    assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-2000:], executed)
+    for node, (detected, bound, unit) in sorted(DETECTION.items()):
+        print(f'fault {node}: noticed after {detected:.3f} (bound {bound:.3f}) {unit}')
+
+
+def test_two_graphs_on_one_host_never_cross_talk(tmp_path):
+    """Two sims (each with pd_stand) on two domain ids: each probe sees only its own."""
+    other = (DOMAIN + 16 - 200) % 32 + 200
+    contexts = []
+    try:
+        seen = {}
+        (tmp_path / 'a').mkdir()
+        (tmp_path / 'b').mkdir()
+        with running_graph(tmp_path / 'a', ['sim', 'pd_stand'], DOMAIN), \
+                running_graph(tmp_path / 'b', ['sim', 'pd_stand'], other):
+            nodes = {}
+            for domain in (DOMAIN, other):
+                context = rclpy.Context()
+                rclpy.init(context=context, domain_id=domain)
+                contexts.append(context)
+                node = Node(f'cross_talk_probe_{domain}', context=context)
+                states = []
+                node.create_subscription(RobotState, graph.ROBOT_STATE, states.append,
+                                         graph.stream_qos())
+                nodes[domain] = (node, states)
+            for domain, (node, states) in nodes.items():
+                assert spin_until_in(node, lambda s=states: len(s) > 200, 120.0, context_of(
+                    node)), f'domain {domain}: no states'
+            # Reset graph A: its ticks restart, B's go on; neither probe sees the other's.
+            node_a, states_a = nodes[DOMAIN]
+            node_b, states_b = nodes[other]
+            reset = node_a.create_client(ResetSim, graph.RESET_SERVICE)
+            assert reset.wait_for_service(timeout_sec=30.0)
+            future = reset.call_async(ResetSim.Request(initial_pose='stand'))
+            assert spin_until_in(node_a, future.done, 30.0, context_of(node_a))
+            assert future.result().success
+            mark_b = states_b[-1].control_tick
+            assert spin_until_in(node_a, lambda: len(states_a) > 300, 60.0, context_of(node_a))
+            assert spin_until_in(node_b, lambda: states_b[-1].control_tick > mark_b + 50, 60.0,
+                                 context_of(node_b))
+            for domain, (node, states) in nodes.items():
+                names = [n for n in node.get_node_names() if n in ('sim_node', 'pd_stand_node')]
+                assert sorted(names) == ['pd_stand_node', 'sim_node'], (domain, names)
+                ticks = [s.control_tick for s in states]
+                backs = sum(b < a for a, b in zip(ticks, ticks[1:]))
+                seen[domain] = backs
+            # Graph A went back once (its reset), graph B never: no state of one in the other.
+            assert seen[DOMAIN] == 1 and seen[other] == 0, seen
+            # start.sh refuses a second graph on a domain in use.
+            refused = subprocess.run([os.path.join(ROOT, 'scripts', 'start.sh'), '--nodes',
+                                      'sim', '--domain-id', str(other), '--run-dir',
+                                      str(tmp_path / 'c')], capture_output=True, text=True,
+                                     timeout=60)
+            assert refused.returncode == 3 and 'already running' in refused.stderr
+            for node, _ in nodes.values():
+                node.destroy_node()
+    finally:
+        for context in contexts:
+            rclpy.shutdown(context=context)
+
+
+def context_of(node):
+    return node.context
+
+
+def spin_until_in(node, predicate, timeout, context):
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    end = time.monotonic() + timeout
+    try:
+        while time.monotonic() < end and not predicate():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.remove_node(node)
+    return predicate()
