@@ -109,7 +109,7 @@ def main(argv=None):
                         help='write the records to this file')
     args = parser.parse_args(argv)
     from humanoid_planner.planner import Planner, PlannerSettings
-    settings = PlannerSettings.from_yaml()
+    settings = PlannerSettings()     # config/planner.yaml's
     motions = [m for m in args.motions.split(',') if m]
     modes = [m for m in args.modes.split(',') if m]
     records = []

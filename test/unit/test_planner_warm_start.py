@@ -11,7 +11,7 @@ def settings():
 
     from humanoid_planner.planner import PlannerSettings
     # A generous limit: the shared 2-core machine can slow a solve several times over.
-    return replace(PlannerSettings.from_yaml(), time_limit_s=300.0)
+    return replace(PlannerSettings(), time_limit_s=300.0)
 
 
 def test_neighbouring_distance_is_warm_started_and_matches_the_cold_plan(settings):

@@ -11,18 +11,22 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # small matrices: threads o
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import BatteryState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 
 from humanoid_description import graph  # noqa: E402
 from humanoid_description.model import load_pinocchio_model  # noqa: E402
+from humanoid_description.parameters import ParameterSet  # noqa: E402
 from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: E402
                                MpcSolution, PlanAck, RobotState)
-from humanoid_wbic.config import DEFAULTS, controller_config  # noqa: E402
+from humanoid_wbic.config import (NODE_ONLY_PARAMETERS, controller_config,  # noqa: E402
+                                  parameter_specs)
 from humanoid_wbic.controller import WbicController  # noqa: E402
+from humanoid_wbic import phase_machine as pm  # noqa: E402
+from humanoid_wbic.phase_machine import PHASE_NAMES  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
-                                    state_from_msg)
+                                    robot_state_problem, state_from_msg)
 
 
 def load_actuators(path=''):
@@ -35,16 +39,15 @@ def load_actuators(path=''):
 class WbicNode(Node):
     def __init__(self):
         super().__init__('wbic_node')
-        self.declare_parameter('actuator_config', '')
-        for name, value in DEFAULTS.items():
-            self.declare_parameter(name, value)
-        params = {name: self.get_parameter(name).value for name in DEFAULTS}
-        config = controller_config(params)
-        actuators = load_actuators(self.get_parameter('actuator_config').value)
+        # config/wbic.yaml's values, each checked when set; a good change rebuilds the
+        # controller's configuration from all the values (a refused one changes nothing).
+        self.params = ParameterSet(self, 'wbic.yaml', parameter_specs(), derive=_config,
+                                   apply=self._apply_config)
+        actuators = load_actuators(self.params['actuator_config'])
         armature = np.asarray(actuators.reflected_inertia)
-        self.controller = WbicController(load_pinocchio_model(armature=armature), config,
-                                         actuators)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.controller = WbicController(load_pinocchio_model(armature=armature),
+                                         self.params.derived, actuators)
+        self._last_tick = None
         self._times = []
         self._last_reason = ''
         self._last_report = time.monotonic()
@@ -59,22 +62,13 @@ class WbicNode(Node):
         # joint arrays, and decoding those 500 times a second cost this process, which the
         # lock-step waits on, more than the voltage is worth.
         self.create_subscription(BatteryState, graph.BATTERY, self._on_battery, stream)
+        self._heartbeat = None
+        self.create_subscription(Header, graph.PHASE_MANAGER_HEARTBEAT, self._on_heartbeat,
+                                 graph.latest_state_qos())
         self.get_logger().info(f'WBIC ready (armature {np.round(armature, 4).tolist()})')
 
-    def _on_set_parameters(self, changes):
-        params = {name: self.get_parameter(name).value for name in DEFAULTS}
-        for change in changes:
-            if change.name == 'actuator_config':
-                return SetParametersResult(successful=False,
-                                           reason='actuator_config is read at start only')
-            if change.name in params:
-                params[change.name] = change.value
-        try:
-            config = controller_config(params)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _apply_config(self, config, values, changed):
         self.controller.configure(config)
-        return SetParametersResult(successful=True)
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
@@ -83,6 +77,12 @@ class WbicNode(Node):
         start = time.perf_counter()
         try:
             state = state_from_msg(msg)
+            if not robot_state_problem(msg):
+                if self._last_tick is not None and msg.control_tick < self._last_tick:
+                    # A sim reset: the references held from before it start again from the
+                    # state.
+                    self.controller.restart_references()
+                self._last_tick = msg.control_tick
         except (ValueError, TypeError, AttributeError) as error:
             command = self.controller.damping(f'malformed robot state: {error}')
         else:
@@ -91,6 +91,9 @@ class WbicNode(Node):
             # be dispatched after the state. A clock ahead of the state (a backlog in
             # free-run) still reads as a stale state.
             command = self.controller.compute(state, max(self._now(), state.stamp))
+            silent = self._phase_manager_silence(state.stamp)
+            if silent:
+                command = self.controller.damping(silent, state)
         computed = time.perf_counter()
         self.command_pub.publish(command_to_msg(command, msg.control_tick, msg.header.stamp))
         # The publish is timed apart: it wakes the sim, which may run before it returns.
@@ -108,11 +111,29 @@ class WbicNode(Node):
             self._times = []
             self._last_report = time.monotonic()
 
+    def _phase_manager_silence(self, now):
+        """'' while the phase manager is heard from, or in STAND, FALLEN and DAMPING (they
+        need no switch); else why the motion is damped."""
+        if self.controller.phase not in (pm.TAKEOFF, pm.FLIGHT, pm.LANDING):
+            return ''
+        timeout = self.params['phase_manager_timeout_s']
+        if self._heartbeat is not None and now - self._heartbeat <= timeout:
+            return ''
+        return (f'no phase manager heartbeat for {timeout:.2f} s of sim time in '
+                f'{pm.PHASE_NAMES[self.controller.phase]}')
+
+    def _on_heartbeat(self, msg):
+        self._heartbeat = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
+
     def _on_battery(self, msg):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         self.controller.set_bus_voltage(msg.voltage, stamp)
 
     def _on_phase(self, msg):
+        if msg.phase not in PHASES or not np.isfinite(msg.phase_start_time):
+            self.get_logger().error(f'ignoring a malformed control phase: phase {msg.phase}, '
+                                    f'start {msg.phase_start_time}')
+            return
         self.controller.set_phase(msg.phase, msg.phase_start_time, msg.motion)
 
     def _on_plan(self, msg):
@@ -132,6 +153,14 @@ class WbicNode(Node):
             self.controller.set_mpc(mpc_from_msg(msg))
         except (ValueError, TypeError) as error:
             self.get_logger().error(f'ignoring a malformed MPC solution: {error}')
+
+
+PHASES = tuple(range(len(PHASE_NAMES)))
+
+
+def _config(values):
+    return controller_config({name: value for name, value in values.items()
+                              if name not in NODE_ONLY_PARAMETERS})
 
 
 def main(args=None):
