@@ -15,11 +15,8 @@ usage: scripts/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=
 """
 import argparse
 import dataclasses
-import glob
-import hashlib
 import json
 import os
-import pickle
 import sys
 import time
 
@@ -34,8 +31,8 @@ from humanoid_mpc.landing_controller import LandingController
 from humanoid_mpc.mpc_node import solution_message
 from humanoid_msgs.msg import ControlPhase
 from humanoid_planner.conversion import plan_to_msg
-from humanoid_planner import planner as planner_module
 from humanoid_planner.motions import MotionLibrary
+from humanoid_planner.plan_cache import PlanCache
 from humanoid_planner.planner import DEFAULT_WEIGHTS, Planner, PlannerSettings
 from humanoid_recording.bag_writer import BagWriter
 from humanoid_recording.evaluation import evaluate_bag
@@ -79,32 +76,23 @@ def parse_pairs(pairs):
 
 
 def planner_settings():
+    """The planner node's settings from config/planner.yaml, made as the node makes them (so a
+    plan in the plan cache is the graph's plan for the same request)."""
+    from humanoid_planner.planner_node import PlannerNode
     params = ros_parameters('planner.yaml')
-    values = {n: params[n] for n in PlannerSettings.scalar_names() if n in params}
+    defaults = PlannerSettings()
+    values = {n: params.get(n, getattr(defaults, n)) for n in PlannerSettings.scalar_names()}
     values['weights'] = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
-    return PlannerSettings(**values)
+    return PlannerNode._settings_from(values)
 
 
 def make_plan(motion, mode, names, values, cache_dir):
-    settings = planner_settings()
-    # The key: the request, the settings, the motion library and the planner's code.
-    sources = [os.path.join(CONFIG, 'motions.yaml')] + sorted(
-        glob.glob(os.path.join(os.path.dirname(planner_module.__file__), '*.py')))
-    text = ''.join(open(path).read() for path in sources)
-    key = hashlib.sha1(repr((motion, mode, names, values, dataclasses.asdict(settings),
-                             text)).encode())
-    path = os.path.join(cache_dir, f'{motion}_{mode}_{key.hexdigest()[:12]}.pkl') \
-        if cache_dir else None
-    if path and os.path.exists(path):
-        with open(path, 'rb') as stream:
-            return pickle.load(stream)
-    plan = Planner(settings).plan(motion, mode, names, values)
+    """The plan of a request; cache_dir: the planner node's plan cache folder (plan_cache.py:
+    keyed by the request, the settings, the models and the planner's code), '' for none."""
+    cache = PlanCache(cache_dir) if cache_dir else None
+    plan = Planner(planner_settings(), plan_cache=cache).plan(motion, mode, names, values)
     if not plan.stats.success:
         sys.exit(f'closed_loop: {motion} ({mode}) did not solve: {plan.stats.solver_status}')
-    if path:
-        os.makedirs(cache_dir, exist_ok=True)
-        with open(path, 'wb') as stream:
-            pickle.dump(plan, stream)
     return plan
 
 
@@ -148,7 +136,8 @@ def main():
     parser.add_argument('--mpc-delay', type=int, default=2, help='ticks')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--perturb', action='store_true')
-    parser.add_argument('--plan-cache', default='', help='folder of pickled plans')
+    parser.add_argument('--plan-cache', default='',
+                        help="the planner node's plan cache folder (e.g. build/plan_cache)")
     args = parser.parse_args()
     if os.path.exists(os.path.join(args.out, 'bag')):
         sys.exit(f'closed_loop: {args.out}/bag exists')

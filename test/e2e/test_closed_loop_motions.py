@@ -50,11 +50,12 @@ pytestmark = [pytest.mark.slow]
     ('backflip', -360.0, 0, 1, 2), ('backflip', -360.0, 3, 2, 8),
     ('platform_backflip', -360.0, 2, 2, 8)])
 def test_flip_lands_in_closed_loop(motion, rotation_deg, seed, phase_delay, mpc_delay,
-                                   tmp_path_factory):
+                                   tmp_path_factory, plan_cache_dir):
     out = tmp_path_factory.mktemp(motion) / 'run'
+    # The run's one plan cache (test/conftest.py): the plan the planner's tests checked.
     command = [sys.executable, CLOSED_LOOP, motion, '--out', str(out),
                '--phase-delay', str(phase_delay), '--mpc-delay', str(mpc_delay),
-               '--plan-cache', str(tmp_path_factory.getbasetemp() / 'closed_loop_plans')]
+               '--plan-cache', plan_cache_dir]
     if seed:
         command += ['--perturb', '--seed', str(seed)]
     result = subprocess.run(command, capture_output=True, text=True, timeout=900)

@@ -22,10 +22,11 @@ BOUND_TOL = 1e-6
 
 
 @pytest.fixture(scope='module')
-def planner():
-    from humanoid_planner.planner import Planner, PlannerSettings
-    # A generous limit: the shared 2-core machine can slow a solve several times over.
-    return Planner(PlannerSettings(time_limit_s=180.0))
+def planner(shared_planner):
+    # The run's one planner (test/conftest.py): the node's settings (config/planner.yaml) and
+    # the run's plan cache, shared with the closed-loop and graph runs, so each request is
+    # solved once per test run.
+    return shared_planner
 
 
 @pytest.fixture(scope='module')

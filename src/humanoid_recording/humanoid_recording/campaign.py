@@ -1,4 +1,5 @@
-"""The benchmark table of a robustness campaign (scripts/robustness.sh), from its run folders.
+"""The tables of campaigns: the benchmark table of a robustness campaign from its run folders,
+and the grid campaigns' table (scripts/campaign.py) from the trials' summaries.
 
 A campaign folder holds one run folder per trial, ``<motion>_seed<N>/``, each with the
 ``report.json`` that scripts/evaluate.py (or scripts/closed_loop.py) wrote from the bag, and for
@@ -155,3 +156,156 @@ def campaign_document(trials, summaries):
     return clean({'trials': [asdict(t) for t in trials],
                   'motions': [{**asdict(s), 'success_rate': s.success_rate}
                               for s in summaries]})
+
+
+# ---- grid campaigns (scripts/campaign.py) ------------------------------------------------------
+#
+# A grid campaign runs each grid point (a motion and values of its parameters) times seeds. Its
+# trials may run on other machines (Ray), so the table is made from the trials' summaries (the
+# figures of each report.json, gathered by the campaign tool), not from run folders.
+
+
+@dataclass(frozen=True)
+class GridTrial:
+    """One trial of a grid campaign: its grid point, seed, outcome and the bag's figures (NaN
+    where the run did not produce one)."""
+
+    motion: str
+    parameters: tuple            # ((name, value), ...) in the motion's parameter order
+    seed: int
+    success: bool
+    landing_error_m: float = math.nan
+    rotation_deg: float = math.nan
+    rotation_target_deg: float = math.nan
+    max_tilt_rad: float = math.nan
+    plan_solve_time_s: float = math.nan
+    wall_time_s: float = math.nan
+    real_time_factor: float = math.nan
+    host: str = ''
+    domain_id: int = -1
+    note: str = ''
+
+    @property
+    def point(self):
+        return (self.motion, self.parameters)
+
+
+@dataclass(frozen=True)
+class GridPointSummary:
+    """The trials of one grid point: counts, then (median, worst) of each figure over the
+    trials that have it; rotation as (median, least, most)."""
+
+    motion: str
+    parameters: tuple
+    trials: int
+    successes: int
+    landing_error_m: tuple
+    rotation_deg: tuple
+    max_tilt_rad: tuple
+    plan_solve_time_s: tuple
+    wall_time_s: tuple
+
+    @property
+    def label(self):
+        return grid_point_label(self.motion, self.parameters)
+
+
+def grid_point_label(motion, parameters):
+    """'forward_jump distance=0.2' (the motion alone when it has no parameter set)."""
+    values = ' '.join(f'{name}={value:g}' for name, value in parameters)
+    return f'{motion} {values}' if values else motion
+
+
+def trial_name(motion, parameters, seed):
+    """A trial's folder name: '<motion>[_<name><value>]..._seed<N>'."""
+    values = ''.join(f'_{name}{value:g}' for name, value in parameters)
+    return f'{motion}{values}_seed{seed}'
+
+
+def grid_trial(motion, parameters, seed, report, wall_time_s=math.nan, host='', domain_id=-1,
+               note=''):
+    """The GridTrial of one trial from its report.json document (None: the run left no
+    readable report, a failure without figures)."""
+    parameters = tuple((str(name), float(value)) for name, value in parameters)
+    if not isinstance(report, dict):
+        return GridTrial(motion, parameters, int(seed), False, wall_time_s=_number(wall_time_s),
+                         host=host, domain_id=domain_id, note=note or 'no readable report.json')
+    closed_loop = report.get('closed_loop')
+    rtf = _number(report.get('real_time_factor'))
+    if isinstance(closed_loop, dict):
+        wall = _number(closed_loop.get('wall_s'))
+        rtf = _number(closed_loop.get('sim_s')) / wall if wall > 0.0 else math.nan
+    failed = report.get('failed_checks')
+    if not note and isinstance(failed, list) and failed:
+        note = 'failed: ' + ', '.join(str(name) for name in failed)
+    return GridTrial(motion, parameters, int(seed), report.get('success') is True,
+                     _number(report.get('landing_position_error_m')),
+                     _number(report.get('rotation_achieved_deg')),
+                     _number(report.get('rotation_target_deg')),
+                     _number(report.get('max_tilt_after_touchdown_rad')),
+                     _number(report.get('plan_solve_time_s')), _number(wall_time_s), rtf,
+                     host, int(domain_id), note)
+
+
+def summarize_grid(trials):
+    """One GridPointSummary per grid point, in the order the points first appear."""
+    points = list(dict.fromkeys(trial.point for trial in trials))
+    summaries = []
+    for motion, parameters in points:
+        mine = [t for t in trials if t.point == (motion, parameters)]
+        rotations = [t.rotation_deg for t in mine if not math.isnan(t.rotation_deg)]
+        rotation = ((statistics.median(rotations), min(rotations), max(rotations))
+                    if rotations else (math.nan, math.nan, math.nan))
+        summaries.append(GridPointSummary(
+            motion, parameters, len(mine), sum(t.success for t in mine),
+            _median_and_worst([t.landing_error_m for t in mine], max), rotation,
+            _median_and_worst([t.max_tilt_rad for t in mine], max),
+            _median_and_worst([t.plan_solve_time_s for t in mine], max),
+            _median_and_worst([t.wall_time_s for t in mine], max)))
+    return summaries
+
+
+def format_grid_table(summaries, title):
+    """The table as text: one line per grid point, medians with the worst value in brackets
+    (rotation: median and range)."""
+    def pair(values, digits):
+        median, worst = values
+        return 'n/a' if math.isnan(median) else f'{median:.{digits}f} ({worst:.{digits}f})'
+
+    def span(values):
+        median, low, high = values
+        return 'n/a' if math.isnan(median) else f'{median:.0f} [{low:.0f}, {high:.0f}]'
+
+    width = max([len('grid point')] + [len(s.label) for s in summaries])
+    header = (f'{"grid point":{width}s} {"success":>9s} {"landing m":>14s} '
+              f'{"rotation deg":>18s} {"tilt rad":>12s} {"plan s":>14s} {"wall s":>14s}')
+    lines = [title, 'median (worst) over the trials; rotation: median [least, most]', header]
+    for s in summaries:
+        lines.append(f'{s.label:{width}s} {f"{s.successes}/{s.trials}":>9s} '
+                     f'{pair(s.landing_error_m, 3):>14s} {span(s.rotation_deg):>18s} '
+                     f'{pair(s.max_tilt_rad, 2):>12s} {pair(s.plan_solve_time_s, 1):>14s} '
+                     f'{pair(s.wall_time_s, 1):>14s}')
+    total = sum(s.trials for s in summaries)
+    lines.append(f'{sum(s.successes for s in summaries)}/{total} trials succeeded over '
+                 f'{len(summaries)} grid points')
+    return '\n'.join(lines)
+
+
+def grid_document(trials, summaries, **meta):
+    """A JSON-ready dict: meta (the campaign's settings), every trial, every grid point."""
+    def clean(value):
+        if isinstance(value, float) and math.isnan(value):
+            return None
+        if isinstance(value, (list, tuple)):
+            return [clean(v) for v in value]
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        return value
+
+    def point(parameters):
+        return {name: value for name, value in parameters}
+
+    return clean({**meta,
+                  'trials': [{**asdict(t), 'parameters': point(t.parameters)} for t in trials],
+                  'grid_points': [{**asdict(s), 'parameters': point(s.parameters),
+                                   'label': s.label} for s in summaries]})
