@@ -6,7 +6,7 @@ scripts/start.sh takes the first free one on its host) or, with --closed-loop, o
 scripts/closed_loop.py, in its own run folder OUT/<trial>/; the task returns the figures of
 the trial's report.json (judged from its bag), and this script gathers them into one table
 (one line per grid point: successes, landing error, rotation, tilt, plan time, wall time) and
-OUT/campaign.json (every trial, every grid point). OUT/table.txt holds the table.
+OUT/campaign.json (every trial, every grid point). OUT/campaign.txt holds the table.
 
 Local by default: a Ray instance in this process with --parallel trials at once. On a Ray
 cluster with --address (``auto``: the cluster ``ray start --head`` started on this host;
@@ -157,8 +157,19 @@ def plan_point(root, motion, parameters):
         with open(answer['path'], 'rb') as stream:
             data = stream.read()
     answer['data'] = data
-    answer['host'] = socket.gethostname()
+    answer['host'] = _where()
     return answer
+
+
+def _where():
+    """'host/node': this host and the first 8 hex digits of the Ray node running the task
+    (two Ray nodes may share a host)."""
+    try:
+        import ray
+        node = ray.get_runtime_context().get_node_id()[:8]
+    except Exception:  # noqa: BLE001 - outside Ray
+        node = 'local'
+    return f'{socket.gethostname()}/{node}'
 
 
 def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout_s, plan):
@@ -221,6 +232,7 @@ def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout
             return None
 
     report = read(os.path.join(run_dir, 'report.json'))
+    run_wall = read(os.path.join(run_dir, 'wall_time.json'))     # run_motion.sh's
     try:
         with open(os.path.join(run_dir, 'domain_id')) as stream:
             domain_id = int(stream.read().strip())
@@ -232,8 +244,8 @@ def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout
         note = tail[-1][:300] if tail else f'exit status {status}, no report.json'
     return {'motion': motion, 'parameters': [list(p) for p in parameters], 'seed': seed,
             'name': name, 'returncode': status, 'report': report, 'wall_time_s': wall,
-            'host': socket.gethostname(), 'domain_id': domain_id, 'run_dir': run_dir,
-            'note': note}
+            'run_wall': run_wall, 'host': _where(), 'domain_id': domain_id,
+            'run_dir': run_dir, 'note': note}
 
 
 # ---- the driver -----------------------------------------------------------------------------
@@ -415,11 +427,16 @@ def main(argv=None):
                 os.makedirs(os.path.dirname(local), exist_ok=True)
                 with open(local, 'w') as stream:
                     json.dump(report, stream, indent=2, sort_keys=True)
+                if result.get('run_wall') is not None:
+                    with open(os.path.join(os.path.dirname(local), 'wall_time.json'),
+                              'w') as stream:
+                        json.dump(result['run_wall'], stream)
             outcome = ('success' if report and report.get('success') is True
                        else f'failed ({result["note"] or "see its report"})')
+            domain = ('no graph' if args.closed_loop
+                      else f'ROS domain {result["domain_id"]}')
             print(f'  [{len(results)}/{len(trials)}] {result["name"]}: {outcome} '
-                  f'({result["wall_time_s"]:.0f} s, {result["host"]}, ROS domain '
-                  f'{result["domain_id"]})', flush=True)
+                  f'({result["wall_time_s"]:.0f} s, {result["host"]}, {domain})', flush=True)
     wall = time.monotonic() - started
     ray.shutdown()
     order = {(m, p, s): i for i, (m, p, s) in enumerate(trials)}
@@ -437,13 +454,20 @@ def main(argv=None):
                                                             key=lambda t: t.seed)]
     summaries = summarize_grid(ordered)
     table = format_grid_table(summaries, title)
-    table += f'\ncampaign wall time {wall:.0f} s ({len(trials)} trials, {slots} at once)'
+    per_node = {}
+    for result in results:
+        if result['host']:
+            per_node[result['host']] = per_node.get(result['host'], 0) + 1
+    table += (f'\ncampaign wall time {wall:.0f} s ({len(trials)} trials, {slots} at once); '
+              'trials per Ray node: ' + (', '.join(f'{node} {count}' for node, count
+                                                    in sorted(per_node.items())) or 'none'))
     print(table)
-    with open(os.path.join(out, 'table.txt'), 'w') as stream:
+    with open(os.path.join(out, 'campaign.txt'), 'w') as stream:
         stream.write(table + '\n')
     document = grid_document(ordered, summaries, title=title, kind=kind, perturbed=perturb,
                              grid=args.grid, seeds=seeds, where=where, slots=slots,
-                             ray_nodes=nodes, wall_time_s=wall, out=out)
+                             ray_nodes=nodes, trials_per_node=per_node, wall_time_s=wall,
+                             out=out)
     with open(os.path.join(out, 'campaign.json'), 'w') as stream:
         json.dump(document, stream, indent=2, allow_nan=False)
     return 0 if all(trial.success for trial in ordered) else 1

@@ -1,27 +1,32 @@
 #!/usr/bin/env bash
 # Robustness campaign: N seeded trials per motion with the sim perturbed (link masses +-5 %,
 # ground friction 0.6-1.0, joint position noise, contact-timing jitter) and the planner and
-# controllers not told. Prints the benchmark table (scripts/benchmark_table.py: per motion the
-# success rate, wall time of a run, plan solve time, real-time factor, landing error); each
-# trial's run folder stays under OUT, with OUT/table.txt and OUT/benchmark.json.
+# controllers not told. A thin wrapper of scripts/campaign.py (--grid default: each motion at
+# its default parameters, seeds 1..N), which runs the trials as Ray tasks (local, or on a
+# cluster with --address) and prints its table (OUT/campaign.txt, OUT/campaign.json); then the
+# benchmark table (scripts/benchmark_table.py: per motion the success rate, wall time of a run,
+# plan solve time, real-time factor, landing error; OUT/table.txt, OUT/benchmark.json). Each
+# trial's run folder stays under OUT.
 #
-# usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] MOTION [MOTION...]
-# Runs are sequential (each graph already uses both cores); every run has its own domain id.
-# --closed-loop: each trial through scripts/closed_loop.py (the same libraries, messages and
-# perturbations in one process, ~5x faster, the plan solved once per motion) instead of the
-# graph; the table says which.
+# usage: scripts/robustness.sh [--trials N] [--out DIR] [--closed-loop] [--parallel N]
+#                              [--address ADDR] MOTION [MOTION...]
+# Every graph has its own ROS domain id; --parallel N trials at once (default: the machine's
+# CPUs / 2 for graph trials, its CPUs for closed-loop ones). --closed-loop: each trial through
+# scripts/closed_loop.py (the same libraries, messages and perturbations in one process, ~5x
+# faster) instead of the graph; the table says which. docs/campaigns.md has the cluster mode.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 trials=10
-closed_loop=0
 out="$root/runs/robustness_$(date +%Y%m%d_%H%M%S)"
 declare -a motions=()
+declare -a options=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --trials) trials="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
-        --closed-loop) closed_loop=1; shift ;;
-        -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+        --closed-loop) options+=(--closed-loop); shift ;;
+        --parallel|--address) options+=("$1" "$2"); shift 2 ;;
+        -h|--help) sed -n 2,16p "$0"; exit 0 ;;
         --*) echo "robustness.sh: unknown option $1" >&2; exit 2 ;;
         *) motions+=("$1"); shift ;;
     esac
@@ -29,35 +34,15 @@ done
 [ "${#motions[@]}" -gt 0 ] || { echo "robustness.sh: name at least one motion" >&2; exit 2; }
 [[ "$trials" =~ ^[0-9]+$ ]] && [ "$trials" -ge 1 ] || {
     echo "robustness.sh: --trials must be a positive integer" >&2; exit 2; }
-mkdir -p "$out"
-if [ "$closed_loop" = 1 ]; then
-    "$root/scripts/setup.sh" > "$out/setup.log" 2>&1 || {
-        cat "$out/setup.log" >&2; echo "robustness.sh: set-up failed" >&2; exit 1; }
-    # shellcheck disable=SC1091
-    . "$root/scripts/env.sh"
-fi
-trial() {  # motion seed -> exit status of one perturbed trial
-    if [ "$closed_loop" = 1 ]; then
-        python3 "$root/scripts/closed_loop.py" "$1" --out "$out/${1}_seed$2" --seed "$2" \
-            --perturb --plan-cache "$out/plans"
-    else
-        "$root/scripts/run_motion.sh" "$1" --out "$out/${1}_seed$2" --seed "$2" --perturb \
-            --no-report
-    fi
-}
-kind=$([ "$closed_loop" = 1 ] && echo "closed loop (scripts/closed_loop.py)" || echo "graph")
-echo "robustness: $trials perturbed trials per motion, $kind; runs in $out"
-for motion in "${motions[@]}"; do
-    for seed in $(seq 1 "$trials"); do
-        if trial "$motion" "$seed" > "$out/${motion}_seed$seed.log" 2>&1; then
-            echo "  $motion seed $seed: success"
-        else
-            echo "  $motion seed $seed: failed ($(tail -n 1 "$out/${motion}_seed$seed.log"))"
-        fi
-    done
+kind="graph"
+for option in "${options[@]+"${options[@]}"}"; do
+    [ "$option" = --closed-loop ] && kind="closed loop (scripts/closed_loop.py)"
 done
-# The table (success rate, wall time of a run, plan solve time, RTF, landing error per
-# motion) from the trials' report.json files: also DIR/table.txt and DIR/benchmark.json.
+status=0
+"$root/scripts/campaign.py" "${motions[@]}" --grid default --seeds "$trials" --first-seed 1 \
+    --out "$out" "${options[@]+"${options[@]}"}" \
+    --title "robustness: $trials perturbed trials per motion, $kind" || status=$?
+[ "$status" -le 1 ] || exit "$status"      # 1: a trial failed (in the tables), 2: bad request
 # shellcheck disable=SC1091
 . "$root/scripts/env.sh"
 python3 "$root/scripts/benchmark_table.py" "$out" \
