@@ -84,18 +84,10 @@ def plan_cache_dir(tmp_path_factory):
 
 
 def node_planner_settings():
-    """PlannerSettings as the planner node makes them from config/planner.yaml: the graph's
-    settings, so a plan cached by a test is the node's plan and the other way round."""
-    import yaml
-    from humanoid_planner.planner import DEFAULT_WEIGHTS, PlannerSettings
-    from humanoid_planner.planner_node import PlannerNode
-    with open(os.path.join(ROOT, 'config', 'planner.yaml')) as stream:
-        params = next(iter(yaml.safe_load(stream).values()))['ros__parameters']
-    defaults = PlannerSettings()
-    values = {name: params.get(name, getattr(defaults, name))
-              for name in PlannerSettings.scalar_names()}
-    values['weights'] = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
-    return PlannerNode._settings_from(values)
+    """PlannerSettings as the planner node makes them: config/planner.yaml's values (the one
+    source of both), so a plan cached by a test is the node's plan and the other way round."""
+    from humanoid_planner.planner import PlannerSettings
+    return PlannerSettings()
 
 
 @pytest.fixture(scope='session')

@@ -14,12 +14,20 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 @pytest.fixture(scope='module')
-def campaign():
+def campaign(monkeypatch_module):
+    # The script's first import is its bootstrap (scripts/_env.py), found beside it.
+    monkeypatch_module.syspath_prepend(os.path.join(ROOT, 'scripts'))
     spec = importlib.util.spec_from_file_location(
         'campaign_script', os.path.join(ROOT, 'scripts', 'campaign.py'))
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(scope='module')
+def monkeypatch_module():
+    with pytest.MonkeyPatch.context() as patch:
+        yield patch
 
 
 @pytest.fixture(scope='module')
