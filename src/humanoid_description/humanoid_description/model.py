@@ -84,6 +84,21 @@ def _contact_offsets(model_pin=None):
 CONTACT_TIME_CONSTANT_S = 0.005
 
 
+def route_mujoco_warnings():
+    """Send MuJoCo's warnings to stderr (a node's log) instead of MUJOCO_LOG.TXT.
+
+    Without a handler MuJoCo appends each warning (an unstable simulation's 'Nan, Inf or huge
+    value in QACC', say) to MUJOCO_LOG.TXT in the process's working directory, which for a test
+    or a script started in the checkout is the checkout. A handler someone else installed is
+    left as it is."""
+    import sys
+
+    import mujoco
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(
+            lambda text: print(f'MuJoCo warning: {text}', file=sys.stderr, flush=True))
+
+
 def build_mujoco_spec(scene='flat', scene_height=None, actuator_params=None, ground_friction=0.8,
                       timestep=0.001):
     """MjSpec of the robot in a scene.
@@ -97,6 +112,7 @@ def build_mujoco_spec(scene='flat', scene_height=None, actuator_params=None, gro
     import mujoco
     if scene not in SCENES:
         raise ValueError(f'unknown scene {scene!r}; scenes are {SCENES}')
+    route_mujoco_warnings()
     spec = mujoco.MjSpec.from_file(urdf_path())
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
