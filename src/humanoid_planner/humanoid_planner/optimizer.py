@@ -499,9 +499,16 @@ class KinoDynamicProblem:
             'ipopt.bound_relax_factor': 0.0,
         }
         options.update({f'ipopt.{k}': val for k, val in self._ipopt_options.items()})
-        # With the structured derivatives IPOPT evaluates only f, g and grad f on the MX graph
-        # (per-knot SX calls): expanding it into one SX graph cost 20 s of a 23 s build.
-        options['expand'] = self._expand and not self._structured
+        options['expand'] = self._expand
+        if self._structured and self._expand:
+            # f and g expanded here, not by nlpsol: its 'expand' would expand the custom
+            # derivative Functions too (20 s of a 23 s build). f, g and grad f stay one SX
+            # graph, evaluated as before the structured derivatives were added.
+            expanded = cs.Function('nlp', [v, params], [nlp['f'], nlp['g']]).expand()
+            v_sx, p_sx = cs.SX.sym('V', v.numel()), cs.SX.sym('p', params.numel())
+            f_sx, g_sx = expanded(v_sx, p_sx)
+            nlp = {'x': v_sx, 'p': p_sx, 'f': f_sx, 'g': g_sx}
+            options['expand'] = False
         if self._jit:
             options.update({'jit': True, 'compiler': 'shell',
                             'jit_options': {'flags': ['-O1'], 'verbose': False}})
