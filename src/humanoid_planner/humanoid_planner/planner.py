@@ -45,6 +45,8 @@ def _file(name):
 # Converged solutions kept per NLP shape for warm starts: both ends and the middle of a
 # two-parameter range grid (9), and a few more.
 NEIGHBOURS_KEPT = 16
+# Share of a request's time limit a warm start may take before the cold solve gets the rest.
+WARM_START_TIME_SHARE = 0.5
 
 
 @dataclass
@@ -458,9 +460,13 @@ class Planner:
         neighbour = self._nearest(shape, task.motion, values) if self.warm_start else None
         start = time.perf_counter()
         cpu_start = time.process_time()
-        problem.deadline.deadline = start + float(time_limit_s)
+        deadline = start + float(time_limit_s)
         warm_from = None
         if neighbour is not None:
+            # A warm start that converges does so in a fraction of a cold solve's iterations;
+            # one that wanders is no better than the reference: it gets half the time, the
+            # cold solve that follows it the rest.
+            problem.deadline.deadline = start + WARM_START_TIME_SHARE * float(time_limit_s)
             solver = problem.warm_solver
             sol = solver(x0=neighbour.x, lam_x0=neighbour.lam_x, lam_g0=neighbour.lam_g,
                          p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -469,6 +475,7 @@ class Planner:
             else:
                 neighbour = None    # solved again from the reference, as a new request is
         if neighbour is None:
+            problem.deadline.deadline = deadline
             solver = problem.solver
             guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
             sol = solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
