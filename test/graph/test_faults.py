@@ -5,7 +5,8 @@ stops with the sim), the robot is damped where a controller is lost, the recorde
 readable, and afterwards scripts/run_motion.sh works. Two graphs on one host (two domain ids)
 never see each other.
 
-Bounds (the first tick after them counts; +2 control ticks for the reading):
+Bounds (+ READING: the tick in which the limit passes, the tick that acts on it and the tick
+whose published state shows it):
 - wbic: the sim damps the joints no_command_damping_s (sim.yaml) after its last command;
 - phase_manager: the WBIC damps phase_manager_timeout_s (wbic.yaml) after its last heartbeat;
 - mpc (in LANDING): the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after
@@ -52,6 +53,7 @@ PLANNER_WAIT_S = 3.0
 FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
           ('mpc', ControlPhase.LANDING), ('sim', ControlPhase.FLIGHT),
           ('planner', ControlPhase.FLIGHT), ('recorder', ControlPhase.FLIGHT)]
+READING = 3 * TICK + 1e-9
 DETECTION = {}     # node -> (detection time, its bound, unit), printed at the end
 
 
@@ -113,15 +115,25 @@ def node_pids(run_dir):
 
 def sim_damped_at(watch, after):
     """Sim time of the first published tick after `after` whose requested torque is the sim's
-    damping -damping_kd qd on every joint (the joints in damping), or None."""
-    velocity = {seconds(j.header.stamp): np.asarray(j.velocity) for j in watch.joints}
+    damping -damping_kd qd rather than the last command's PD law (the torque is of the tick's
+    last physics step, the joints' state of its end: each law is read at the same lag), or
+    None."""
+    joints = {seconds(j.header.stamp): j for j in watch.joints}
+    held = [c for c in watch.commands if c.mode == JointCommand.MODE_TRACK
+            and c.source.startswith('wbic')]
+    if not held:
+        return None
+    c = held[-1]
     for actuator in watch.actuators:
         t = seconds(actuator.header.stamp)
-        if t <= after or t not in velocity:
+        if t <= after or t not in joints:
             continue
+        q, v = np.asarray(joints[t].position), np.asarray(joints[t].velocity)
         requested = np.asarray(actuator.tau_requested)
-        if np.allclose(requested, -SIM['damping_kd'] * velocity[t], atol=1e-6) and \
-                np.abs(velocity[t]).max() > 1e-3:
+        damping = np.abs(requested + SIM['damping_kd'] * v).sum()
+        tracking = np.abs(requested - (np.asarray(c.tau_ff) + np.asarray(c.kp) * (
+            np.asarray(c.q_des) - q) + np.asarray(c.kd) * (np.asarray(c.qd_des) - v))).sum()
+        if damping < 0.5 * tracking:
             return t
     return None
 
@@ -180,7 +192,7 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
 
 
 def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
-    bound = SIM['no_command_damping_s'] + 2 * TICK
+    bound = SIM['no_command_damping_s'] + READING
     # In lock-step each tick without a command waits command_timeout_s of wall time.
     wait = 60.0 + bound / TICK * SIM['command_timeout_s']
     assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None, wait)
@@ -191,7 +203,7 @@ def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
 
 
 def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
-    bound = WBIC['phase_manager_timeout_s'] + 2 * TICK
+    bound = WBIC['phase_manager_timeout_s'] + READING
     assert spin_until(probe, lambda: wbic_damping_at(watch, killed_sim, 'heartbeat'), 120.0)
     last = max(seconds(h.stamp) for h in watch.heartbeats)
     detected = wbic_damping_at(watch, killed_sim, 'heartbeat') - last
@@ -203,7 +215,7 @@ def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
 
 
 def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
-    bound = MANAGER['mpc_timeout_s'] + 2 * TICK
+    bound = MANAGER['mpc_timeout_s'] + READING
     assert spin_until(probe, lambda: watch.phase() == ControlPhase.DAMPING, 120.0), \
         f'phase {watch.phase()}'
     damping = watch.phases[-1]
