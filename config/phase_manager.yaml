@@ -72,6 +72,9 @@ phase_manager_node:
     # Wall time to wait for /plan_motion to be discovered (and, before it, for this node's
     # first /clock: its sim time is 0 until then) before a goal fails PLAN_FAILED.
     planner_wait_s: 30.0
+    # Wall time a plan request may take: the planner's largest time_limit_s (600 s, the range
+    # of its parameter) + 100 s for compiling the NLP on a loaded machine.
+    plan_response_wall_s: 700.0
     # Before TAKEOFF the robot must have stood still (four contacts, the settle speeds above)
     # for stand_still_s of sim time: a plan starts from rest, and a cached plan arrives while
     # the robot is still settling after the sim's start (the WBIC's stand converges within

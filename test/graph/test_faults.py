@@ -14,7 +14,8 @@ whose published state shows it):
 - sim: sim time stops; the phase manager goes DAMPING sim_lost_wall_s of wall time after the
   last state (+ its 0.5 s check period), and the goal ends DAMPING;
 - planner, recorder: no one needs them in flight: the jump ends as it would, the next goal
-  that needs a plan fails PLAN_FAILED within planner_wait_s (set to 3 s here) for the planner,
+  that needs a plan fails PLAN_FAILED once DDS drops the killed planner (its lease, 20 s) for
+  the planner,
   and the killed recorder's bag opens (it loses at most flush_period_s).
 """
 import json
@@ -49,6 +50,9 @@ SIM = yaml_parameters('sim.yaml', 'sim_node')
 WBIC = yaml_parameters('wbic.yaml', 'wbic_node')
 MANAGER = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
 PLANNER_WAIT_S = 3.0
+# s of wall time: a SIGKILLed planner's service stays discovered until Fast DDS's participant
+# lease (20 s by default) runs out, then the waiting goal fails; + 10 s for the announcements.
+PLANNER_LOST_S = 30.0
 # (node killed, phase it is killed in)
 FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
           ('mpc', ControlPhase.LANDING), ('sim', ControlPhase.FLIGHT),
@@ -175,6 +179,8 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
             killed_sim = seconds(watch.states[-1].header.stamp)
             check = globals()[f'_check_{victim}']
             check(probe, watch, result, killed_sim, killed_wall, client)
+            detected, bound, unit = DETECTION[victim]
+            print(f'fault {victim}: noticed after {detected:.3f} (bound {bound:.3f}) {unit}')
             # The others are alive.
             alive = set(probe.get_node_names())
             for name in NODES:
@@ -253,11 +259,12 @@ def _check_planner(probe, watch, result, killed_sim, killed_wall, client):
         sent = client.send_goal_async(ExecuteMotion.Goal(motion='forward_jump'))
         assert spin_until(probe, sent.done, 30.0) and sent.result().accepted
         failed = sent.result().get_result_async()
-        assert spin_until(probe, failed.done, PLANNER_WAIT_S + 30.0)
+        assert spin_until(probe, failed.done, PLANNER_LOST_S + 30.0)
         detected = time.monotonic() - start
-        DETECTION['planner'] = (detected, PLANNER_WAIT_S + 2.0, 's wall (next goal)')
-        assert failed.result().result.outcome == 'PLAN_FAILED'
-        assert detected <= PLANNER_WAIT_S + 2.0
+        DETECTION['planner'] = (detected, PLANNER_LOST_S, 's wall (the next goal)')
+        outcome = failed.result().result
+        assert outcome.outcome == 'PLAN_FAILED' and 'planner' in outcome.message, outcome
+        assert detected <= PLANNER_LOST_S
 
 
 def _check_recorder(probe, watch, result, killed_sim, killed_wall, client):

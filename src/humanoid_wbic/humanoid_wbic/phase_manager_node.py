@@ -88,6 +88,7 @@ def parameter_specs():
         'sim_lost_wall_s': seconds('wall s without a state in a motion: the sim is lost',
                                    600.0),
         'planner_wait_s': seconds('wall s to wait for the planner', 600.0),
+        'plan_response_wall_s': seconds('wall s a plan request may take', 3600.0),
         'stand_still_s': seconds('sim s of stillness before a take-off'),
         'stand_still_wait_s': seconds('sim s a goal waits for it', 600.0),
     }
@@ -396,7 +397,21 @@ class PhaseManagerNode(Node):
         call.parameter_values = list(request.parameter_values)
         call.time_limit_s = float(self.params['plan_time_limit_s'])
         call.use_cache = True
-        response = await self.plan_client.call_async(call)
+        future = self.plan_client.call_async(call)
+        # A planner killed while it holds the request never answers: wait while its service
+        # is there (DDS drops a killed participant when its lease runs out) and at most
+        # plan_response_wall_s.
+        deadline = time.monotonic() + self.params['plan_response_wall_s']
+        while not future.done():
+            if not self.plan_client.service_is_ready():
+                self.plan_client.remove_pending_request(future)
+                return None, f'the planner ({graph.PLAN_MOTION_SERVICE}) went away'
+            if time.monotonic() > deadline:
+                self.plan_client.remove_pending_request(future)
+                return None, (f'no answer from the planner within '
+                              f'{self.params["plan_response_wall_s"]:.0f} s of wall time')
+            await self._pause(0.1, wall=True)
+        response = future.result()
         if response is None or not response.success:
             return None, f'planning failed: {getattr(response, "message", "no response")}'
         # The planner runs on wall time (config/planner.yaml): the plan enters the graph
