@@ -179,7 +179,7 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
             killed_sim = seconds(watch.states[-1].header.stamp)
             check = globals()[f'_check_{victim}']
             check(probe, watch, result, killed_sim, killed_wall, client)
-            detected, bound, unit = DETECTION[victim]
+            detected, bound, unit = DETECTION.get(victim, (float('nan'), float('nan'), ''))
             print(f'fault {victim}: noticed after {detected:.3f} (bound {bound:.3f}) {unit}')
             # The others are alive.
             alive = set(probe.get_node_names())
