@@ -79,3 +79,17 @@ phase_manager_node:
     # without it is ABORTED.
     stand_still_s: 1.0
     stand_still_wait_s: 5.0
+    # A goal starts only from a robot standing still (four contacts, the settle speeds above,
+    # upright), else it is refused (ABORTED) with what moves and by how much. The plan is moved
+    # to where the robot stands (humanoid_wbic.plan_frame): the centre of its contact points,
+    # its base heading. 0.05 rad: the stand holds the torso upright to well under it, and at
+    # 0.05 rad the CoM 0.63 m up leans 3 cm, a fifth of the 0.14 m foot, off the plan's start.
+    start_tilt_limit_rad: 0.05
+    # m the feet may be off the plan's start surface: half the lowest box a scene has (0.05 m,
+    # humanoid_description.model.scene_surface_height), so a foot on the wrong surface is out.
+    start_surface_tolerance_m: 0.025
+    # Scenes with a box (platform, table): the box is fixed in the world, so the plan is not
+    # moved; the robot must stand at the plan's start: 2 cm and 0.05 rad, 4x the < 5 mm drift
+    # of a robot settling after the sim's reset, far under the > 0.1 m a motion moves it.
+    fixed_scene_distance_m: 0.02
+    fixed_scene_yaw_rad: 0.05

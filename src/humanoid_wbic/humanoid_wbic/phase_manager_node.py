@@ -39,6 +39,7 @@ from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from humanoid_msgs.srv import PlanMotion
 from humanoid_wbic import phase_machine as pm
+from humanoid_wbic import plan_frame
 from humanoid_wbic.messages import phase_inputs_from_msg, robot_state_problem, stamp_seconds
 
 MACHINE_PARAMETERS = tuple(pm.PhaseMachineConfig().__dict__)
@@ -90,6 +91,14 @@ def parameter_specs():
         'planner_wait_s': seconds('wall s to wait for the planner', 600.0),
         'stand_still_s': seconds('sim s of stillness before a take-off'),
         'stand_still_wait_s': seconds('sim s a goal waits for it', 600.0),
+        'start_tilt_limit_rad': Spec('torso tilt above which a goal is refused, rad', 0.0,
+                                     1.0, open_low=True),
+        'start_surface_tolerance_m': Spec("m the feet may be off the plan's start surface",
+                                          0.0, 0.5, open_low=True),
+        'fixed_scene_distance_m': Spec("m a box scene's start may be off the plan's", 0.0,
+                                       1.0, open_low=True),
+        'fixed_scene_yaw_rad': Spec("rad a box scene's heading may be off the plan's", 0.0,
+                                    3.1416, open_low=True),
     }
 
 
@@ -123,10 +132,15 @@ def plan_identity(plan):
     solve. The planner publishes a fresh plan stamped on wall time and this node re-publishes
     it stamped on sim time; a consumer may get the two in either order and hold either."""
     stats = plan.stats
+    # The frame too: a plan moved to where the robot stands (plan_frame) is not the plan the
+    # planner published, although it is the same solve.
+    start = plan.knots[0].base_pose if len(plan.knots) else None
+    frame = () if start is None else (start.position.x, start.position.y,
+                                      start.orientation.z, start.orientation.w)
     return (plan.motion, plan.mode or 'aakd', tuple(plan.parameter_names),
             tuple(plan.parameter_values), len(plan.knots), plan.liftoff_time,
             plan.touchdown_time, stats.solve_time_s, stats.iterations, stats.max_torque_ratio,
-            stats.max_dynamics_residual)
+            stats.max_dynamics_residual, frame)
 
 
 def stamp_key(stamp):
@@ -166,8 +180,11 @@ class PhaseManagerNode(Node):
         self._state_wall = 0.0
         self._last_tick = None
         self._mpc_time = None
-        self._plan = None
+        self._plan = None                # the latest plan of the planner (its frame)
+        self._own_plan_stamps = set()    # stamps of the plans this node published
         self._plan_identities = {}
+        # The robot's kinematics: where its contact points stand (plan_frame.measured_pose).
+        self._kinematics = plan_frame.ContactKinematics()
         self._plan_acks = {}
         self._goal = None
         self._done = None
@@ -284,8 +301,11 @@ class PhaseManagerNode(Node):
             self._mpc_time = stamp_seconds(msg.header.stamp)
 
     def _on_plan(self, msg):
-        self._plan = msg
-        self._plan_identities[stamp_key(msg.header.stamp)] = plan_identity(msg)
+        key = stamp_key(msg.header.stamp)
+        if key not in self._own_plan_stamps:
+            # A plan moved into the robot's frame is never planned from again.
+            self._plan = msg
+        self._plan_identities[key] = plan_identity(msg)
         while len(self._plan_identities) > PLAN_IDENTITIES_KEPT:
             del self._plan_identities[next(iter(self._plan_identities))]     # the oldest
 
@@ -332,9 +352,10 @@ class PhaseManagerNode(Node):
 
     # ----- the action -----
     def _on_goal(self, goal):
-        if self._goal is not None or self.machine.phase != pm.STAND:
-            self.get_logger().warn(f'rejecting {goal.motion!r}: busy or not in STAND '
-                                   f'({self.machine.phase_name})')
+        # Busy: rejected (one goal at a time). Any other reason not to start (not in STAND,
+        # not standing still) is the accepted goal's ABORTED result, with its message.
+        if self._goal is not None:
+            self.get_logger().warn(f'rejecting {goal.motion!r}: a goal is being executed')
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
@@ -384,6 +405,9 @@ class PhaseManagerNode(Node):
         return True
 
     async def _get_plan(self, request):
+        """The plan of a goal in the planner's frame (canonical: standing at the origin,
+        facing +x), or (None, why not). Not published here: _plan_where_robot_stands moves it
+        to the robot first."""
         if not await self._wait_for_sim_clock(self.params['planner_wait_s']):
             return None, 'no sim time: the node has had no /clock message'
         if plan_matches(self._plan, request):
@@ -399,13 +423,63 @@ class PhaseManagerNode(Node):
         response = await self.plan_client.call_async(call)
         if response is None or not response.success:
             return None, f'planning failed: {getattr(response, "message", "no response")}'
-        # The planner runs on wall time (config/planner.yaml): the plan enters the graph
-        # stamped with the sim time it is published at.
-        response.plan.header.stamp = self.get_clock().now().to_msg()
         with self._lock:
-            self._on_plan(response.plan)
-        self.plan_pub.publish(response.plan)
+            self._plan = response.plan
         return response.plan, ''
+
+    def _start_limits(self):
+        p = self.params
+        return plan_frame.StartLimits(
+            linear_speed=p['settle_linear_speed'], angular_speed=p['settle_angular_speed'],
+            tilt=p['start_tilt_limit_rad'], surface_tolerance=p['start_surface_tolerance_m'],
+            fixed_distance=p['fixed_scene_distance_m'], fixed_yaw=p['fixed_scene_yaw_rad'])
+
+    def _not_ready(self):
+        """'' if a goal can start now (STAND, the robot standing still), else why not."""
+        with self._lock:
+            state, phase = self._state, self.machine.phase
+            cause = self.machine.cause
+        if phase != pm.STAND:
+            return f'the phase manager is in {pm.PHASE_NAMES[phase]} ({cause})' + (
+                '; reset first' if phase in pm.TERMINAL else '')
+        if state is None:
+            return ''       # none yet (the graph starting): _wait_standing_still waits for it
+        inputs = phase_inputs_from_msg(state, stamp_seconds(state.header.stamp),
+                                       self.params['surface_height'])
+        o = state.base_pose.orientation
+        problem = plan_frame.stillness_problem(
+            inputs.contacts, inputs.linear_speed, inputs.angular_speed,
+            plan_frame.quat_tilt(o.x, o.y, o.z, o.w), self._start_limits())
+        return f'the robot is not standing still: {problem}' if problem else ''
+
+    def _plan_where_robot_stands(self, plan):
+        """(the plan moved to the robot's measured start pose and published, '') or (None, why
+        not). A scene with a box keeps the plan's frame (the box is the world's): the robot
+        must stand at its start."""
+        with self._lock:
+            state = self._state
+        position, o = state.base_pose.position, state.base_pose.orientation
+        quat = (o.x, o.y, o.z, o.w)
+        points = self._kinematics.contact_points((position.x, position.y, position.z), quat,
+                                                 state.joint_position)
+        robot = plan_frame.measured_pose(points, quat)
+        start = plan_frame.plan_start_pose(plan)
+        fixed = plan.scene not in ('', 'flat')
+        problem = plan_frame.start_problem(start, robot, fixed, self._start_limits())
+        if problem:
+            return None, f'cannot start here: {problem}'
+        moved = plan_frame.transform_plan(plan, plan_frame.PlanarTransform.between(
+            start, start if fixed else robot))
+        moved.header.stamp = self.get_clock().now().to_msg()
+        moved.header.frame_id = 'world'
+        with self._lock:
+            self._own_plan_stamps.add(stamp_key(moved.header.stamp))
+            self._on_plan(moved)
+        self.get_logger().info(
+            f'{plan.motion}: plan moved to the robot: start ({robot.x:.3f}, {robot.y:.3f}) m, '
+            f'heading {robot.yaw:.3f} rad' + (' (box scene: plan frame kept)' if fixed else ''))
+        self.plan_pub.publish(moved)
+        return moved, ''
 
     async def _wait_for_plan_receipt(self, plan):
         """'' once every plan consumer holds plan, else why not (a rejection, or no receipt
@@ -457,26 +531,38 @@ class PhaseManagerNode(Node):
     async def _execute(self, goal_handle):
         request = goal_handle.request
         self._goal = goal_handle
+
+        def refuse(outcome, reason):
+            self.get_logger().error(f'{request.motion}: {reason}')
+            goal_handle.abort()
+            return self._result(outcome, reason)
         try:
+            # A motion starts from a robot standing still, wherever it stands: a goal given
+            # while it moves (pushed, still landing) is refused, not held until it stops.
+            reason = self._not_ready()
+            if reason:
+                return refuse(pm.ABORTED, f'refused: {reason}')
             plan, reason = await self._get_plan(request)
             if plan is None:
-                self.get_logger().error(f'{request.motion}: {reason}')
-                goal_handle.abort()
-                return self._result(pm.PLAN_FAILED, reason)
+                return refuse(pm.PLAN_FAILED, reason)
+            if not await self._wait_standing_still():
+                reason = (f'the robot did not stand still for {self.params["stand_still_s"]:.1f}'
+                          f' s within {self.params["stand_still_wait_s"]:.1f} s of sim time')
+                now = self._not_ready()
+                return refuse(pm.ABORTED, reason + (f' ({now})' if now else ''))
+            plan, reason = self._plan_where_robot_stands(plan)
+            if plan is None:
+                return refuse(pm.ABORTED, f'refused: {reason}')
             reason = await self._wait_for_plan_receipt(plan)
             if reason:
-                self.get_logger().error(f'{request.motion}: {reason}')
-                goal_handle.abort()
-                return self._result(pm.PLAN_FAILED, reason)
-            if not await self._wait_standing_still():
-                reason = (f'the robot did not stand still within '
-                          f'{self.params["stand_still_wait_s"]:.1f} s of sim time')
-                self.get_logger().error(f'{request.motion}: {reason}')
-                goal_handle.abort()
-                return self._result(pm.ABORTED, reason)
+                return refuse(pm.PLAN_FAILED, reason)
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
                 return self._result(pm.CANCELED, 'canceled before take-off')
+            reason = self._not_ready()
+            if reason:
+                # Moved while the consumers took the plan: it no longer starts where it is.
+                return refuse(pm.ABORTED, f'refused: {reason}')
             with self._lock:
                 # TAKEOFF starts takeoff_lead_s ahead: the WBIC gets the phase before its start
                 # (holding the plan's first knot until then) instead of a few ticks into it.
