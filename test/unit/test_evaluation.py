@@ -207,3 +207,94 @@ def test_every_jump_has_a_rotation_target_and_the_summary_names_only_known_figur
     line = Evaluation({'motion': 'dance', 'landing_position_error_m': 0.01,
                        'max_tilt_after_touchdown_rad': 0.1}, {'tilt': True}, []).summary()
     assert line == 'dance: SUCCESS; landing error 0.010 m, max tilt 0.10 rad'
+
+
+def synthetic_sequence(path):
+    """A spin (yaw 0 -> pi) then a back flip from where it left the robot, facing -x: one bag,
+    two take-offs, each with the plan the phase manager moved to where the robot stood."""
+    tau_min, tau_max = load_default_model().torque_limits(np.zeros(NUM_JOINTS), 55.0)
+    writer = BagWriter(path, compression='none')
+    for topic, kind in (('/robot_state', 'humanoid_msgs/msg/RobotState'),
+                        ('/actuator_state', 'humanoid_msgs/msg/ActuatorState'),
+                        ('/motion_plan', 'humanoid_msgs/msg/MotionPlan'),
+                        ('/control_phase', 'humanoid_msgs/msg/ControlPhase')):
+        writer.add_topic(topic, kind)
+
+    def plan(motion, heading, back):
+        message = MotionPlan(motion=motion, mode='aakd', scene='flat')
+        start, end = PlanKnot(), PlanKnot()
+        for knot, shift in ((start, 0.0), (end, back)):
+            knot.base_pose.orientation.z = math.sin(heading / 2)
+            knot.base_pose.orientation.w = math.cos(heading / 2)
+            for i in range(4):
+                knot.contact_position[i].x = shift
+        message.knots = [start, end]
+        return message
+    # (take-off time, motion, start heading, world x displacement of the landing)
+    motions = [(0.5, 'spin180', 0.0, 0.0), (4.5, 'backflip', math.pi, 0.15)]
+    for start, motion, heading, back in motions:
+        log = int((1000.0 + start / 2.0) * 1e9) - 1
+        writer.write('/motion_plan', log - 1, serialize_message(plan(motion, heading, back)))
+        for offset, name in ((0.0, 'TAKEOFF'), (0.5, 'FLIGHT'), (1.0, 'LANDING')):
+            phase = ControlPhase(phase_name=name, phase_start_time=start + offset)
+            writer.write('/control_phase', log, serialize_message(phase))
+    for k in range(int(8.0 / DT)):
+        t = k * DT
+        spin = min(max((t - 1.0) / 0.5, 0.0), 1.0)
+        flip = min(max((t - 5.0) / 0.5, 0.0), 1.0)
+        in_flight = 1.0 <= t < 1.5 or 5.0 <= t < 5.5
+        state = RobotState()
+        stamp(state, t)
+        state.control_tick = k
+        state.base_pose.position.x = 0.15 * flip
+        state.base_pose.position.z = STAND_Z
+        # Yaw pi * spin, then a back flip about the robot's own y (world -y once turned).
+        yaw = pin_quat(0.0, 0.0, math.pi * spin)
+        pitch = pin_quat(0.0, -2 * math.pi * flip, 0.0)
+        q = quat_product(yaw, pitch)
+        state.base_pose.orientation.w, state.base_pose.orientation.x = q[0], q[1]
+        state.base_pose.orientation.y, state.base_pose.orientation.z = q[2], q[3]
+        state.foot_contact = [not in_flight] * 4
+        actuator = ActuatorState()
+        stamp(actuator, t)
+        actuator.bus_voltage = 55.0
+        actuator.tau_applied = [10.0] * NUM_JOINTS
+        actuator.tau_min, actuator.tau_max = tau_min.tolist(), tau_max.tolist()
+        actuator.physics_steps = 2
+        wall = int((1000.0 + t / 2.0) * 1e9)
+        writer.write('/robot_state', wall, serialize_message(state))
+        writer.write('/actuator_state', wall, serialize_message(actuator))
+    writer.close()
+
+
+def pin_quat(roll, pitch, yaw):
+    """(w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll), one of the angles non-zero."""
+    angle = roll or pitch or yaw
+    axis = [float(bool(roll)), float(bool(pitch)), float(bool(yaw))]
+    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * np.array(axis))])
+
+
+def quat_product(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def test_each_motion_of_a_sequence_is_judged_in_its_own_plans_frame(tmp_path, actuators):
+    synthetic_sequence(tmp_path / 'bag')
+    spin = evaluate_bag(tmp_path / 'bag', actuators, motion_index=0)
+    assert spin.figures['motion'] == 'spin180' and spin.figures['motions_in_bag'] == 2
+    assert spin.figures['rotation_achieved_deg'] == pytest.approx(180.0, abs=1.0)
+    assert spin.success, spin.as_dict()
+    flip = evaluate_bag(tmp_path / 'bag', actuators, motion_index=1)
+    assert flip.figures['motion'] == 'backflip'
+    assert flip.figures['plan_heading_rad'] == pytest.approx(math.pi)
+    # Facing -x, the back flip pitches about the robot's y: -360 deg in the plan's frame
+    # (+360 about the world's), and lands 0.15 m behind the robot (+x in the world).
+    assert flip.figures['rotation_achieved_deg'] == pytest.approx(-360.0, abs=1.0)
+    assert flip.figures['landing_position_error_m'] < 0.01
+    assert flip.success, flip.as_dict()
+    assert evaluate_bag(tmp_path / 'bag', actuators).figures['motion'] == 'backflip'
+    with pytest.raises(ValueError):
+        evaluate_bag(tmp_path / 'bag', actuators, motion_index=2)

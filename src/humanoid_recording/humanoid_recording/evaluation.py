@@ -238,8 +238,72 @@ def planned_landing_displacement(plan):
                      last.base_pose.position.y - first.base_pose.position.y])
 
 
-def evaluate_bag(bag_path, actuator_model, window_s=2.0):
-    """Evaluate a run's bag; raises BagError if the path is not a bag."""
+def _subset(series, mask):
+    """The messages of a TopicSeries where mask (over its messages) is true."""
+    from humanoid_recording.bag_reader import TopicSeries
+    index = np.flatnonzero(mask)
+    return TopicSeries(series.topic, series.type, series.log_time_ns[index],
+                       series.publish_time_ns[index], [series.raw[i] for i in index],
+                       [series.messages[i] for i in index] if series.messages else [])
+
+
+def take_offs(data):
+    """(sim start time, log time ns) of every TAKEOFF on /control_phase, in order."""
+    if graph.CONTROL_PHASE not in data:
+        return []
+    series = data[graph.CONTROL_PHASE]
+    return [(float(m.phase_start_time), int(log)) for m, log in
+            zip(series.messages, series.log_time_ns) if m.phase_name == 'TAKEOFF']
+
+
+def motion_segment(data, motion_index=None):
+    """The part of a bag that holds one motion of a sequence -> (data, plan, count).
+
+    A bag may hold several motions, one after the other without a reset (each from where the
+    previous one left the robot). Motion i is the sim time from its TAKEOFF to the next
+    TAKEOFF; its plan, the last /motion_plan recorded before its TAKEOFF (the plan the phase
+    manager moved to where the robot stood and executed). motion_index None: the last motion;
+    a bag with at most one take-off is judged whole, as one motion. count: the take-offs."""
+    starts = take_offs(data)
+    plans = data.get(graph.MOTION_PLAN)
+    plan = plans.messages[-1] if plans is not None and len(plans) else None
+    if motion_index is None:
+        motion_index = max(len(starts) - 1, 0)
+    if motion_index >= max(len(starts), 1) or motion_index < 0:
+        raise ValueError(f'motion {motion_index} asked of a bag with {len(starts)} take-offs')
+    if not starts:
+        return data, plan, 0
+    start, log = starts[motion_index]
+    if plans is not None:
+        before = np.flatnonzero(plans.log_time_ns < log)
+        if before.size:
+            plan = plans.messages[before[-1]]
+    if len(starts) <= 1:
+        return data, plan, len(starts)
+    end = starts[motion_index + 1][0] if motion_index + 1 < len(starts) else np.inf
+    segment = dict(data)
+    for topic in (graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.JOINT_STATES):
+        if topic in data:
+            time = data[topic].publish_time_s
+            segment[topic] = _subset(data[topic], (time >= start) & (time < end))
+    return segment, plan, len(starts)
+
+
+def plan_heading(plan):
+    """Heading (rad) of a plan's start: its first knot's base yaw (0 in the planner's frame;
+    the robot's heading once the phase manager moved the plan to where it stood)."""
+    if plan is None or not len(plan.knots):
+        return 0.0
+    o = plan.knots[0].base_pose.orientation
+    return math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+
+
+def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None):
+    """Evaluate a run's bag; raises BagError if the path is not a bag.
+
+    motion_index: which motion of a bag holding a sequence (motion_segment; None: the last).
+    The motion is judged against its recorded plan, in the plan's frame: the rotation about
+    the plan's axes (turned by its start heading), the landing spot from where it started."""
     available = read_bag(bag_path, decode=False)
     missing = [t for t in REQUIRED_TOPICS if t not in available]
     if graph.ROBOT_STATE in missing or graph.ACTUATOR_STATE in missing:
@@ -249,15 +313,24 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0):
         [graph.JOINT_STATES] if graph.JOINT_STATES in available else [])
     data = read_bag(bag_path, topics)
     figures, checks = {}, {}
+    data, plan, count = motion_segment(data, motion_index)
     state = data[graph.ROBOT_STATE]
-    plan = data[graph.MOTION_PLAN].messages[-1] if graph.MOTION_PLAN in data and len(
-        data[graph.MOTION_PLAN]) else None
+    if not len(state):
+        return Evaluation({'error': f'no /robot_state in motion {motion_index}'}, {}, missing)
     motion = plan.motion if plan is not None else ''
+    figures['motions_in_bag'] = count
+    if count > 1:
+        figures['motion_index'] = count - 1 if motion_index is None else motion_index
     figures['motion'] = motion
     time = state.publish_time_s
     position = np.stack([state.field(f'base_pose.position.{a}') for a in 'xyz'], -1)
     quat = [state.field(f'base_pose.orientation.{a}') for a in 'wxyz']
-    rotations = quaternion_to_matrix(*quat)
+    # In the plan's frame: a back flip from a robot turned round pitches about its own y.
+    heading = plan_heading(plan)
+    figures['plan_heading_rad'] = heading
+    c, sn = math.cos(heading), math.sin(heading)
+    to_plan = np.array([[c, sn, 0.0], [-sn, c, 0.0], [0.0, 0.0, 1.0]])
+    rotations = to_plan @ quaternion_to_matrix(*quat)
     velocity = np.stack([state.field(f'base_twist.linear.{a}') for a in 'xyz'], -1)
     contacts = np.asarray(state.field('foot_contact'), dtype=bool)
     non_foot = np.asarray(state.field('non_foot_contact'), dtype=bool)
