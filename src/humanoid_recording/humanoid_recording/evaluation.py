@@ -381,6 +381,7 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None):
             # touchdown, where the robot comes to rest), compared with where the base rests.
             goal = position[0, :2] + planned_landing_displacement(plan)
             error = float(np.hypot(position[end, 0] - goal[0], position[end, 1] - goal[1]))
+            figures['start_position_xy'] = position[0, :2].tolist()
             figures['landing_target_xy'] = goal.tolist()
             figures['landing_position_xy'] = position[end, :2].tolist()
             figures['landing_position_error_m'] = error
