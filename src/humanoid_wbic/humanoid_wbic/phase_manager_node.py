@@ -546,8 +546,9 @@ class PhaseManagerNode(Node):
             if plan is None:
                 return refuse(pm.PLAN_FAILED, reason)
             if not await self._wait_standing_still():
-                reason = (f'refused: the robot did not stand still for {self.params["stand_still_s"]:.1f}'
-                          f' s within {self.params["stand_still_wait_s"]:.1f} s of sim time')
+                reason = (f'refused: the robot did not stand still for '
+                          f'{self.params["stand_still_s"]:.1f} s within '
+                          f'{self.params["stand_still_wait_s"]:.1f} s of sim time')
                 now = self._not_ready()
                 return refuse(pm.ABORTED, reason + (f' ({now})' if now else ''))
             plan, reason = self._plan_where_robot_stands(plan)
