@@ -85,7 +85,8 @@ def planner_settings():
     params = ros_parameters('planner.yaml')
     defaults = PlannerSettings()
     values = {n: params.get(n, getattr(defaults, n)) for n in PlannerSettings.scalar_names()}
-    values['weights'] = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
+    weights = {**DEFAULT_WEIGHTS, **params.get('weights', {})}
+    values.update({f'weights.{name}': value for name, value in weights.items()})
     return PlannerNode._settings_from(values)
 
 
