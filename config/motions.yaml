@@ -47,6 +47,12 @@
 #                       flight (default: the planner's min_flight_foot_separation; see backflip)
 #   arm_edge_clearance: optional, m: the forearms' (URDF cylinders') least distance from the
 #                       scene's box in flight (platform and table scenes; see platform_backflip)
+#   flight_corrections: optional, the WBIC's flight corrections this motion uses, carried in
+#                       its plan (MotionPlan.flight_corrections; the gains are config/wbic.yaml's
+#                       flight.*): turn_sync (the legs follow the plan by the angle turned, not
+#                       the clock: the full turns), touchdown_timing (the plan time advanced or
+#                       delayed by the predicted impact capture point), landing_hip_offset (the
+#                       hip pitches offset by it). None when absent.
 #   stance_rotation_range: optional [low, high] rad bound on the main angle over the stance
 #                       knots (a back flip bounded to [-0.8, 0.3], against its planned 75 deg
 #                       forward bow, was infeasible within the torque limits)
@@ -89,6 +95,7 @@ terminal:
 motions:
   backflip:
     sagittal_symmetry: true
+    flight_corrections: [turn_sync, touchdown_timing]
     torque_margin: 0.85     # infeasible at the default 0.80 within the 0.45 s flight
     scene: flat
     sequence: yxz
@@ -132,6 +139,7 @@ motions:
                         doc: lift-off to touchdown}
   frontflip:
     sagittal_symmetry: true
+    flight_corrections: [turn_sync]
     scene: flat
     sequence: yxz
     stance_duration: 0.45
@@ -211,6 +219,7 @@ motions:
                  doc: leftward (+y) displacement of the landing spot (feet)}
   platform_backflip:
     sagittal_symmetry: true
+    flight_corrections: [turn_sync, landing_hip_offset]
     scene: platform
     sequence: yxz
     stance_duration: 0.45

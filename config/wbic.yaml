@@ -69,20 +69,22 @@ wbic_node:
       # flight. Hips are 0.158 m apart; each 0.1 rad brings an ankle 4.6 cm inward, and the
       # shanks are 0.05 m thick: 0.05 rad keeps the ankles 0.11 m apart, 0.15 rad touches.
       max_hip_adduction: 0.05
-      # In a turn of at least turn_sync_min_angle (rad; the flips turn ~5.9 in flight, the
-      # spin under pi) the legs follow the plan at the time the plan has turned as far as the
-      # body (controller.flight_plan_time), within turn_sync_window_s of the clock (0: off).
+      # For a plan that carries turn_sync (config/motions.yaml flight_corrections: the full
+      # turns, ~5.9 rad in flight) the legs follow the plan at the time the plan has turned as
+      # far as the body (controller.flight_plan_time), within turn_sync_window_s of the clock
+      # (0: off).
       # 0.06 s = 13 % of the flips' 0.45 s flight: the lift-off momentum of ten perturbed
       # closed-loop front flips spread -10 % .. +2.5 % about the plan's. Those flips touched
       # down at 312-374 deg by the clock, 342-368 deg with it (docs/control_equations.md, Flight).
       turn_sync_window_s: 0.06
-      turn_sync_min_angle: 4.0
       # Share (0..1) of the free-floating inverse dynamics of the plan's joint accelerations
       # sent as tau_ff in flight (0: the paper's joint PD alone). With the PD alone a front
       # flip's knees lagged their extension by 0.2 rad (kp 60 x 0.2 = the 12 N m the swing
       # needs) and the feet touched down 7 cm nearer the CoM than planned; with it 0.1 rad.
       feedforward_share: 1.0
-      # The back flip's touchdown timing (touchdown_timing.py; docs/control_equations.md, Flight).
+      # Touchdown timing, for a plan that carries touchdown_timing (config/motions.yaml
+      # flight_corrections; the numbers below are the back flip's), touchdown_timing.py and
+      # docs/control_equations.md, Flight.
       # Its outcome is set by the impact's capture point xi (the momentum about the feet), which
       # spreads -0.17..+0.21 m over perturbed seeds where the feet reach +-0.067 m: the plan's legs
       # sweep forward at ~6 m/s relative to the CoM at touchdown, so a few ms of turn or flight
@@ -107,7 +109,7 @@ wbic_node:
       # 5/20 -> 8/20. In 3 of ~50 advanced runs the heels touched each other in the tuck,
       # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
       # flip lands and stands, but the checks (evaluate.py) take that contact for the first
-      # touchdown and fail the run on its tilt. ['']: off for every motion.
+      # touchdown and fail the run on its tilt.
       # Delays too, up to max_delay_s 0.05 s, for a flip short of turn (the same
       # gain below the target). The heels now stay 0.12 m apart in the plan's tuck (config/
       # motions.yaml), so a longer tuck no longer brings them together, and the take-off no
@@ -118,7 +120,6 @@ wbic_node:
       # The failures left: a forearm on the ground in the push (3 of 26 seeds), flips that
       # stand 0.100-0.106 m off the spot (0.1 m allowed), two over-rotations.
       touchdown_timing:
-        motions: ['backflip']
         decision_time_s: 0.1
         window_s: 0.04
         target_m: -0.075
@@ -127,13 +128,15 @@ wbic_node:
         advance_rate: 0.4       # s/s: the joint rates rise by at most 40 % while it ramps
         body_turn_share: 0.5
         max_delay_s: 0.05
-      # The platform back flip's feet at touchdown (controller._landing_hip_offset;
-      # docs/control_equations.md, Flight). Over 37 closed-loop runs (seeds 0-25 at phase / MPC
-      # delay 1 / 2, 0-10 at 2 / 8) the impact's capture point xi (run_report.touchdown_momentum:
-      # the whole body's momentum about the feet, the vertical impulse's moment included) parted the
-      # outcomes: every flip that stood had xi = -0.007..+0.128 m from the feet's centre, six
-      # of the seven that fell had +0.145..+0.186 (CoM left over the toes, tipping forward
-      # onto the platform, or a forearm on it). The plan's own is +0.140: its capture-point
+      # The feet at touchdown, for a plan that carries landing_hip_offset (config/motions.yaml
+      # flight_corrections; the numbers below are the platform back flip's),
+      # controller._landing_hip_offset and docs/control_equations.md, Flight. Over 37
+      # closed-loop runs (seeds 0-25 at phase / MPC delay 1 / 2, 0-10 at 2 / 8) the impact's
+      # capture point xi (run_report.touchdown_momentum: the whole body's momentum about the
+      # feet, the vertical impulse's moment included) parted the outcomes: every flip that
+      # stood had xi = -0.007..+0.128 m from the feet's centre, six of the seven that fell had
+      # +0.145..+0.186 (CoM left over the toes, tipping forward onto the platform, or a forearm
+      # on it). The plan's own is +0.140: its capture-point
       # row (config/motions.yaml, capture_point_over_feet) counts the CoM's horizontal speed
       # and the spin but not the -m (r_G - r_c)_x v_z of the 3.3 m/s fall onto feet 0.16 m
       # ahead of the CoM, 11 kg m^2/s. xi moves ~2.3 cm per cm of the feet. Planning with a
@@ -149,7 +152,6 @@ wbic_node:
       # failures seeds 12, 19 and 25, xi +0.17..+0.19 without it); 1.0 up to 0.15: 35 (12 and
       # 19 left; 11/11 at 2 / 8). 0.6 rad/s: 0.15 rad in 0.25 s of the flip's 0.5 s flight.
       landing_hip_offset:
-        motions: ['platform_backflip']
         decision_time_s: 0.1
         window_s: 0.04
         target_m: -0.045

@@ -12,7 +12,7 @@ from humanoid_description.poses import base_height_on_surface, pose_joint_positi
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.config import load_config_file
 from humanoid_wbic.controller import StateData, WbicController
-from humanoid_wbic.references import PlanData, flight_turn
+from humanoid_wbic.references import LANDING_HIP_OFFSET, TOUCHDOWN_TIMING, PlanData, flight_turn
 from humanoid_wbic.robot_dynamics import RobotDynamics
 from humanoid_wbic.touchdown_timing import (HipOffsetSettings, LandingHipOffset, TimingSettings,
                                             TouchdownTiming, flight_geometry, hip_offset_sign,
@@ -32,10 +32,11 @@ def model():
     return load_pinocchio_model(armature=np.full(16, 0.01))
 
 
-def ballistic_plan(motion='backflip'):
+def ballistic_plan(flight_corrections=(TOUCHDOWN_TIMING, LANDING_HIP_OFFSET)):
     """A flight from (0, 0, 0.63) at 2.2 m/s up, 0.1 m/s back, turning at RATE about y with
     MOMENTUM, the feet at FEET from the CoM at the knots (between them the contacts are
-    linear and the CoM ballistic: up to g dt^2 / 8 = 0.8 mm apart), knots every 25 ms."""
+    linear and the CoM ballistic: up to g dt^2 / 8 = 0.8 mm apart), knots every 25 ms;
+    carrying flight_corrections."""
     times = np.arange(0.0, TOUCHDOWN + 1e-9, 0.025)
     k = len(times)
     flying = times > LIFTOFF + 1e-9
@@ -59,13 +60,14 @@ def ballistic_plan(motion='backflip'):
     contacts[-1, :, 2] = ground
     force = np.zeros((k, 4, 3))
     joints = np.tile(pose_joint_positions('stand'), (k, 1))
-    return PlanData(motion, times, quat, omega, joints, np.zeros((k, 16)), com, velocity,
+    return PlanData('backflip', times, quat, omega, joints, np.zeros((k, 16)), com, velocity,
                     acceleration, momentum, contacts, force, np.tile(~flying[:, None], (1, 4)),
-                    LIFTOFF, TOUCHDOWN, joints[0], joints[0], quat[-1]), ground
+                    LIFTOFF, TOUCHDOWN, joints[0], joints[0], quat[-1],
+                    flight_corrections=flight_corrections), ground
 
 
 def settings(**changes):
-    base = TimingSettings(motions=('backflip',), decision_time_s=0.1, window_s=0.04,
+    base = TimingSettings(decision_time_s=0.1, window_s=0.04,
                           target_m=-0.075, gain_s_per_m=0.6, max_advance_s=0.05,
                           advance_rate=0.4, body_turn_share=0.5)
     return dataclasses.replace(base, **changes)
@@ -203,18 +205,18 @@ def stand_state(model):
                      qj.copy(), np.zeros(16), (False,) * 4)
 
 
-@pytest.mark.parametrize('motion, advanced', [('backflip', True), ('frontflip', False)])
-def test_flight_plan_time_runs_ahead_for_the_timed_motions_only(model, motion, advanced):
+@pytest.mark.parametrize('corrections, advanced', [((TOUCHDOWN_TIMING,), True), ((), False)])
+def test_flight_plan_time_runs_ahead_for_the_timed_motions_only(model, corrections, advanced):
     controller = WbicController(model, load_config_file(os.path.join(ROOT, 'config',
                                                                      'wbic.yaml')))
     # Any predicted capture point is past a target this far back: the largest advance.
     timing = dataclasses.replace(controller.config.touchdown_timing, target_m=-10.0)
     controller.configure(dataclasses.replace(controller.config, touchdown_timing=timing,
                                              flight_turn_sync_window_s=0.0))
-    plan, _ = ballistic_plan(motion)
+    plan, _ = ballistic_plan(corrections)
     controller.set_plan(plan)
     controller.set_phase(pm.STAND, 0.0)
-    controller.set_phase(pm.FLIGHT, 1.0, motion)
+    controller.set_phase(pm.FLIGHT, 1.0, plan.motion)
     state = stand_state(model)
     dt = 0.002
     times, rates = [], []
@@ -235,7 +237,7 @@ def test_flight_plan_time_runs_ahead_for_the_timed_motions_only(model, motion, a
 
 
 def hip_settings(**changes):
-    base = HipOffsetSettings(motions=('backflip',), decision_time_s=0.1, window_s=0.04,
+    base = HipOffsetSettings(decision_time_s=0.1, window_s=0.04,
                              target_m=-0.045, gain_rad_per_m=1.5, max_offset_rad=0.15,
                              offset_rate=0.6)
     return dataclasses.replace(base, **changes)
@@ -280,22 +282,20 @@ def test_hip_offset_sign_follows_the_turn_and_the_hips_lever():
     assert hip_offset_sign(sideways) == 0
 
 
-@pytest.mark.parametrize('motion, offset', [('backflip', True), ('frontflip', False)])
-def test_flight_hip_pitch_targets_carry_the_offset_for_its_motions_only(model, motion, offset):
+@pytest.mark.parametrize('corrections, offset', [((LANDING_HIP_OFFSET,), True), ((), False)])
+def test_flight_hip_pitch_targets_carry_the_offset_for_its_motions_only(model, corrections,
+                                                                        offset):
     config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
     # A target far along the turn: every prediction is short of it, the largest offset.
     hips = hip_settings(target_m=10.0)
-    config = dataclasses.replace(config, landing_hip_offset=hips, flight_turn_sync_window_s=0.0,
-                                 touchdown_timing=dataclasses.replace(
-                                     config.touchdown_timing, motions=()))
+    config = dataclasses.replace(config, landing_hip_offset=hips, flight_turn_sync_window_s=0.0)
     targets = {}
-    for case, cfg in (('with', config), ('without', dataclasses.replace(
-            config, landing_hip_offset=dataclasses.replace(hips, motions=())))):
-        controller = WbicController(model, cfg)
-        plan, _ = ballistic_plan(motion)
+    for case, carried in (('with', corrections), ('without', ())):
+        controller = WbicController(model, config)
+        plan, _ = ballistic_plan(carried)
         controller.set_plan(plan)
         controller.set_phase(pm.STAND, 0.0)
-        controller.set_phase(pm.FLIGHT, 1.0, motion)
+        controller.set_phase(pm.FLIGHT, 1.0, plan.motion)
         state = stand_state(model)
         commands = [controller.compute(dataclasses.replace(state, stamp=1.0 + i * 0.002),
                                        1.0 + i * 0.002) for i in range(251)]

@@ -13,7 +13,7 @@ from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.config import DEFAULTS, controller_config, load_config_file
 from humanoid_wbic.controller import MODE_DAMPING, MODE_TRACK, StateData, WbicController
 from humanoid_wbic.force_qp import QpError
-from humanoid_wbic.references import MpcData, PlanData
+from humanoid_wbic.references import TURN_SYNC, MpcData, PlanData
 from humanoid_wbic.robot_dynamics import state_from_world_twist
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
@@ -62,11 +62,12 @@ def test_config_file_and_checks():
     with pytest.raises(ValueError, match='unknown WBIC parameters'):
         controller_config({'nonsense': 1.0})
     assert set(DEFAULTS) >= {'stand.tasks', 'mu', 'damping_kd'}
-    # The flight's hip offset: the platform back flip's, its bad values refused by name.
-    assert config.landing_hip_offset.motions == ('platform_backflip',)
-    # [''] turns it off (config/wbic.yaml, the base of controller_config, has it on).
-    off = controller_config({'flight.landing_hip_offset.motions': ['']})
-    assert off.landing_hip_offset.motions == ()
+    # The flight's hip offset: which motions use it is the plan's (the motion library's), not
+    # a parameter of the WBIC; its bad values are refused by name.
+    for name in ('flight.landing_hip_offset.motions', 'flight.touchdown_timing.motions',
+                 'flight.turn_sync_min_angle'):
+        with pytest.raises(ValueError, match='unknown WBIC parameters'):
+            controller_config({name: ['']})
     for name, value in (('offset_rate', 0.0), ('max_offset_rad', -0.1),
                         ('gain_rad_per_m', float('nan')), ('window_s', 0.2),
                         ('target_m', float('inf'))):
@@ -363,7 +364,8 @@ def turning_plan(controller, state, rate=15.0):
         com_position=np.tile(plan.com_position[0], (k, 1)), com_velocity=np.zeros((k, 3)),
         com_acceleration=np.zeros((k, 3)), angular_momentum=np.zeros((k, 3)),
         contact_position=np.tile(plan.contact_position[0], (k, 1, 1)), contact_force=force,
-        in_contact=contact, liftoff_time=0.4, touchdown_time=0.7)
+        in_contact=contact, liftoff_time=0.4, touchdown_time=0.7,
+        flight_corrections=(TURN_SYNC,))
 
 
 def test_flight_follows_the_plan_by_its_turn_within_a_window(controller, model):
@@ -394,9 +396,27 @@ def test_flight_follows_the_plan_by_its_turn_within_a_window(controller, model):
     slow = plan_times(13.5, 0.05)
     assert slow[-1] == pytest.approx(0.49) and np.all(np.diff(slow) >= 0.0)
     assert np.all(np.diff(plan_times(0.0, 0.05)) >= 0.0)
-    # A small turn (the jumps) is followed by the clock whatever the body does.
-    controller.set_plan(turning_plan(controller, state, rate=3.0))
+    # A plan without turn_sync (the jumps, a small turn) is followed by the clock whatever the
+    # body does.
+    controller.set_plan(dataclasses.replace(turning_plan(controller, state, rate=3.0),
+                                            flight_corrections=()))
     assert plan_times(4.0, 0.05)[-1] == pytest.approx(clock)
+
+
+@pytest.mark.parametrize('corrections, synced', [((TURN_SYNC,), True), ((), False)])
+def test_flight_follows_the_turn_only_for_a_plan_with_turn_sync(controller, model, corrections,
+                                                                synced):
+    """turn_sync is the plan's: the same large turn, with it the body's angle sets the plan
+    time, without it the clock does, whatever the config."""
+    state = stand_state(model)
+    controller.set_plan(dataclasses.replace(turning_plan(controller, state),
+                                            flight_corrections=corrections))
+    controller.configure(dataclasses.replace(controller.config, flight_turn_sync_window_s=0.05))
+    controller.set_phase(pm.STAND, 0.0)
+    controller.set_phase(pm.FLIGHT, 1.0, 'frontflip')
+    fast = dataclasses.replace(state, base_angular_velocity=np.array([0.0, 16.5, 0.0]))
+    times = [controller.flight_plan_time(fast, 1.0 + i * 0.002) for i in range(51)]
+    assert times[-1] == pytest.approx(0.51 if synced else 0.5)
 
 
 def test_flight_joint_rates_are_the_derivative_of_the_followed_plan(controller, model):

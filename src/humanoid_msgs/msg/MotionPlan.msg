@@ -16,4 +16,7 @@ geometry_msgs/Quaternion landing_base_orientation  # the landing ends in it (tou
 geometry_msgs/Point landing_com_position
 float64 target_rotation             # rad about target_axis (e.g. -2 pi for a back flip)
 geometry_msgs/Vector3 target_axis
+# The WBIC's flight corrections the motion uses (config/motions.yaml flight_corrections):
+# turn_sync, touchdown_timing, landing_hip_offset. Empty: none.
+string[] flight_corrections
 PlanStats stats

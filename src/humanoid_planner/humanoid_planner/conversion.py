@@ -73,5 +73,6 @@ def plan_to_msg(plan, stamp=None, frame_id='world'):
     msg.landing_com_position = _point(Point, plan.landing_com_position)
     msg.target_rotation = float(plan.target_rotation)
     msg.target_axis = _point(Vector3, plan.target_axis)
+    msg.flight_corrections = [str(name) for name in plan.flight_corrections]
     msg.stats = stats_to_msg(plan.stats)
     return msg

@@ -20,6 +20,12 @@ from humanoid_planner.kinematics import SEQUENCES
 
 MOTIONS_FILE = 'motions.yaml'
 SETTABLE = ('rotation', 'flight_duration', 'distance_x', 'distance_y', 'scene_height')
+# The WBIC's flight corrections a motion may ask for (config/motions.yaml flight_corrections,
+# carried in the plan; their gains are the WBIC's, config/wbic.yaml flight.*):
+#   turn_sync: the legs follow the plan at the time it has turned as far as the body
+#   touchdown_timing: the plan time advanced or delayed by the predicted impact capture point
+#   landing_hip_offset: the hip pitches offset by the predicted impact capture point
+FLIGHT_CORRECTIONS = ('turn_sync', 'touchdown_timing', 'landing_hip_offset')
 _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rotation',
                 'displacement', 'displacement_tolerance', 'liftoff_rotation_fraction',
                 'crouch_flexion', 'liftoff_flexion', 'tuck_flexion', 'landing_flexion',
@@ -30,7 +36,7 @@ _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touc
                          'max_touchdown_turn_rate', 'min_touchdown_shoulder_pitch',
                          'max_touchdown_shoulder_abad',
                          'min_flight_knee_separation', 'min_flight_foot_separation',
-                         'arm_edge_clearance')
+                         'arm_edge_clearance', 'flight_corrections')
 _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_point_over_feet',
                   'capture_time_scale', 'min_touchdown_com_height',
                   'edge_margin')
@@ -103,6 +109,7 @@ class MotionSpec:
     min_flight_foot_separation: float = None
     # m (optional): the forearms' least distance from the scene's box in flight
     arm_edge_clearance: float = None
+    flight_corrections: tuple = ()  # optional: names of FLIGHT_CORRECTIONS the WBIC applies
 
 
 @dataclass(frozen=True)
@@ -158,6 +165,9 @@ class MotionTask:
     # short of the motion's by this much); the landing ends in the touchdown's orientation
     # turned on by it about the main axis
     landing_turn: float = 0.0
+    # the WBIC's flight corrections this motion uses (names of FLIGHT_CORRECTIONS), carried in
+    # the plan: the controllers read them there, not by the motion's name
+    flight_corrections: tuple = ()
 
     @property
     def n_knots(self):
@@ -219,6 +229,18 @@ def _flag(raw, key, where):
     if not isinstance(value, bool):
         raise ValueError(f'{where}.{key} must be true or false, got {value!r}')
     return value
+
+
+def _corrections(raw, key, where):
+    """Optional list of FLIGHT_CORRECTIONS names without repeats, () when absent."""
+    value = raw.get(key, [])
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ValueError(f'{where}.{key} must be a list of names, got {value!r}')
+    unknown = [v for v in value if v not in FLIGHT_CORRECTIONS]
+    if unknown or len(set(value)) != len(value):
+        raise ValueError(f'{where}.{key}: {list(value)} must name each of '
+                         f'{FLIGHT_CORRECTIONS} at most once')
+    return tuple(value)
 
 
 def _parse_parameter(name, raw, where):
@@ -286,6 +308,7 @@ def _parse_motion(name, raw):
         min_flight_foot_separation=_optional_number(raw, 'min_flight_foot_separation', where,
                                                     0.0, 0.3),
         arm_edge_clearance=_optional_number(raw, 'arm_edge_clearance', where, 0.0, 0.2),
+        flight_corrections=_corrections(raw, 'flight_corrections', where),
     )
 
 
@@ -398,4 +421,5 @@ class MotionLibrary:
             min_flight_foot_separation=spec.min_flight_foot_separation,
             arm_edge_clearance=spec.arm_edge_clearance if spec.scene != 'flat' else None,
             landing_turn=math.copysign(spec.landing_turn, values['rotation']),
+            flight_corrections=spec.flight_corrections,
             **extra)

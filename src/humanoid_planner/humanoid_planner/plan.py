@@ -73,6 +73,8 @@ class MotionPlan:
     target_axis: np.ndarray            # (3,) unit axis of the main rotation
     exact_joint_torque: np.ndarray     # (n, 16) eq. (13) with Pinocchio, N m
     stats: PlanStats
+    # the WBIC's flight corrections of the motion (motions.FLIGHT_CORRECTIONS names)
+    flight_corrections: tuple = ()
 
     @property
     def n_knots(self):

@@ -613,7 +613,8 @@ class Planner:
             landing_base_orientation=landing_orientation,
             landing_com_position=knots[-1, lay.R].copy(),
             target_rotation=task.rotation, target_axis=axis,
-            exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats)
+            exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats,
+            flight_corrections=tuple(task.flight_corrections))
         plan._rotations = rotations
         return plan
 

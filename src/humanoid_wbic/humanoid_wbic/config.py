@@ -62,9 +62,7 @@ def _phase_specs(phase):
 
 def _decision_specs(group, gain, gain_unit, limit, limit_text, rate_text):
     prefix = f'flight.{group}.'
-    return {prefix + 'motions': Spec(f'{group}: motions it acts in ([\'\']: none)',
-                                     kind='str[]'),
-            prefix + 'decision_time_s': Spec(f'{group}: s after lift-off of the decision', 0.0,
+    return {prefix + 'decision_time_s': Spec(f'{group}: s after lift-off of the decision', 0.0,
                                              1.0, open_low=True),
             prefix + 'window_s': Spec(f'{group}: s of prediction averaged before it', 0.0, 1.0),
             prefix + 'target_m': Spec(f'{group}: target capture point along the turn, m',
@@ -118,8 +116,6 @@ def parameter_specs():
         'flight.max_hip_adduction': Spec('most hip adduction in flight, rad', 0.0, 0.6),
         'flight.turn_sync_window_s': Spec('s the legs may follow the plan off the clock in a '
                                           'turn (0: off)', 0.0, 1.0),
-        'flight.turn_sync_min_angle': Spec('least turn (rad) the synchronisation acts in', 0.0,
-                                           20.0),
         'flight.feedforward_share': Spec('share of the plan\'s inverse dynamics sent as tau_ff '
                                          'in flight', 0.0, 1.0),
         'stand.com_height': Spec('CoM height offset from the nominal stand, m (a crouch is '
@@ -175,7 +171,6 @@ class ControllerConfig:
     flight_foot_placement_hip_limit: float
     flight_max_hip_adduction: float
     flight_turn_sync_window_s: float
-    flight_turn_sync_min_angle: float
     flight_feedforward_share: float
     touchdown_timing: TimingSettings
     landing_hip_offset: HipOffsetSettings
@@ -221,8 +216,7 @@ def _share(params, name):
 
 
 def _prediction_window(params, prefix):
-    """(motions, decision_time_s, window_s, target_m) of a flight decision's group."""
-    motions = tuple(str(name) for name in params[prefix + 'motions'] if str(name))
+    """(decision_time_s, window_s, target_m) of a flight decision's group."""
     decision = _scalar(params, prefix + 'decision_time_s', 0.0, strict=True)
     window = _scalar(params, prefix + 'window_s')
     if window > decision:
@@ -231,13 +225,13 @@ def _prediction_window(params, prefix):
     target = float(params[prefix + 'target_m'])
     if not np.isfinite(target):
         raise ValueError(f'{prefix}target_m: must be finite, got {target}')
-    return motions, decision, window, target
+    return decision, window, target
 
 
 def _touchdown_timing(params):
     prefix = 'flight.touchdown_timing.'
-    motions, decision, window, target = _prediction_window(params, prefix)
-    return TimingSettings(motions, decision, window, target,
+    decision, window, target = _prediction_window(params, prefix)
+    return TimingSettings(decision, window, target,
                           _scalar(params, prefix + 'gain_s_per_m'),
                           _scalar(params, prefix + 'max_advance_s'),
                           _scalar(params, prefix + 'advance_rate', 0.0, strict=True),
@@ -298,7 +292,6 @@ def controller_config(params):
         flight_foot_placement_hip_limit=_scalar(merged, 'flight.foot_placement_hip_limit'),
         flight_max_hip_adduction=_scalar(merged, 'flight.max_hip_adduction'),
         flight_turn_sync_window_s=_scalar(merged, 'flight.turn_sync_window_s'),
-        flight_turn_sync_min_angle=_scalar(merged, 'flight.turn_sync_min_angle'),
         flight_feedforward_share=_share(merged, 'flight.feedforward_share'),
         touchdown_timing=_touchdown_timing(merged),
         landing_hip_offset=_landing_hip_offset(merged),

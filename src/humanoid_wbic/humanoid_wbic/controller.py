@@ -6,10 +6,11 @@
 * TAKEOFF: the plan at the phase time: body orientation and angular velocity, centroidal
   angular momentum, CoM position / velocity / acceleration, joints, f_ref = planned forces.
   Stance contacts = sensor closed and planned in contact.
-* FLIGHT: joint PD along the plan's flight joint trajectory (no contact, no QP), in a flip
-  followed by the angle turned and, for the motions of flight.touchdown_timing, run ahead by the
-  capture point predicted for the impact (touchdown_timing.py); for those of
-  flight.landing_hip_offset, the hip pitches offset by it, to bring the feet under the CoM;
+* FLIGHT: joint PD along the plan's flight joint trajectory (no contact, no QP), with the
+  flight corrections the plan carries (PlanData.flight_corrections, from the motion library):
+  turn_sync, followed by the angle turned; touchdown_timing, run ahead by the capture point
+  predicted for the impact (touchdown_timing.py); landing_hip_offset, the hip pitches offset by
+  it, to bring the feet under the CoM (their gains: flight.* of config/wbic.yaml);
   tau_ff = the free-floating inverse dynamics of the plan's joint accelerations (times
   flight.feedforward_share).
 * LANDING: f_ref = first step's forces of the latest MPC solution; body orientation, ω and CoM
@@ -32,7 +33,8 @@ from humanoid_description.model import GRAVITY
 from humanoid_description.poses import pose_joint_positions, stand_com_height
 from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
-from humanoid_wbic.references import euler_zyx_to_matrix, flight_turn, quat_xyzw_to_matrix
+from humanoid_wbic.references import (LANDING_HIP_OFFSET, TOUCHDOWN_TIMING, TURN_SYNC,
+                                      euler_zyx_to_matrix, flight_turn, quat_xyzw_to_matrix)
 from humanoid_wbic.robot_dynamics import RobotDynamics, state_from_world_twist
 from humanoid_wbic.task_body_orientation import BodyOrientationTask
 from humanoid_wbic.task_centroidal import CentroidalMomentumTask
@@ -153,8 +155,6 @@ class WbicController:
             'joint_posture': JointPostureTask(dyn.nv),
         }
         self.foot_tasks = [FramePositionTask(dyn, name) for name in dyn.contact_frames]
-        if self.plan is not None:
-            self.set_plan(self.plan)     # the touchdown timing's motions may have changed
 
     def restart_references(self):
         """Drop the rate-limited stand references and the phase entry (a sim reset, or a
@@ -197,10 +197,10 @@ class WbicController:
     def set_plan(self, plan):
         self.plan = plan
         self._flight_turn = None if plan is None else flight_turn(plan)
-        predicted = (self.config.touchdown_timing.motions
-                     + self.config.landing_hip_offset.motions)
-        self._flight_geometry = (None if plan is None or plan.motion not in predicted
-                                 else flight_geometry(plan, self._flight_turn))
+        predicted = plan is not None and any(
+            name in plan.flight_corrections for name in (TOUCHDOWN_TIMING, LANDING_HIP_OFFSET))
+        self._flight_geometry = (flight_geometry(plan, self._flight_turn) if predicted
+                                 else None)
 
     def set_bus_voltage(self, volts, stamp):
         """The measured bus voltage (V) at sim time stamp (s), for the torque rows."""
@@ -312,7 +312,7 @@ class WbicController:
 
     def flight_plan_time(self, state, now, q=None, v=None):
         """The plan time to follow in flight: the turn's (flight_turn_time), run ahead by the
-        touchdown timing's advance for its motions; sets d(plan time)/dt for _flight. q, v:
+        touchdown timing's advance when the plan has it; sets d(plan time)/dt for _flight. q, v:
         the state's Pinocchio configuration and velocity when the caller has them."""
         plan_time = self.flight_turn_time(state, now)
         turn_rate = 1.0 if self._flight_sync is None else self._flight_sync.time_rate
@@ -322,7 +322,7 @@ class WbicController:
 
     def _touchdown_advance(self, state, now, plan_time, q, v):
         """(advance s, its rate) of touchdown_timing for this flight; (0, 0) when it is off."""
-        if not self._predicts_for(self.config.touchdown_timing.motions):
+        if not self._predicts_for(TOUCHDOWN_TIMING):
             return 0.0, 0.0
         if self._touchdown_timing is None:
             self._touchdown_timing = TouchdownTiming(self.config.touchdown_timing)
@@ -330,7 +330,7 @@ class WbicController:
 
     def _landing_hip_offset(self, state, now, plan_time, q, v):
         """The hips' pitch offset (rad) of landing_hip_offset for this flight; 0 when off."""
-        if not self._predicts_for(self.config.landing_hip_offset.motions):
+        if not self._predicts_for(LANDING_HIP_OFFSET):
             return 0.0
         if self._hip_offset is None:
             self._hip_offset = LandingHipOffset(self.config.landing_hip_offset,
@@ -345,10 +345,12 @@ class WbicController:
                       if decision.wants_prediction(time_in_flight) else None)
         return decision.update(now, time_in_flight, along_turn)
 
-    def _predicts_for(self, motions):
-        """Whether this flight's motion is one of motions and has the plan's geometry."""
+    def _predicts_for(self, correction):
+        """Whether this flight is the plan's motion, the plan carries the flight correction
+        and the plan's geometry is there."""
         return (self._flight_geometry is not None and self.plan is not None
-                and self.phase_motion == self.plan.motion and self.plan.motion in motions)
+                and self.phase_motion == self.plan.motion
+                and correction in self.plan.flight_corrections)
 
     def _predicted_along_turn(self, state, plan_time, q, v):
         """The impact's capture point along the turn (m) predicted from the state, or None."""
@@ -365,10 +367,10 @@ class WbicController:
         return None if prediction is None else prediction.along_turn(geometry.turn_axis)
 
     def flight_turn_time(self, state, now):
-        """The plan time by the turn: the clock's, or in a large turn the turn's.
+        """The plan time by the turn: the clock's, or with turn_sync the turn's.
 
         By the clock, the plan time is the plan's lift-off plus the time since the actual
-        lift-off. In a turn of at least flight.turn_sync_min_angle (the flips), it is the time
+        lift-off. When the plan carries turn_sync (the full turns), it is the time
         at which the plan has turned as far as the body has (its rate about the plan's axis,
         integrated from the lift-off attitude's error), within flight.turn_sync_window_s of
         the clock's and never going back; its rate, d(plan time)/dt, scales the joint rates and
@@ -381,7 +383,7 @@ class WbicController:
         clock_time = self.plan.liftoff_time + (now - self.phase_start)
         turn = self._flight_turn
         window = cfg.flight_turn_sync_window_s
-        if window <= 0.0 or turn is None or turn.total < cfg.flight_turn_sync_min_angle:
+        if window <= 0.0 or turn is None or TURN_SYNC not in self.plan.flight_corrections:
             return clock_time
         if self._flight_sync is None:
             planned = self.plan.sample(self.plan.liftoff_time).rotation

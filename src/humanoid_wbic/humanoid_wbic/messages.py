@@ -106,7 +106,8 @@ def plan_from_msg(msg):
         landing_base_quat=np.array([orientation.x, orientation.y, orientation.z,
                                     orientation.w]),
         parameters=tuple(zip(msg.parameter_names, msg.parameter_values)), mode=msg.mode,
-        stamp=stamp_seconds(msg.header.stamp))
+        stamp=stamp_seconds(msg.header.stamp),
+        flight_corrections=tuple(msg.flight_corrections))
 
 
 def mpc_from_msg(msg):

@@ -21,7 +21,7 @@ Choices where the paper is silent (all parameters of ``PhaseMachineConfig``):
   ``liftoff_confirm_s`` (10 ms, 5 ticks); the flight then starts when they opened. In a flip's
   last push the feet can bounce off the ground for 4-8 ms while the plan still pushes: taken
   as the lift-off, the flight's joint PD cut the push 14 ms early and a perturbed front flip
-  left with 7.8 of its 8.7 kg m^2/s (scripts/dev/closed_loop.py frontflip --perturb --seed 6).
+  left with 7.8 of its 8.7 kg m^2/s (scripts/dev/closed_loop.py, --perturb --seed 6).
 * Lift-off that does not happen (still in contact ``liftoff_late_s`` after the plan's lift-off
   time): back to STAND, the motion is ABORTED.
 * Cancel: in STAND or TAKEOFF (feet on the ground) straight to STAND; in FLIGHT or LANDING the

@@ -9,6 +9,14 @@ import pinocchio as pin
 
 from humanoid_description.joints import NUM_CONTACTS, NUM_JOINTS
 
+# The flight corrections a plan may carry (MotionPlan.flight_corrections; the motion library's
+# humanoid_planner.motions.FLIGHT_CORRECTIONS), applied by controller._flight with the gains of
+# config/wbic.yaml flight.*: the legs follow the plan by the angle turned; the plan time run
+# ahead or held back by the predicted impact capture point; the hip pitches offset by it.
+TURN_SYNC, TOUCHDOWN_TIMING, LANDING_HIP_OFFSET = ('turn_sync', 'touchdown_timing',
+                                                   'landing_hip_offset')
+FLIGHT_CORRECTIONS = (TURN_SYNC, TOUCHDOWN_TIMING, LANDING_HIP_OFFSET)
+
 
 def _finite(array, name):
     array = np.asarray(array, dtype=float)
@@ -73,8 +81,10 @@ class PlanData:
     parameters: tuple = ()
     mode: str = ''
     stamp: float = 0.0
+    flight_corrections: tuple = ()  # names of FLIGHT_CORRECTIONS the flight applies
 
     def __post_init__(self):
+        self.flight_corrections = tuple(str(name) for name in self.flight_corrections)
         k = len(self.times)
         if k < 1:
             raise ValueError('plan has no knots')

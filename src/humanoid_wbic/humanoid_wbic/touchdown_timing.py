@@ -178,9 +178,9 @@ def predict_touchdown(geometry, plan_time, com, com_velocity, angular_momentum, 
 
 @dataclass
 class TimingSettings:
-    """flight.touchdown_timing of config/wbic.yaml (see there for the numbers)."""
+    """flight.touchdown_timing of config/wbic.yaml (see there for the numbers); it runs for
+    the plans that carry touchdown_timing (references.FLIGHT_CORRECTIONS)."""
 
-    motions: tuple            # motions it runs for (the others fly by the turn sync alone)
     decision_time_s: float    # after lift-off: the advance is set once, then
     window_s: float           # predictions over [decision - window, decision] are averaged
     target_m: float           # xi along the turn aimed at (m)
@@ -193,9 +193,9 @@ class TimingSettings:
 
 @dataclass
 class HipOffsetSettings:
-    """flight.landing_hip_offset of config/wbic.yaml (see there for the numbers)."""
+    """flight.landing_hip_offset of config/wbic.yaml (see there for the numbers); it runs
+    for the plans that carry landing_hip_offset (references.FLIGHT_CORRECTIONS)."""
 
-    motions: tuple            # motions it runs for
     decision_time_s: float    # after lift-off: the offset is set once, then ramped in
     window_s: float           # predictions over [decision - window, decision] are averaged
     target_m: float           # xi along the turn aimed at (m)
