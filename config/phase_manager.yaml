@@ -82,9 +82,11 @@ phase_manager_node:
     # A goal starts only from a robot standing still (four contacts, the settle speeds above,
     # upright), else it is refused (ABORTED) with what moves and by how much. The plan is moved
     # to where the robot stands (humanoid_wbic.plan_frame): the centre of its contact points,
-    # its base heading. 0.05 rad: the stand holds the torso upright to well under it, and at
-    # 0.05 rad the CoM 0.63 m up leans 3 cm, a fifth of the 0.14 m foot, off the plan's start.
-    start_tilt_limit_rad: 0.05
+    # its base heading. Tilt: a landing settles (STOOD) with the torso leaning up to 0.09 rad
+    # (measured after two spins; upright within 0.01 rad 0.5 s later, and the take-off waits
+    # stand_still_s), so a goal right after STOOD is not refused; 0.15 rad is the planner's
+    # tolerance of a landing's secondary angles (config/motions.yaml), no longer near upright.
+    start_tilt_limit_rad: 0.15
     # m the feet may be off the plan's start surface: half the lowest box a scene has (0.05 m,
     # humanoid_description.model.scene_surface_height), so a foot on the wrong surface is out.
     start_surface_tolerance_m: 0.025
