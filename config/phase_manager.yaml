@@ -80,7 +80,9 @@ phase_manager_node:
     stand_still_s: 1.0
     stand_still_wait_s: 5.0
     # A goal starts only from a robot standing still (four contacts, the settle speeds above,
-    # upright), else it is refused (ABORTED) with what moves and by how much. The plan is moved
+    # upright), else it is refused (ABORTED) with what moves and by how much (after the sim's
+    # start or a reset the robot drops onto its feet: until it has first stood still for
+    # stand_still_s a goal waits for that instead). The plan is moved
     # to where the robot stands (humanoid_wbic.plan_frame): the centre of its contact points,
     # its base heading. Tilt: a landing settles (STOOD) with the torso leaning up to 0.09 rad
     # (measured after two spins; upright within 0.01 rad 0.5 s later, and the take-off waits

@@ -49,8 +49,10 @@ def test_a_goal_sent_while_the_robot_moves_after_a_push_is_refused(probe, tmp_pa
     client = ActionClient(probe, ExecuteMotion, graph.EXECUTE_MOTION_ACTION)
     with running_graph(tmp_path, ['sim', 'wbic', 'phase_manager'], DOMAIN):
         assert spin_until(probe, client.server_is_ready, 90.0), 'no /execute_motion server'
-        assert spin_until(probe, lambda: states and seconds(states[-1].header.stamp) > 1.5,
-                          120.0), 'the sim did not run under the WBIC'
+        # 3 s: the robot has settled on its feet after the sim's start and stood still for
+        # stand_still_s (1 s); before that a goal waits for the settle instead.
+        assert spin_until(probe, lambda: states and seconds(states[-1].header.stamp) > 3.0,
+                          240.0), 'the sim did not run under the WBIC'
         assert spin_until(probe, push.service_is_ready, 30.0)
         # 5 N s sideways: the WBIC stand recovers from it (test_wbic_graph.py), and the base
         # moves faster than the 0.1 m/s a standing robot may for a few tenths of a second.

@@ -182,6 +182,9 @@ class PhaseManagerNode(Node):
         self._mpc_time = None
         self._plan = None                # the latest plan of the planner (its frame)
         self._own_plan_stamps = set()    # stamps of the plans this node published
+        # The robot has stood still (stand_still_s) since the sim started or was reset: before
+        # that it is settling onto its feet (placed above the ground), and a goal waits for it.
+        self._has_stood = False
         self._plan_identities = {}
         # The robot's kinematics: where its contact points stand (plan_frame.measured_pose).
         self._kinematics = plan_frame.ContactKinematics()
@@ -246,6 +249,7 @@ class PhaseManagerNode(Node):
         with self._lock:
             if self._last_tick is not None and msg.control_tick < self._last_tick:
                 self._mpc_time = None
+                self._has_stood = False
                 if self.machine.phase != pm.STAND or self.machine.motion is not None:
                     self._publish(self.machine.reset(stamp_seconds(msg.header.stamp),
                                                      'sim reset'))
@@ -262,6 +266,9 @@ class PhaseManagerNode(Node):
             # The machine runs on the state's own stamp: this node is not in the lock-step,
             # and a backlog of states behind /clock must not read as a stale state.
             self._step(self._state_time)
+            if not self._has_stood:
+                self._has_stood = self.machine.standing_still(self._state_time,
+                                                              self.params['stand_still_s'])
 
     def _on_watchdog(self):
         # Stale state = the sim clock ran on while no state arrived for state_silence_wall_s of
@@ -438,12 +445,14 @@ class PhaseManagerNode(Node):
         """'' if a goal can start now (STAND, the robot standing still), else why not."""
         with self._lock:
             state, phase = self._state, self.machine.phase
-            cause = self.machine.cause
+            cause, has_stood = self.machine.cause, self._has_stood
         if phase != pm.STAND:
             return f'the phase manager is in {pm.PHASE_NAMES[phase]} ({cause})' + (
                 '; reset first' if phase in pm.TERMINAL else '')
-        if state is None:
-            return ''       # none yet (the graph starting): _wait_standing_still waits for it
+        if state is None or not has_stood:
+            # None yet, or the robot still settling after the sim's start or reset: not a
+            # robot that moves, _wait_standing_still waits for it.
+            return ''
         inputs = phase_inputs_from_msg(state, stamp_seconds(state.header.stamp),
                                        self.params['surface_height'])
         o = state.base_pose.orientation
