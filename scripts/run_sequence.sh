@@ -63,19 +63,21 @@ stop_graph
 trap - EXIT
 status=0
 index=0
+takeoff=0
 for item in "${motions[@]}"; do
     motion="${item%%:*}"
     result="$out/execute_${index}_${motion}.json"
     # A goal refused or not planned never took off: no part of the bag is its.
     if python3 -c "import json, sys; r = json.load(open(sys.argv[1])); sys.exit(0 if r.get('accepted') and r.get('outcome') != 'PLAN_FAILED' and not r.get('message', '').startswith(('refused', 'canceled before take-off')) else 1)" "$result" 2>/dev/null; then
         set +e
-        python3 "$root/scripts/evaluate.py" "$out" --motion-index "$index" --result "$result" \
+        python3 "$root/scripts/evaluate.py" "$out" --motion-index "$takeoff" --result "$result" \
             --report "$out/report_${index}_${motion}.json" || status=1
         set -e
-        index=$((index + 1))
+        takeoff=$((takeoff + 1))
     else
         python3 -c "import json, sys; from humanoid_recording.evaluation import outcome_line; print(outcome_line(None, json.load(open(sys.argv[1])), sys.argv[2]))" "$result" "$motion" 2>/dev/null || echo "$motion: no result"
         status=1
     fi
+    index=$((index + 1))
 done
 exit "$status"
