@@ -119,6 +119,7 @@ def motion_plan(i: int, t: float) -> MotionPlan:
     m.landing_base_orientation.w = 1.0
     m.target_rotation = -2 * math.pi
     m.target_axis.y = 1.0
+    m.flight_corrections = ['turn_sync', 'touchdown_timing']
     m.stats.solve_time_s, m.stats.iterations, m.stats.solver_status = 1.5, 42 + i, 'Solve_Succeeded'
     m.stats.max_torque_ratio_per_joint = _arr(i, 0.9)
     return m
