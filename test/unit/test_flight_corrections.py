@@ -69,3 +69,9 @@ def test_the_plan_message_carries_the_corrections_to_the_wbic(corrections):
     msg = plan_to_msg(tiny_plan(corrections))
     assert tuple(msg.flight_corrections) == corrections
     assert plan_from_msg(msg).flight_corrections == corrections
+
+
+def test_the_wbic_refuses_a_plan_with_a_correction_it_does_not_know():
+    msg = plan_to_msg(tiny_plan(('turn_sync', 'somersault_fix')))
+    with pytest.raises(ValueError, match='somersault_fix'):
+        plan_from_msg(msg)

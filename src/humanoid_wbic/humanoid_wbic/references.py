@@ -85,6 +85,10 @@ class PlanData:
 
     def __post_init__(self):
         self.flight_corrections = tuple(str(name) for name in self.flight_corrections)
+        unknown = [name for name in self.flight_corrections if name not in FLIGHT_CORRECTIONS]
+        if unknown:
+            raise ValueError(f'plan flight_corrections: unknown {unknown}; the WBIC applies '
+                             f'{FLIGHT_CORRECTIONS}')
         k = len(self.times)
         if k < 1:
             raise ValueError('plan has no knots')
