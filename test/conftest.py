@@ -18,11 +18,14 @@ The plan cache: every test that plans (the planner's unit tests, the closed-loop
 planner node in the graph runs) uses one folder and the node's settings (config/planner.yaml,
 read by ``node_planner_settings``), so a request is solved at most once per test run. The
 folder is ``$HUMANOID_PLAN_CACHE`` if set and not empty, else the clone's build/plan_cache (the
-one scripts/start.sh uses); ``HUMANOID_PLAN_CACHE=`` (empty) gives a fresh folder for the run,
-every plan solved once (a cold run, as CI on a fresh clone). The folder is exported as
+one scripts/start.sh uses); ``HUMANOID_PLAN_CACHE=`` (empty) gives a fresh folder for the run
+(under build/test_plan_caches, removed at its end), every plan solved once (a cold run, as CI
+on a fresh clone). The folder is exported as
 ``HUMANOID_PLAN_CACHE`` for the processes the tests start.
 """
 import os
+import shutil
+import tempfile
 
 import pytest
 
@@ -30,6 +33,7 @@ TEST_ROOT = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(TEST_ROOT)
 TIERS = ('unit', 'graph', 'e2e', 'campaign')
 _cache_dir = None
+_fresh = []          # a fresh folder made for this run (HUMANOID_PLAN_CACHE empty), removed after
 
 
 def tier_of(path):
@@ -71,7 +75,11 @@ def plan_cache_folder(tmp_path_factory):
         if chosen is None:
             chosen = os.path.join(ROOT, 'build', 'plan_cache')
         elif not chosen:
-            chosen = str(tmp_path_factory.mktemp('plan_cache'))
+            # Not under pytest's basetemp: a concurrent pytest run of the same user may prune it.
+            parent = os.path.join(ROOT, 'build', 'test_plan_caches')
+            os.makedirs(parent, exist_ok=True)
+            chosen = tempfile.mkdtemp(prefix='run_', dir=parent)
+            _fresh.append(chosen)
         _cache_dir = os.path.abspath(os.path.expanduser(chosen))
         os.environ['HUMANOID_PLAN_CACHE'] = _cache_dir
     return _cache_dir
@@ -80,7 +88,9 @@ def plan_cache_folder(tmp_path_factory):
 @pytest.fixture(scope='session', autouse=True)
 def plan_cache_dir(tmp_path_factory):
     """The one plan cache folder of this test run (also $HUMANOID_PLAN_CACHE from here on)."""
-    return plan_cache_folder(tmp_path_factory)
+    yield plan_cache_folder(tmp_path_factory)
+    for folder in _fresh:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def node_planner_settings():
