@@ -52,14 +52,15 @@ class MotionSummary:
         return self.successes / self.trials if self.trials else math.nan
 
 
-def _number(value):
+def finite_or_nan(value):
     """A finite float, or NaN for None, a non-number or a non-finite value."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return math.nan
     return float(value) if math.isfinite(value) else math.nan
 
 
-def _read_json(path):
+def read_json_object(path):
+    """The JSON object in path, or None (missing, unreadable, or not an object)."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = json.load(stream)
@@ -74,7 +75,7 @@ def read_trial(run_dir):
     if match is None:
         raise ValueError(f'{run_dir!r} is not a trial folder <motion>_seed<N>')
     motion, seed = match['motion'], int(match['seed'])
-    report = _read_json(os.path.join(run_dir, 'report.json'))
+    report = read_json_object(os.path.join(run_dir, 'report.json'))
     if report is None:
         return TrialFigures(motion, seed, False, math.nan, math.nan, math.nan, math.nan,
                             'no readable report.json')
@@ -82,16 +83,16 @@ def read_trial(run_dir):
     if isinstance(closed_loop, dict):
         # One process, no DDS: its wall time and real-time factor are the loop's own (the
         # plan is solved once per motion, before the loop, and not in them).
-        wall_time = _number(closed_loop.get('wall_s'))
-        sim_time = _number(closed_loop.get('sim_s'))
+        wall_time = finite_or_nan(closed_loop.get('wall_s'))
+        sim_time = finite_or_nan(closed_loop.get('sim_s'))
         rtf = sim_time / wall_time if wall_time > 0.0 else math.nan
     else:
-        wall = _read_json(os.path.join(run_dir, 'wall_time.json')) or {}
-        wall_time = _number(wall.get('wall_time_s'))
-        rtf = _number(report.get('real_time_factor'))
+        wall = read_json_object(os.path.join(run_dir, 'wall_time.json')) or {}
+        wall_time = finite_or_nan(wall.get('wall_time_s'))
+        rtf = finite_or_nan(report.get('real_time_factor'))
     return TrialFigures(motion, seed, report.get('success') is True, wall_time,
-                        _number(report.get('plan_solve_time_s')), rtf,
-                        _number(report.get('landing_position_error_m')))
+                        finite_or_nan(report.get('plan_solve_time_s')), rtf,
+                        finite_or_nan(report.get('landing_position_error_m')))
 
 
 def read_campaign(folder):
@@ -228,22 +229,24 @@ def grid_trial(motion, parameters, seed, report, wall_time_s=math.nan, host='', 
     readable report, a failure without figures)."""
     parameters = tuple((str(name), float(value)) for name, value in parameters)
     if not isinstance(report, dict):
-        return GridTrial(motion, parameters, int(seed), False, wall_time_s=_number(wall_time_s),
-                         host=host, domain_id=domain_id, note=note or 'no readable report.json')
+        return GridTrial(motion, parameters, int(seed), False,
+                         wall_time_s=finite_or_nan(wall_time_s), host=host,
+                         domain_id=domain_id, note=note or 'no readable report.json')
     closed_loop = report.get('closed_loop')
-    rtf = _number(report.get('real_time_factor'))
+    rtf = finite_or_nan(report.get('real_time_factor'))
     if isinstance(closed_loop, dict):
-        wall = _number(closed_loop.get('wall_s'))
-        rtf = _number(closed_loop.get('sim_s')) / wall if wall > 0.0 else math.nan
+        wall = finite_or_nan(closed_loop.get('wall_s'))
+        rtf = finite_or_nan(closed_loop.get('sim_s')) / wall if wall > 0.0 else math.nan
     failed = report.get('failed_checks')
     if not note and isinstance(failed, list) and failed:
         note = 'failed: ' + ', '.join(str(name) for name in failed)
     return GridTrial(motion, parameters, int(seed), report.get('success') is True,
-                     _number(report.get('landing_position_error_m')),
-                     _number(report.get('rotation_achieved_deg')),
-                     _number(report.get('rotation_target_deg')),
-                     _number(report.get('max_tilt_after_touchdown_rad')),
-                     _number(report.get('plan_solve_time_s')), _number(wall_time_s), rtf,
+                     finite_or_nan(report.get('landing_position_error_m')),
+                     finite_or_nan(report.get('rotation_achieved_deg')),
+                     finite_or_nan(report.get('rotation_target_deg')),
+                     finite_or_nan(report.get('max_tilt_after_touchdown_rad')),
+                     finite_or_nan(report.get('plan_solve_time_s')),
+                     finite_or_nan(wall_time_s), rtf,
                      host, int(domain_id), note)
 
 
