@@ -255,15 +255,15 @@ def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout
 def _plan_point_main(argument):
     """--plan-point JSON: plan one point with the node's settings into the node's plan cache;
     print one JSON line (success, status, solve_time_s, key, path)."""
-    sys.path.insert(0, os.path.join(ROOT, 'scripts'))
-    from closed_loop import planner_settings
     from humanoid_planner.plan_cache import PlanCache
-    from humanoid_planner.planner import Planner
+    from humanoid_planner.planner import Planner, PlannerSettings
     request = json.loads(argument)
     names = [name for name, _ in request['parameters']]
     values = [float(value) for _, value in request['parameters']]
     cache = _cache_dir(ROOT)
-    planner = Planner(planner_settings(), plan_cache=PlanCache(cache) if cache else None)
+    # PlannerSettings(): config/planner.yaml's, the node's own (so the cached plan is the
+    # graph's plan for the same request).
+    planner = Planner(PlannerSettings(), plan_cache=PlanCache(cache) if cache else None)
     plan = planner.plan(request['motion'], 'aakd', names, values)
     stats = plan.stats
     answer = {'success': bool(stats.success), 'status': str(stats.solver_status),
