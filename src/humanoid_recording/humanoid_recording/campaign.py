@@ -143,19 +143,21 @@ def format_table(summaries, title):
     return '\n'.join(lines)
 
 
+def json_ready(value):
+    """value with NaN as None, through lists, tuples and dicts (JSON has no NaN)."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    return value
+
+
 def campaign_document(trials, summaries):
     """A JSON-ready dict of the trials and the per-motion summaries (NaN as None)."""
-    def clean(value):
-        if isinstance(value, float) and math.isnan(value):
-            return None
-        if isinstance(value, (list, tuple)):
-            return [clean(v) for v in value]
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        return value
-
-    return clean({'trials': [asdict(t) for t in trials],
-                  'motions': [{**asdict(s), 'success_rate': s.success_rate}
+    return json_ready({'trials': [asdict(t) for t in trials],
+                       'motions': [{**asdict(s), 'success_rate': s.success_rate}
                               for s in summaries]})
 
 
@@ -296,19 +298,11 @@ def format_grid_table(summaries, title):
 
 def grid_document(trials, summaries, **meta):
     """A JSON-ready dict: meta (the campaign's settings), every trial, every grid point."""
-    def clean(value):
-        if isinstance(value, float) and math.isnan(value):
-            return None
-        if isinstance(value, (list, tuple)):
-            return [clean(v) for v in value]
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        return value
-
     def point(parameters):
         return {name: value for name, value in parameters}
 
-    return clean({**meta,
-                  'trials': [{**asdict(t), 'parameters': point(t.parameters)} for t in trials],
-                  'grid_points': [{**asdict(s), 'parameters': point(s.parameters),
-                                   'label': s.label} for s in summaries]})
+    return json_ready({
+        **meta,
+        'trials': [{**asdict(t), 'parameters': point(t.parameters)} for t in trials],
+        'grid_points': [{**asdict(s), 'parameters': point(s.parameters), 'label': s.label}
+                        for s in summaries]})
