@@ -522,12 +522,11 @@ def test_backflip_aakd_within_limits_kd_not(planner):
     task = planner.library.task('backflip')
     aakd = planner.plan('backflip', 'aakd')
     check_plan(planner, aakd, task)
-    # Eq. (14) bounds the stance knots (the take-off), where the exact check must agree. In
-    # flight only |qdd| <= max_joint_acceleration bounds the legs' inertial torques: in the
-    # plan at mu 0.4 the hip ab/ad closes the legs at that bound into the
-    # touchdown knot and its exact torque there is 1.21 of its limit (the sim clips it; the
-    # issue's criteria count the take-off's clipping only).
-    assert stance_torque_ratio(planner, aakd) <= 1.0
+    # Every knot within the model by the exact check, the flight's included: without the
+    # flight-torque cuts the hip ab/ad closes the legs into the touchdown knot at 1.21 of its
+    # limit (the torso still turning at 4-10 rad/s).
+    assert aakd.stats.success
+    assert aakd.stats.max_torque_ratio <= 1.0, aakd.stats.max_torque_ratio_per_joint
     assert aakd.base_angles[-1, 0] == pytest.approx(task.rotation, abs=0.051)
     assert task.rotation > -2 * math.pi       # the landing turns on to the full flip
     # ... and its set-point is where that turn ends: the touchdown turned by it about y.
@@ -555,3 +554,35 @@ def test_all_motions_aakd(planner, motion):
     plan = planner.plan(motion, 'aakd')
     check_plan(planner, plan, task)
     assert plan.stats.max_torque_ratio <= 1.0, plan.stats.max_torque_ratio_per_joint
+
+
+@pytest.mark.slow
+def test_a_flight_torque_cut_is_the_exact_torque_to_first_order(planner):
+    """The cut of a flight knot reproduces the exact eq. (13) torque at the solution and
+    follows it to first order (the error of a small step is second order in the step)."""
+    from humanoid_planner.optimizer import FLIGHT_TORQUE_COLUMNS, NJ
+    task = planner.library.task('backflip')
+    plan = planner.plan('backflip', 'aakd')
+    knot = plan.n_knots - 1                 # the touchdown knot, in flight
+    kin = planner.kinematics(task.sequence)
+    tau_min, tau_max, cut = planner._flight_torque_cut(task, plan, knot)
+    assert np.all(tau_min < 0.0) and np.all(tau_max > 0.0)
+    offset, gain = cut[:NJ], cut[NJ:].reshape(NJ, FLIGHT_TORQUE_COLUMNS, order='F')
+    prev, current = plan._knots[knot - 1], plan._knots[knot]
+
+    def columns(p, c):
+        return np.concatenate([c[lay.Q], c[lay.QD], p[lay.QD]])
+
+    exact = planner._pair_torque(kin, task.sequence, task.dt, prev, current)
+    assert offset + gain @ columns(prev, current) == pytest.approx(exact, abs=1e-6)
+    rng = np.random.default_rng(0)
+    direction_prev, direction = np.zeros(lay.NX), np.zeros(lay.NX)
+    direction[lay.Q.start + 6:lay.QD.stop] = rng.normal(size=lay.QD.stop - lay.Q.start - 6)
+    direction_prev[lay.QD] = rng.normal(size=lay.QD.stop - lay.QD.start)
+    errors = []
+    for step in (1e-2, 5e-3):
+        p, c = prev + step * direction_prev, current + step * direction
+        linear = offset + gain @ columns(p, c)
+        errors.append(np.abs(planner._pair_torque(kin, task.sequence, task.dt, p, c)
+                             - linear).max())
+    assert errors[1] < 0.35 * errors[0]     # second order: a half step, a quarter error

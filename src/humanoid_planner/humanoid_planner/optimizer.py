@@ -40,6 +40,10 @@ Constraints (every knot unless stated):
                       problems of motions that set it)
   AAKD       (eq. 14) per stance knot, |tau| <= margin peak, |tau + slope qd| <= margin
                       intercept, tau the partially linearised -S J_c^T f (kinematics.py)
+  flight torque       (not in the paper; only in the problems built with flight_torque_cuts)
+                      per flight knot, the exact eq. (13) torque linearised at an earlier
+                      solution (offset + gain [q; qd; qd_prev], NLP parameters), within
+                      bounds the planner sets at the knots it cuts (planner.py)
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
 documented extra term 'acceleration_smoothing' (||(qd_k - qd_{k-1}) / dt||^2, small weight)
 that keeps the inertial torques eq. (14) neglects small.
@@ -55,7 +59,7 @@ from humanoid_planner import layout as lay
 from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
 from humanoid_description.model import link_collision_cylinder
 
-from humanoid_planner.kinematics import NC, leg_joint_order
+from humanoid_planner.kinematics import NC, NJ, NQ, leg_joint_order
 from humanoid_planner.knot_terms import KnotTerm, structured_derivatives
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
@@ -81,6 +85,11 @@ FOREARM_AXIS_FRACTIONS = (-0.5, 0.0, 0.5)
 # Knot intervals before touchdown over which a motion's max_touchdown_foot_speed holds: the last
 # two (30-50 ms), the time the flight's joint PD needs to follow a leg that stops moving.
 FOOT_APPROACH_KNOTS = 2
+# The exact eq. (13) torque of a flight knot is a function of its q and qd and the previous
+# knot's qd (no forces; the backward difference gives the accelerations): a flight-torque cut,
+# the exact check linearised at a solution, is an offset and a gain on these columns.
+FLIGHT_TORQUE_COLUMNS = 3 * NQ
+FLIGHT_TORQUE_CUT_SIZE = NJ * (1 + FLIGHT_TORQUE_COLUMNS)   # per knot: offset, then the gain
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 # IPOPT from a neighbouring request's solution: its multipliers taken as they are, the barrier
 # started near where that solve ended (mu 1e-4 against the cold 0.1) and the bound pushes
@@ -188,7 +197,7 @@ class KinoDynamicProblem:
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
                  jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
-                 structured=True):
+                 structured=True, flight_torque_cuts=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -196,6 +205,7 @@ class KinoDynamicProblem:
         self.foot_approach = bool(foot_approach)
         self.knee_separation = bool(knee_separation)
         self.arm_clearance = bool(arm_clearance)
+        self.flight_torque_cuts = bool(flight_torque_cuts)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
         self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
@@ -351,6 +361,18 @@ class KinoDynamicProblem:
                            ['x', 'x_ref', 'slope'], ['tau_and_back_emf'])
 
     @staticmethod
+    def flight_torque_function():
+        """A flight knot's joint torques by a flight-torque cut (see FLIGHT_TORQUE_COLUMNS):
+        offset + gain [q; qd; qd_prev], the cut's values NLP parameters."""
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
+        cut = cs.SX.sym('cut', FLIGHT_TORQUE_CUT_SIZE)
+        columns = cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD])
+        gain = cs.reshape(cut[NJ:], NJ, FLIGHT_TORQUE_COLUMNS)
+        return cs.Function('flight_torque', [x, prev, cut], [cut[:NJ] + cs.mtimes(gain, columns)],
+                           ['x', 'x_prev', 'cut'], ['tau'])
+
+    @staticmethod
     def _cost_function():
         x = cs.SX.sym('x', lay.NX)
         x_ref = cs.SX.sym('x_ref', lay.NX)
@@ -421,6 +443,8 @@ class KinoDynamicProblem:
             self.functions['knee_separation'] = self._knee_separation_function()
         if self.arm_clearance:
             self.functions['arm_clearance'] = forearm_clearance_function(self.kin).expand()
+        if self.flight_torque_cuts:
+            self.functions['flight_torque'] = self.flight_torque_function()
         fn = self.functions
         v = cs.MX.sym('V', lay.NX * m)
         p_x0 = cs.MX.sym('x0', lay.NX)
@@ -469,6 +493,11 @@ class KinoDynamicProblem:
                               m - 1, 1, False, (capture_time, landing_height)))
         # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
         terms.append(KnotTerm('landing_spot', self._landing_spot_function(), m - 1, 1, False))
+        p_cut = cs.MX.sym('flight_torque_cut', FLIGHT_TORQUE_CUT_SIZE, nf)
+        if self.flight_torque_cuts:
+            # Last, so a solution of the problem without it warm starts this one (its g is a
+            # prefix of this g).
+            terms.append(KnotTerm('flight_torque', fn['flight_torque'], ns, nf, True, (p_cut,)))
         costs = [KnotTerm('tracking', fn['cost'], 0, m, False, (p_ref[:, 1:], p_w[:, 1:])),
                  KnotTerm('smoothing', fn['smoothing'], 0, m, True, (dt, w_smooth))]
         groups = []
@@ -489,6 +518,8 @@ class KinoDynamicProblem:
         tracking = cs.sum2(fn['cost'].map(m)(x, p_ref[:, 1:], p_w[:, 1:]))
         smoothing = cs.sum2(fn['smoothing'].map(m)(x, prev, dt, w_smooth))
         params = cs.vertcat(p_x0, cs.vec(p_ref), cs.vec(p_w), p_scalars, p_slope)
+        if self.flight_torque_cuts:
+            params = cs.vertcat(params, cs.vec(p_cut))
         self._n_params = params.numel()
         nlp = {'x': v, 'p': params, 'f': tracking + smoothing, 'g': g}
         options = {
@@ -539,8 +570,10 @@ class KinoDynamicProblem:
         out[:, lay.F] /= self.force_scale
         return out
 
-    def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth):
-        """The NLP parameter vector of a request (x0, ref with forces in N)."""
+    def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth, flight_torque_cut=None):
+        """The NLP parameter vector of a request (x0, ref with forces in N); flight_torque_cut:
+        (FLIGHT_TORQUE_CUT_SIZE, n_flight) of a problem built with flight-torque cuts (zeros:
+        none; a knot's rows are only held by their bounds)."""
         refs = self._scale_knots(ref)
         w = np.array(weights, dtype=float)
         w[:, lay.F] *= self.force_scale ** 2
@@ -548,5 +581,12 @@ class KinoDynamicProblem:
         capture_time = task.capture_time_scale * np.sqrt(height / lay.GRAVITY)
         scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time,
                    max(height, 0.1), task.arm_edge_clearance or 0.0]
-        return np.concatenate([self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
-                               w.T.ravel(order='F'), scalars, slope])
+        parts = [self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
+                 w.T.ravel(order='F'), scalars, slope]
+        if self.flight_torque_cuts:
+            cut = (np.zeros((FLIGHT_TORQUE_CUT_SIZE, self.n_flight)) if flight_torque_cut is None
+                   else np.asarray(flight_torque_cut, dtype=float))
+            if cut.shape != (FLIGHT_TORQUE_CUT_SIZE, self.n_flight):
+                raise ValueError(f'flight_torque_cut has shape {cut.shape}')
+            parts.append(cut.ravel(order='F'))
+        return np.concatenate(parts)

@@ -12,10 +12,11 @@ class PlanStats:
     success: bool
     solver_status: str                 # IPOPT's return status
     solve_time_s: float                # wall time of the IPOPT call
-    iterations: int
+    iterations: int = 0
     solve_cpu_time_s: float = float('nan')  # CPU time of this process during the IPOPT call
     warm_started_from: dict = None     # the neighbouring request's parameters, None if cold
     build_time_s: float = 0.0          # NLP construction (0 when the problem was cached)
+    flight_torque_rounds: int = 0      # re-solves with flight-torque cuts (planner.py)
     max_torque_ratio: float = float('nan')   # worst |tau| / limit, eq. (13) exact check
     max_torque_ratio_per_joint: np.ndarray = field(default_factory=lambda: np.zeros(0))
     max_dynamics_residual: float = float('nan')   # worst eq. (9) / continuity gap
@@ -75,6 +76,9 @@ class MotionPlan:
     stats: PlanStats
     # the WBIC's flight corrections of the motion (motions.FLIGHT_CORRECTIONS names)
     flight_corrections: tuple = ()
+    # (n, 16) exact_joint_torque against the full actuator model at each knot (1.0 = on it);
+    # the planner's exact check fills it (None in a plan rebuilt from a message)
+    exact_torque_ratio: np.ndarray = None
 
     @property
     def n_knots(self):

@@ -11,7 +11,8 @@ import time
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS, SIDES, joint_index
+from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, NUM_JOINTS, SIDES,
+                                         joint_index)
 from humanoid_description.parameters import yaml_parameters
 
 from humanoid_planner import layout as lay
@@ -19,13 +20,24 @@ from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
                                          rotation_to_quaternion_xyzw)
 from humanoid_planner.motions import MotionLibrary
-from humanoid_planner.optimizer import SECONDARY_ANGLE_BOUND, KinoDynamicProblem
+from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT_SIZE,
+                                        SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
 from humanoid_planner.plan import MotionPlan, PlanStats
 from humanoid_planner.plan_cache import state_digest
 from humanoid_planner.reference import build_reference, initial_configuration
 
 MODES = ('aakd', 'kd')
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
+# The exact check's ratio at which a joint sits on its actuator limit (exact_check.py): an AAKD
+# plan above it is not a plan the robot can follow, whatever IPOPT said.
+ACTUATOR_LIMIT_RATIO = 1.0
+# Flight-torque cuts (Planner._cut_flight_torques): re-solves at most, the share of the model's
+# interval a cut allows (the linearisation's error in the next round stays inside the rest:
+# 2-3 % of the torque for the joints' changes of a round), and the forward-difference step
+# (rad, rad/s: 1e-6 of the unit, round-off 1e-10 relative).
+FLIGHT_TORQUE_ROUNDS = 4
+FLIGHT_TORQUE_CUT_FRACTION = 0.97
+FLIGHT_TORQUE_STEP = 1e-6
 # rad (joints, roll, yaw) and m (base y): how far a sagittally symmetric motion may leave the
 # mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
 SYMMETRY_TOLERANCE = 0.01
@@ -130,6 +142,26 @@ class PlannerSettings:
     @classmethod
     def scalar_names(cls):
         return tuple(f.name for f in fields(cls) if f.name != 'weights')
+
+
+def actuator_limit_failure(mode, ratios, times):
+    """Why a plan is refused by the exact check, or '' when it is not.
+
+    ratios: (n, 16) exact torques against the full actuator model (Planner's exact check);
+    times: (n,) s. An AAKD plan must stay within ACTUATOR_LIMIT_RATIO at every knot, touchdown
+    included; a KD plan is the baseline eq. (14) improves on: its ratio is reported, not held
+    against it.
+    """
+    ratios = np.asarray(ratios, dtype=float)
+    if mode != 'aakd' or ratios.size == 0:
+        return ''
+    if not np.all(np.isfinite(ratios)):
+        return 'exact check: a non-finite torque ratio'
+    knot, joint = np.unravel_index(int(np.argmax(ratios)), ratios.shape)
+    if ratios[knot, joint] <= ACTUATOR_LIMIT_RATIO:
+        return ''
+    return (f'exact check: {JOINT_NAMES[joint]} at {ratios[knot, joint]:.2f}x its actuator '
+            f'limit at knot {knot} of {len(ratios) - 1} (t = {times[knot]:.3f} s)')
 
 
 class Planner:
@@ -248,13 +280,14 @@ class Planner:
                 task.min_flight_knee_separation is not None,
                 task.arm_edge_clearance is not None, self.settings.solver_key())
 
-    def problem(self, task, mode, time_limit_s=None):
-        """Compiled KinoDynamicProblem for the task's shape (cached), and its build time."""
+    def problem(self, task, mode, time_limit_s=None, flight_torque_cuts=False):
+        """Compiled KinoDynamicProblem for the task's shape (cached), and its build time;
+        flight_torque_cuts: the shape with the flight-torque cut rows (built on first need)."""
         time_limit_s = self.settings.time_limit_s
         foot_approach = task.max_touchdown_foot_speed is not None
         knee_separation = task.min_flight_knee_separation is not None
         arm_clearance = task.arm_edge_clearance is not None
-        key = self.problem_key(task, mode)
+        key = self.problem_key(task, mode) + (bool(flight_torque_cuts),)
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
@@ -265,7 +298,8 @@ class Planner:
                                      task.n_flight, mode == 'aakd', options,
                                      foot_approach=foot_approach,
                                      knee_separation=knee_separation,
-                                     arm_clearance=arm_clearance)
+                                     arm_clearance=arm_clearance,
+                                     flight_torque_cuts=flight_torque_cuts)
         self._problems[key] = problem
         return problem, problem.build_time_s
 
@@ -431,6 +465,9 @@ class Planner:
                 centre = start + np.asarray(task.displacement)
                 tolerance = np.asarray(task.displacement_tolerance)
                 lo, hi = centre - tolerance, centre + tolerance
+            elif name == 'flight_torque':
+                # Free until a cut holds a knot (Planner._cut_flight_torques).
+                lo, hi = np.full(size, -np.inf), np.full(size, np.inf)
             elif name == 'capture_point_over_feet':
                 lo = np.full(size, -task.capture_point_over_feet)
                 hi = np.full(size, task.capture_point_over_feet)
@@ -451,9 +488,9 @@ class Planner:
         weights = self.weights(task)
         lin = self.linear_limits()
         slope = np.asarray(lin.slope)[list(leg_joint_order())]
-        params = problem.pack_parameters(task, x0, ref, weights,
-                                         self.motion_setting(task, 'friction_coefficient'), slope,
-                                         self.settings.acceleration_smoothing)
+        pack = (task, x0, ref, weights, self.motion_setting(task, 'friction_coefficient'), slope,
+                self.settings.acceleration_smoothing)
+        params = problem.pack_parameters(*pack)
         lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
         shape = self.problem_key(task, mode)
         values = self._parameter_vector(task)
@@ -470,24 +507,59 @@ class Planner:
             solver = problem.warm_solver
             sol = solver(x0=neighbour.x, lam_x0=neighbour.lam_x, lam_g0=neighbour.lam_g,
                          p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            iterations = int(solver.stats().get('iter_count', 0))
             if solver.stats().get('success', False):
                 warm_from = neighbour.parameters
             else:
                 neighbour = None    # solved again from the reference, as a new request is
+        else:
+            iterations = 0
         if neighbour is None:
             problem.deadline.deadline = deadline
             solver = problem.solver
             guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
             sol = solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            iterations += int(solver.stats().get('iter_count', 0))
+        status, success = self._status(solver, time_limit_s)
+        if success:
+            self._remember_solution(shape, task, values, sol)
+        plan = self._plan_of(task, mode, problem, sol, params, lbg, ubg, x0, ref, weights)
+        rounds = 0
+        if success and mode == 'aakd' and self._flight_knots_over(task, plan).size:
+            plan, status, success, rounds, more, cut_build = self._cut_flight_torques(
+                task, plan, sol, pack, deadline, time_limit_s)
+            iterations += more
+            build_time += cut_build
         elapsed = time.perf_counter() - start
-        cpu_time = time.process_time() - cpu_start
+        stats = plan.stats
+        stats.success, stats.solver_status = success, status
+        stats.solve_time_s, stats.solve_cpu_time_s = elapsed, time.process_time() - cpu_start
+        stats.warm_started_from, stats.iterations = warm_from, iterations
+        stats.build_time_s, stats.flight_torque_rounds = build_time, rounds
+        if stats.max_dynamics_residual > self.settings.residual_tolerance and success:
+            stats.success = False
+            stats.solver_status = (f'{status} (dynamics gap '
+                                   f'{stats.max_dynamics_residual:.2e} too large)')
+        elif success:
+            over = actuator_limit_failure(mode, plan.exact_torque_ratio, plan.time)
+            if over:
+                stats.success = False
+                stats.solver_status = f'{status} ({over})'
+        return plan
+
+    @staticmethod
+    def _status(solver, time_limit_s):
+        """(IPOPT's return status as the service reports it, success) of the last solve."""
         stats = solver.stats()
         status = str(stats.get('return_status', 'unknown'))
         if status == 'User_Requested_Stop':
             status = f'Maximum_WallTime_Exceeded (request limit {time_limit_s:g} s)'
         elif status in ('Maximum_WallTime_Exceeded', 'Maximum_CpuTime_Exceeded'):
             status = f'{status} (limit {time_limit_s:g} s)'
-        success = bool(stats.get('success', False)) and status in SUCCESS_STATUSES
+        return status, bool(stats.get('success', False)) and status in SUCCESS_STATUSES
+
+    def _plan_of(self, task, mode, problem, sol, params, lbg, ubg, x0, ref, weights):
+        """The MotionPlan of a solution, exact-checked, with its residuals and cost terms."""
         v = np.array(sol['x']).ravel()
         knots = np.vstack([x0, v.reshape(-1, lay.NX)])
         knots[1:, lay.F] *= problem.force_scale
@@ -502,24 +574,130 @@ class Planner:
         cost_terms = self._cost_terms(knots, ref, weights)
         cost_terms['acceleration_smoothing'] = smoothing
         cost_terms['total'] = tracking + smoothing
-        if success:
-            self._remember_solution(shape, task, values, sol)
-        stats_obj = PlanStats(
-            success=success, solver_status=status, solve_time_s=elapsed,
-            solve_cpu_time_s=cpu_time, warm_started_from=warm_from,
-            iterations=int(stats.get('iter_count', 0)), build_time_s=build_time,
+        stats = PlanStats(
+            success=False, solver_status='', solve_time_s=0.0,
             max_dynamics_residual=max(residuals['dynamics'], residuals['continuity'],
                                       residuals['kinematics']),
             residuals=residuals, cost_terms=cost_terms,
             planned_bus_voltage=self.settings.planned_bus_voltage)
-        plan = self._make_plan(task, mode, knots, stats_obj)
+        plan = self._make_plan(task, mode, knots, stats)
         self._exact_check(plan)
         plan.stats.terminal_error = self.terminal_error(task, plan)
-        if plan.stats.max_dynamics_residual > self.settings.residual_tolerance and success:
-            plan.stats.success = False
-            plan.stats.solver_status = (f'{status} (dynamics gap '
-                                        f'{plan.stats.max_dynamics_residual:.2e} too large)')
+        plan._knots = knots
         return plan
+
+    # ---- flight-torque cuts ---------------------------------------------------------------
+
+    @staticmethod
+    def _flight_knots_over(task, plan):
+        """The flight knots (plan indices) where a joint's exact torque leaves the model."""
+        over = np.flatnonzero(plan.exact_torque_ratio.max(axis=1) > ACTUATOR_LIMIT_RATIO)
+        return over[over > task.n_stance]
+
+    def _cut_flight_torques(self, task, plan, sol, pack, deadline, time_limit_s):
+        """Re-solve an AAKD plan whose flight leaves the actuator model.
+
+        Eq. (14) bounds the stance; in flight the joint torques are the inertial and
+        gyroscopic ones (a leg closing while the torso turns at 16 rad/s) it neglects. At each
+        flight knot over the limit, the exact check is linearised at the solution (a cut:
+        flight_torque_function) and bounded to FLIGHT_TORQUE_CUT_FRACTION of the model's
+        interval at that knot's speed and bus voltage; IPOPT restarts from the solution, and
+        the cuts are linearised again at the new one, until the exact check passes or
+        FLIGHT_TORQUE_ROUNDS re-solves are spent.
+        Returns (plan, status, success, rounds, iterations, build time of the cut problem).
+        """
+        problem, build_time = self.problem(task, plan.mode, time_limit_s,
+                                           flight_torque_cuts=True)
+        lbx, ubx, lbg, ubg = self.bounds(task, pack[1], problem)
+        cut = np.zeros((FLIGHT_TORQUE_CUT_SIZE, task.n_flight))
+        cut_knots = set()
+        rounds = iterations = 0
+        status, success = 'Solve_Succeeded', True
+        x, lam_x = np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel()
+        lam_g = np.array(sol['lam_g']).ravel()
+        offset, size = next((o, n) for name, o, n in problem.groups if name == 'flight_torque')
+        lam_g = np.concatenate([lam_g, np.zeros(size)])[:offset + size]
+        best = plan
+        while rounds < FLIGHT_TORQUE_ROUNDS and time.perf_counter() < deadline:
+            over = self._flight_knots_over(task, plan)
+            if not over.size:
+                break
+            cut_knots.update(int(k) for k in over)
+            lo, hi = lbg.copy(), ubg.copy()
+            for knot in sorted(cut_knots):
+                column = knot - task.n_stance - 1
+                tau_min, tau_max, offset_gain = self._flight_torque_cut(task, plan, knot)
+                cut[:, column] = offset_gain
+                rows = slice(offset + NUM_JOINTS * column, offset + NUM_JOINTS * (column + 1))
+                lo[rows] = FLIGHT_TORQUE_CUT_FRACTION * tau_min
+                hi[rows] = FLIGHT_TORQUE_CUT_FRACTION * tau_max
+            params = problem.pack_parameters(*pack, flight_torque_cut=cut)
+            problem.deadline.deadline = deadline
+            solver = problem.warm_solver
+            sol = solver(x0=x, lam_x0=lam_x, lam_g0=lam_g, p=params, lbx=lbx, ubx=ubx,
+                         lbg=lo, ubg=hi)
+            rounds += 1
+            iterations += int(solver.stats().get('iter_count', 0))
+            status, success = self._status(solver, time_limit_s)
+            if not success:
+                break
+            x, lam_x = np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel()
+            lam_g = np.array(sol['lam_g']).ravel()
+            plan = self._plan_of(task, plan.mode, problem, sol, params, lo, hi, pack[1],
+                                 pack[2], pack[3])
+            best = plan
+        return best, status, success, rounds, iterations, build_time
+
+    def _flight_torque_cut(self, task, plan, knot):
+        """(tau_min, tau_max, cut column) of a flight knot: the model's interval at the
+        knot's joint speeds and bus voltage, and the exact torque linearised in the columns
+        of flight_torque_function (forward differences)."""
+        knots = plan._knots
+        kin = self.kinematics(task.sequence)
+
+        def exact(prev, current):
+            return self._pair_torque(kin, task.sequence, task.dt, prev, current)
+
+        prev, current = knots[knot - 1].copy(), knots[knot].copy()
+        columns = np.concatenate([current[lay.Q], current[lay.QD], prev[lay.QD]])
+        tau = exact(prev, current)
+        gain = np.zeros((NUM_JOINTS, FLIGHT_TORQUE_COLUMNS))
+        nq = lay.Q.stop - lay.Q.start
+        for i in range(FLIGHT_TORQUE_COLUMNS):
+            p, c = prev.copy(), current.copy()
+            if i < nq:
+                c[lay.Q.start + i] += FLIGHT_TORQUE_STEP
+            elif i < 2 * nq:
+                c[lay.QD.start + i - nq] += FLIGHT_TORQUE_STEP
+            else:
+                p[lay.QD.start + i - 2 * nq] += FLIGHT_TORQUE_STEP
+            gain[:, i] = (exact(p, c) - tau) / FLIGHT_TORQUE_STEP
+        bus = self._knot_bus_voltage(plan, knot)
+        tau_min, tau_max = self.actuators.torque_limits(plan.joint_velocity[knot], bus)
+        return tau_min, tau_max, np.concatenate([tau - gain @ columns, gain.ravel(order='F')])
+
+    def _knot_bus_voltage(self, plan, knot):
+        _, buses = torque_ratios(self.actuators, self.battery, plan.joint_velocity[knot:knot + 1],
+                                 plan.exact_joint_torque[knot:knot + 1])
+        return float(buses[0])
+
+    def _pair_torque(self, kin, sequence, dt, prev, current):
+        """Exact eq. (13) joint torques of a knot from it and its predecessor (NLP knots)."""
+        knots = np.vstack([prev, current])
+        angles = knots[:, lay.SLICES['base_orientation']]
+        rotations = np.array([rotation_matrix(sequence, a) for a in angles])
+        omega_fn = kin.angular_velocity()
+        arrays = {
+            'base_position': knots[:, lay.SLICES['base_position']],
+            'base_orientation': np.array([rotation_to_quaternion_xyzw(r) for r in rotations]),
+            'rotation': rotations, 'joint_position': knots[:, lay.SLICES['joint_position']],
+            'base_linear_velocity': knots[:, lay.SLICES['base_velocity']],
+            'base_angular_velocity': np.array([
+                np.array(omega_fn(angles[k], knots[k, lay.SLICES['base_angular_rate']])).ravel()
+                for k in range(2)]),
+            'joint_velocity': knots[:, lay.SLICES['joint_velocity']],
+            'contact_force': knots[:, lay.F].reshape(2, NC, 3)}
+        return exact_generalized_forces(self.pin_model, self._pin_data, arrays, dt)[1, 6:]
 
     # ---- warm starts ---------------------------------------------------------------------
 
@@ -635,6 +813,7 @@ class Planner:
         plan.exact_joint_torque = generalized[:, 6:]
         ratios, buses = torque_ratios(self.actuators, self.battery, plan.joint_velocity,
                                       plan.exact_joint_torque)
+        plan.exact_torque_ratio = ratios
         plan.stats.max_torque_ratio_per_joint = ratios.max(axis=0)
         plan.stats.max_torque_ratio = float(ratios.max())
         plan.stats.min_check_bus_voltage = float(buses.min())
