@@ -45,7 +45,7 @@ planner_node:
     touchdown_hip_abduction_limit: 0.15
     terminal_posture_weight: 20.0    # landing posture weight multiplier at touchdown
     acceleration_smoothing: 2.0e-5   # weight of the joint/base acceleration term
-    time_limit_s: 120.0              # default and maximum IPOPT max_wall_time per solve, s
+    time_limit_s: 120.0              # default and maximum CPU time per request's solve, s
     max_iterations: 1000
     tolerance: 1.0e-6                # IPOPT tol and constr_viol_tol
     residual_tolerance: 1.0e-5       # max dynamics / continuity gap of an accepted plan

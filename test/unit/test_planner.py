@@ -568,7 +568,7 @@ def test_a_flight_torque_cut_is_the_exact_torque_to_first_order(planner):
     tau_min, tau_max, cut = planner._flight_torque_cut(task, plan, knot)
     assert np.all(tau_min < 0.0) and np.all(tau_max > 0.0)
     offset, gain = cut[:NJ], cut[NJ:].reshape(NJ, FLIGHT_TORQUE_COLUMNS, order='F')
-    prev, current = plan._knots[knot - 1], plan._knots[knot]
+    prev, current = plan.knots[knot - 1], plan.knots[knot]
 
     def columns(p, c):
         return np.concatenate([c[lay.Q], c[lay.QD], p[lay.QD]])

@@ -117,11 +117,13 @@ class SolveOutcome:
 
 
 class DeadlineCallback(cs.Callback):
-    """IPOPT iteration callback that stops the solve once a wall-clock deadline has passed.
+    """IPOPT iteration callback that stops the solve once a CPU-time deadline has passed.
 
-    The compiled solver carries the node's default time limit as IPOPT's max_wall_time /
-    max_cpu_time; a request with a shorter limit sets ``deadline`` (time.perf_counter() value)
-    and IPOPT then returns User_Requested_Stop, which the planner reports as a time-out.
+    The compiled solver carries the node's default time limit as IPOPT's max_cpu_time; a
+    request with a shorter limit sets ``deadline`` (a time.process_time() value) and IPOPT then
+    returns User_Requested_Stop, which the planner reports as a time-out. CPU time, not wall
+    time: in the running graph the planner shares its CPU with the recorder, the MPC and the
+    phase manager, and a limit on wall time made a plan's success depend on that load.
     """
 
     def __init__(self, nx, ng, n_params):
@@ -148,7 +150,7 @@ class DeadlineCallback(cs.Callback):
         return cs.Sparsity.dense(rows, cols)
 
     def eval(self, arg):
-        return [1 if time.perf_counter() > self.deadline else 0]
+        return [1 if time.process_time() > self.deadline else 0]
 
 
 def _sigmoid(x):

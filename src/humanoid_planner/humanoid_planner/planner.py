@@ -92,7 +92,7 @@ class PlannerSettings:
     touchdown_hip_abduction_limit: float = float(_file('touchdown_hip_abduction_limit'))  # rad
     terminal_posture_weight: float = float(_file('terminal_posture_weight'))
     acceleration_smoothing: float = float(_file('acceleration_smoothing'))
-    time_limit_s: float = float(_file('time_limit_s'))  # default and most IPOPT wall time
+    time_limit_s: float = float(_file('time_limit_s'))  # default and most CPU time of a solve
     max_iterations: int = int(_file('max_iterations'))
     tolerance: float = float(_file('tolerance'))      # IPOPT tol and constr_viol_tol
     residual_tolerance: float = float(_file('residual_tolerance'))  # a plan's dynamics gap
@@ -290,7 +290,7 @@ class Planner:
         key = self.problem_key(task, mode) + (bool(flight_torque_cuts),)
         if key in self._problems:
             return self._problems[key], 0.0
-        options = {'max_wall_time': float(time_limit_s), 'max_cpu_time': float(time_limit_s),
+        options = {'max_cpu_time': float(time_limit_s),
                    'max_iter': int(self.settings.max_iterations),
                    'tol': self.settings.tolerance,
                    'constr_viol_tol': self.settings.tolerance}
@@ -497,13 +497,13 @@ class Planner:
         neighbour = self._nearest(shape, task.motion, values) if self.warm_start else None
         start = time.perf_counter()
         cpu_start = time.process_time()
-        deadline = start + float(time_limit_s)
+        deadline = cpu_start + float(time_limit_s)     # CPU time (DeadlineCallback)
         warm_from = None
         if neighbour is not None:
             # A warm start that converges does so in a fraction of a cold solve's iterations;
             # one that wanders is no better than the reference: it gets half the time, the
             # cold solve that follows it the rest.
-            problem.deadline.deadline = start + WARM_START_TIME_SHARE * float(time_limit_s)
+            problem.deadline.deadline = cpu_start + WARM_START_TIME_SHARE * float(time_limit_s)
             solver = problem.warm_solver
             sol = solver(x0=neighbour.x, lam_x0=neighbour.lam_x, lam_g0=neighbour.lam_g,
                          p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -553,9 +553,9 @@ class Planner:
         stats = solver.stats()
         status = str(stats.get('return_status', 'unknown'))
         if status == 'User_Requested_Stop':
-            status = f'Maximum_WallTime_Exceeded (request limit {time_limit_s:g} s)'
+            status = f'Maximum_CpuTime_Exceeded (request limit {time_limit_s:g} s of CPU)'
         elif status in ('Maximum_WallTime_Exceeded', 'Maximum_CpuTime_Exceeded'):
-            status = f'{status} (limit {time_limit_s:g} s)'
+            status = f'{status} (limit {time_limit_s:g} s of CPU)'
         return status, bool(stats.get('success', False)) and status in SUCCESS_STATUSES
 
     def _plan_of(self, task, mode, problem, sol, params, lbg, ubg, x0, ref, weights):
@@ -583,7 +583,7 @@ class Planner:
         plan = self._make_plan(task, mode, knots, stats)
         self._exact_check(plan)
         plan.stats.terminal_error = self.terminal_error(task, plan)
-        plan._knots = knots
+        plan.knots = knots
         return plan
 
     # ---- flight-torque cuts ---------------------------------------------------------------
@@ -618,7 +618,7 @@ class Planner:
         offset, size = next((o, n) for name, o, n in problem.groups if name == 'flight_torque')
         lam_g = np.concatenate([lam_g, np.zeros(size)])[:offset + size]
         best = plan
-        while rounds < FLIGHT_TORQUE_ROUNDS and time.perf_counter() < deadline:
+        while rounds < FLIGHT_TORQUE_ROUNDS and time.process_time() < deadline:
             over = self._flight_knots_over(task, plan)
             if not over.size:
                 break
@@ -652,7 +652,7 @@ class Planner:
         """(tau_min, tau_max, cut column) of a flight knot: the model's interval at the
         knot's joint speeds and bus voltage, and the exact torque linearised in the columns
         of flight_torque_function (forward differences)."""
-        knots = plan._knots
+        knots = plan.knots
         kin = self.kinematics(task.sequence)
 
         def exact(prev, current):

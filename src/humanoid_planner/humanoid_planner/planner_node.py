@@ -62,7 +62,7 @@ _TEXT = {
     'touchdown_hip_abduction_limit': 'rad, largest hip ab/ad at touchdown',
     'terminal_posture_weight': 'x joint_position weight at the touchdown knot',
     'acceleration_smoothing': 'weight of the joint / base acceleration term',
-    'time_limit_s': 'default and largest IPOPT wall time per solve, s',
+    'time_limit_s': 'default and largest CPU time of a request\'s solve, s',
     'max_iterations': 'IPOPT iteration limit',
     'tolerance': 'IPOPT tol and constr_viol_tol',
     'residual_tolerance': 'largest dynamics / continuity gap of an accepted plan',
