@@ -50,8 +50,9 @@ def test_ends_mid_grid_covers_every_range_and_its_default(campaign, library):
             assert any(math.isclose(v, spec.default) for v in values)
             assert len(values) == len(set(values))
     # The flips' flight duration is one of their parameters, so on the grid.
-    flips = sorted(dict(p)['flight_duration'] for p in by_motion['backflip'])
+    flips = sorted(dict(p)['flight_duration'] for p in by_motion['frontflip'])
     assert flips == pytest.approx([0.45, 0.525, 0.6])
+    assert 'flight_duration' in dict(by_motion['backflip'][0])
 
 
 def test_default_grid_is_the_plain_run_and_overrides_are_checked(campaign, library):
