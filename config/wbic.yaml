@@ -48,6 +48,14 @@ wbic_node:
     # state up to 1 ms newer. 0 = no torque rows (the sim clips). Without them the back flip's
     # take-off asked 5-16 N m past the hip pitch's 68 N m on 12 % of its steps.
     torque_limit_share: 0.95
+    # Where no force meets the torque rows (an arm's torque is its own acceleration's: in the
+    # back flip's landing the orientation and momentum tasks asked the shoulders for up to
+    # 190 N m of 33.6), the joint accelerations give way, at this weight per (N m)^2 of the
+    # torque they stand for (force_qp.py). 1000: 100 times what moving a leg's torque by 1 N m
+    # through the forces costs (~3 N at a 0.3 m lever, Q1 1 in landing), so the forces still
+    # move first. 0 = the rows are dropped instead: the command leaves the interval, the sim
+    # clips it, and the arms switched between 0 and their limit tick to tick.
+    torque_relaxation_weight: 1000.0
     torque_limit_bus_voltage: 48.0
     # Damping mode (FALLEN, DAMPING, every failure): tau = -kd qd. About 5 % of the joint's
     # torque limit per rad/s: stops a 2 rad/s swing without locking the joint.
@@ -258,7 +266,12 @@ wbic_node:
     landing:
       # foot_position: only for contact points not down yet (one foot first): driven to the
       # ground where they are, first, so the body tasks cannot hold them in the air.
-      tasks: [foot_position, body_orientation, centroidal_momentum, com_position, joint_posture]
+      # No centroidal task, as in stand and take-off: with the feet down and the body's
+      # orientation held above it, its only free directions are the 0.2 kg arms. In the back
+      # flip's landing it asked them to cancel the MPC's angular-momentum error (up to 190 N m
+      # of a shoulder's 33.6), the arms switched between 0 and their limits tick to tick and
+      # the elbows ran into their no-load speed; the body's turn is the orientation task's.
+      tasks: [foot_position, body_orientation, com_position, joint_posture]
       body_orientation:
         kp: [100.0, 100.0, 50.0]
         kd: [20.0, 20.0, 14.0]

@@ -18,6 +18,7 @@ from humanoid_recording.evaluation import (MOTION_TARGETS, SUPPORT_HEIGHT_TOLERA
                                            Evaluation, accumulated_rotation,
                                            contacts_at_support, evaluate_bag,
                                            first_liftoff_and_touchdown, quaternion_to_matrix)
+from humanoid_recording.torque_quality import TorqueQualitySettings
 
 DT = 0.002
 STAND_Z = 0.61
@@ -29,12 +30,15 @@ def stamp(msg, t):
 
 
 def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.0,
-                       heel_touch=False, bus_floor=False):
+                       heel_touch=False, bus_floor=False, overspeed_ticks=0, chatter=False):
     """A back flip as the bag would show it: stand 0.5 s, fly 0.5 s rotating, land, stand 2.5 s.
 
     fall=True tips the torso over after landing. heel_touch=True records the stand pose's
     joint angles (the other bags have none) and closes both heel sensors for 20 ms in the
-    tuck, upside down 0.2 s after lift-off, as when the heels strike each other. The numbers
+    tuck, upside down 0.2 s after lift-off, as when the heels strike each other.
+    overspeed_ticks: that many samples 0.1 s after touchdown with the left elbow at 40 rad/s
+    (past its no-load speed) still given its 10 N m. chatter: the right shoulder ab/ad switches
+    between 0 and its peak every tick for 0.1 s after touchdown. The numbers
     are made up; the point is that each criterion reads what the bag says.
     """
     stand_joints = pose_joint_positions('stand').tolist()
@@ -90,6 +94,12 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
         if bus_floor and 1.0 <= t < 1.0 + DT:     # the impact asks for more than the pack has
             actuator.bus_voltage, actuator.bus_floor_active = 30.0, True
         actuator.tau_applied = [10.0 + torque_excess] * NUM_JOINTS
+        if chatter and 1.0 <= t < 1.1:
+            actuator.tau_applied[JOINT_NAMES.index('right_shoulder_abad')] = 33.6 * (k % 2)
+        state.joint_name = list(JOINT_NAMES)
+        state.joint_velocity = [0.0] * NUM_JOINTS
+        if 1.1 <= t < 1.1 + (overspeed_ticks - 0.5) * DT:
+            state.joint_velocity[JOINT_NAMES.index('left_elbow')] = 40.0
         actuator.tau_min, actuator.tau_max = tau_min.tolist(), tau_max.tolist()
         actuator.physics_steps = 2
         actuator.steps_any_saturated = 0
@@ -162,6 +172,34 @@ def test_torque_outside_the_model_fails(tmp_path, actuators):
     synthetic_backflip(tmp_path / 'bag', torque_excess=500.0)
     evaluation = evaluate_bag(tmp_path / 'bag', actuators)
     assert 'applied_torque_inside_model' in evaluation.failed_checks()
+
+
+def test_torque_outside_the_envelope_at_the_recorded_speed_fails_after_two_ticks(
+        tmp_path, actuators):
+    # Inside the interval the sim recorded, but the elbow's speed is past its no-load speed:
+    # two samples in a row are the 1 ms step's zero-order hold, three a joint run past it
+    # (config/evaluation.yaml).
+    for ticks, ok in ((2, True), (3, False)):
+        synthetic_backflip(tmp_path / f'bag{ticks}', overspeed_ticks=ticks)
+        evaluation = evaluate_bag(tmp_path / f'bag{ticks}', actuators)
+        assert evaluation.checks['applied_torque_in_envelope'] is ok, ticks
+        assert evaluation.checks['applied_torque_inside_model']
+        assert evaluation.figures['longest_outside_envelope_ticks'] == ticks
+        assert evaluation.figures['longest_outside_envelope_joint'] == 'left_elbow'
+        assert evaluation.success is ok
+
+
+def test_a_chattering_landing_fails_against_a_bound(tmp_path, actuators):
+    synthetic_backflip(tmp_path / 'bag', chatter=True)
+    bound = TorqueQualitySettings(2, 0.1, 20.0)
+    evaluation = evaluate_bag(tmp_path / 'bag', actuators, torque_settings=bound)
+    assert evaluation.failed_checks() == ['landing_chatter']
+    assert evaluation.figures['max_chatter_joint'] == 'right_shoulder_abad'
+    # From 10 N m, 50 samples of 0 / 33.6 N m, back to 10: 50 reversals in the 2 s window.
+    assert evaluation.figures['max_chatter_reversals_per_s'] == pytest.approx(25.0, abs=1.0)
+    json.dumps(evaluation.as_dict())
+    synthetic_backflip(tmp_path / 'quiet')
+    assert evaluate_bag(tmp_path / 'quiet', actuators, torque_settings=bound).success
 
 
 def test_bus_held_at_its_floor_fails(tmp_path, actuators):

@@ -83,7 +83,7 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
         write('/control_phase', start, phase, 1)
     base = sim.model.body('base').id
     record = {'time': [], 'qd': [], 'bus': [], 'tau': [], 'com': [], 'angmom': [],
-              'com_velocity': [], 'feet': []}
+              'com_velocity': [], 'feet': [], 'clip_qd': [], 'clip_bus': []}
     points = [sim.model.site(f'{name}_point').id for name in CONTACT_NAMES]
     for k in range(TICKS):
         sim.step_tick()
@@ -95,7 +95,8 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
                            ('com', sim.com_position), ('angmom',
                                                        sim.data.subtree_angmom[base].copy()),
                            ('com_velocity', sim.data.subtree_linvel[base].copy()),
-                           ('feet', sim.data.site_xpos[points].mean(axis=0))):
+                           ('feet', sim.data.site_xpos[points].mean(axis=0)),
+                           ('clip_qd', sim.clip_velocity), ('clip_bus', sim.clip_bus_voltage)):
             record[key].append(np.array(value, dtype=float))
         state = RobotState(control_tick=k, joint_name=list(JOINT_NAMES),
                            joint_position=sim.joint_positions.tolist(),
@@ -113,7 +114,10 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
         joints = JointState(name=list(JOINT_NAMES), position=sim.joint_positions.tolist(),
                             velocity=qd.tolist(), effort=sim.tau_applied.tolist())
         stamp(joints, t)
+        # As the sim node: the interval of the last physics step's clip.
+        tau_min, tau_max = sim.actuators.torque_limits(sim.clip_velocity, sim.clip_bus_voltage)
         actuator = ActuatorState(bus_voltage=bus, battery_power=sim.battery_power,
+                                 tau_min=tau_min.tolist(), tau_max=tau_max.tolist(),
                                  tau_applied=sim.tau_applied.tolist(), physics_steps=2)
         stamp(actuator, t)
         cmd = JointCommand(control_tick=k, source='test/PD', q_des=command.q_des.tolist(),
@@ -204,12 +208,14 @@ def test_images_are_real_renders(full_run):
 
 
 def test_torque_limit_matches_the_actuator_library(full_run):
+    """The plotted interval is the clip's: the library's at the speed and bus the physics step
+    started with (not at the published speed after it)."""
     _, record, report = full_run
     curves = report.torque
     model = load_default_model()
     np.testing.assert_allclose(curves.time, record['time'], atol=1e-9)
     for k in (0, 7, 40, 77, TICKS - 1):
-        tau_min, tau_max = model.torque_limits(record['qd'][k], record['bus'][k])
+        tau_min, tau_max = model.torque_limits(record['clip_qd'][k], record['clip_bus'][k])
         np.testing.assert_allclose(curves.tau_min[k], tau_min, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(curves.tau_max[k], tau_max, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(curves.applied[k], record['tau'][k])

@@ -53,8 +53,11 @@ def static_plan(controller, state):
 
 def test_config_file_and_checks():
     config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
-    assert config.phases['landing'].tasks[:3] == ('foot_position', 'body_orientation',
-                                                  'centroidal_momentum')
+    # No centroidal task with the feet down: only the light arms could serve it.
+    assert config.phases['landing'].tasks == ('foot_position', 'body_orientation',
+                                              'com_position', 'joint_posture')
+    assert config.torque_relaxation_weight > 0.0
+    assert controller_config({'torque_relaxation_weight': 0.0}).torque_relaxation_weight is None
     with pytest.raises(ValueError, match='unknown task'):
         controller_config({'stand.tasks': ['dance']})
     with pytest.raises(ValueError, match='stand.joint_kp'):

@@ -217,7 +217,7 @@ def test_qp_matches_a_reference_solver():
     f_ref = np.tile([40.0, 30.0, 20.0], 4)   # |f_x| > mu f_z: infeasible reference
     q1, q2 = np.full(12, 1.0), np.full(6, 5.0)
     qp = ReactionForceQp(0.6, 0.0, 400.0)
-    f_r, delta_f, delta_fb = qp.solve(mass_fb, jc_fb_t, residual, f_ref, q1, q2)
+    f_r, delta_f, delta_fb, delta_j = qp.solve(mass_fb, jc_fb_t, residual, f_ref, q1, q2)
     # Full problem in x = [δ_f, δ_fb]: A_fb δ_fb − S_fb J_cᵀ δ_f = −r, cone on f_ref + δ_f.
     p_mat = 2 * np.diag(np.concatenate([q1, q2]))
     a_eq = np.hstack([-jc_fb_t, mass_fb])
@@ -228,12 +228,61 @@ def test_qp_matches_a_reference_solver():
     assert np.allclose(delta_f, x[:12], atol=1e-4)
     assert np.allclose(delta_fb, x[12:], atol=1e-4)
     assert _cone_ok(f_r, 0.6)
+    assert delta_j.size == 0
+
+
+def test_relaxed_qp_matches_a_reference_solver():
+    """Torque rows no force can meet: the QP in (δ_f, δ_j) against the full problem in
+    (δ_f, δ_fb, δ_j) with the floating-base equality, solved by Clarabel; the rows hold."""
+    qpsolvers = pytest.importorskip('qpsolvers')
+    rng = np.random.default_rng(8)
+    nj = 4
+    root = rng.normal(size=(6 + nj, 6 + nj))
+    root[-1] *= 0.01                            # the last joint an arm: weakly coupled
+    mass = root @ root.T + np.diag([21.0, 21.0, 21.0, 1.2, 1.0, 0.4, 0.3, 0.1, 0.05, 0.02])
+    mass_fb, mass_jb, mass_jj = mass[:6, :6], mass[6:, :6], mass[6:, 6:]
+    jc_fb_t = rng.normal(size=(6, 12))
+    jc_j_t = rng.normal(scale=0.2, size=(nj, 12))
+    jc_j_t[-1] = 0.0                            # ... and no contact on its chain
+    residual = rng.normal(scale=30.0, size=6)
+    f_ref = np.tile([0.0, 0.0, 50.0], 4)
+    q1, q2, weight = np.full(12, 1.0), np.full(6, 5.0), 100.0
+    tau_nominal = rng.normal(scale=5.0, size=nj)
+    tau_lower, tau_upper = np.full(nj, -1e3), np.full(nj, 1e3)
+    tau_upper[3] = tau_nominal[3] - 40.0       # the last joint: 40 N m under what it asks
+    torque = (mass_jb, jc_j_t, tau_nominal, tau_lower, tau_upper)
+    qp = ReactionForceQp(0.6, 0.0, 400.0)
+    f_r, delta_f, delta_fb, delta_j = qp.solve(mass_fb, jc_fb_t, residual, f_ref, q1, q2,
+                                               torque, (mass_jj, weight))
+    assert qp.last_relaxed and not qp.last_torque_bounds_met
+    # x = [δ_f, δ_fb, δ_j]; Q2 on the forces' part of δ_fb, δ_fb + K δ_j.
+    k_mat = np.linalg.solve(mass_fb, mass_jb.T)
+    forces_part = np.hstack([np.zeros((6, 12)), np.eye(6), k_mat])
+    scale = np.diag(mass_jj)
+    p_mat = 2 * (np.diag(np.concatenate([q1, np.zeros(6), weight * scale ** 2]))
+                 + forces_part.T @ np.diag(q2) @ forces_part)
+    a_eq = np.hstack([-jc_fb_t, mass_fb, mass_jb.T])
+    tau_map = np.hstack([-jc_j_t, mass_jb, mass_jj])
+    cone = cone_matrix(4, 0.6)
+    g_in = np.vstack([np.hstack([cone, np.zeros((24, 6 + nj))]), tau_map, -tau_map])
+    h_in = np.concatenate([cone_bounds(4, 0.0, 400.0) - cone @ f_ref,
+                           tau_upper - tau_nominal, tau_nominal - tau_lower])
+    x = qpsolvers.solve_qp(p_mat + 1e-9 * np.eye(18 + nj), np.zeros(18 + nj), g_in, h_in,
+                           a_eq, -residual, solver='clarabel')
+    assert np.allclose(delta_f, x[:12], atol=1e-3)
+    assert np.allclose(delta_fb, x[12:18], atol=1e-3)
+    assert np.allclose(delta_j, x[18:], atol=1e-3)
+    tau = tau_nominal + tau_map @ np.concatenate([delta_f, delta_fb, delta_j])
+    assert tau[3] <= tau_upper[3] + 1e-3
+    assert np.allclose(mass_fb @ delta_fb + mass_jb.T @ delta_j - jc_fb_t @ delta_f,
+                       -residual, atol=1e-6)
+    assert _cone_ok(f_r, 0.6)
 
 
 def test_torque_rows_hold_the_joint_torques_inside_their_limits(model):
     """A joint bound the cone-only solve breaks: the torque rows move the forces to meet it
-    (τ_ff + PD inside), the floating-base dynamics still hold; with bounds no force can meet
-    the solve drops the rows and says so."""
+    (τ_ff + PD inside), the floating-base dynamics still hold; bounds no force can meet are
+    met by giving up joint acceleration, or, without a relaxation weight, dropped."""
     q, v = stand_state(model, seed=5)
     dyn = RobotDynamics(model)
     dyn.update(q, v)
@@ -258,13 +307,27 @@ def test_torque_rows_hold_the_joint_torques_inside_their_limits(model):
     assert np.allclose(lhs, (jac_c.T @ result.reaction_force.ravel())[:6], atol=1e-6)
     assert _cone_ok(result.reaction_force, 0.6)
     # An arm joint's torque is mostly its own arm's acceleration (the forces reach it only
-    # through the base's): a bound 100 N m under it cannot be met, the rows are dropped.
+    # through the base's): no force meets a bound 30 N m under it. With a relaxation weight
+    # the joint accelerations give way, the shoulder's far the most, and every row holds
+    # (the floating-base dynamics too); without one the rows are dropped.
     shoulder = 5
-    upper[shoulder] = total[shoulder] - 100.0
-    impossible = TorqueLimits(-wide, upper, kp, kd)
+    upper[shoulder] = total[shoulder] - 30.0
+    relaxed = TorqueLimits(-wide, upper, kp, kd, relaxation_weight=1000.0)
     result = WbicSolver().solve(dyn, ALL_CONTACTS, make_tasks(dyn, np.random.default_rng(5)),
-                                f_ref, 1.0, 10.0, impossible)
-    assert result.torque_limited and not result.torque_bounds_met
+                                f_ref, 1.0, 10.0, relaxed)
+    assert result.torque_limited and not result.torque_bounds_met and result.relaxed
+    total = result.tau_ff + relaxed.feedback(result.delta_q[6:], result.qdot_cmd[6:] - v[6:])
+    assert np.all(total <= upper + 1e-3) and np.all(total >= -wide - 1e-3)
+    lhs = (dyn.mass_matrix @ result.qddot + dyn.nle)[:6]
+    assert np.allclose(lhs, (jac_c.T @ result.reaction_force.ravel())[:6], atol=1e-6)
+    given_up = result.qddot[6:] - result.qddot_cmd[6:]
+    others = np.delete(np.abs(given_up), shoulder)
+    assert abs(given_up[shoulder]) > 10.0 * others.max()
+    assert _cone_ok(result.reaction_force, 0.6)
+    dropped = TorqueLimits(-wide, upper, kp, kd)
+    result = WbicSolver().solve(dyn, ALL_CONTACTS, make_tasks(dyn, np.random.default_rng(5)),
+                                f_ref, 1.0, 10.0, dropped)
+    assert result.torque_limited and not result.torque_bounds_met and not result.relaxed
     assert np.allclose(result.reaction_force, free.reaction_force, atol=1e-4)
 
 

@@ -11,7 +11,11 @@ Criteria (issue "Acrobatics end to end"), each a figure in the report:
   recorded joint speed and bus voltage with the actuator library), the torque asked for (before
   the clip) outside it on at most 2 % of the physics steps of take-off (the sim's per-step
   counters), bus voltage never under 30 V (and never held at that floor by the battery model:
-  the demand would have taken it under).
+  the demand would have taken it under);
+- torque quality (torque_quality.py, config/evaluation.yaml): no joint's applied torque outside
+  the actuator model's interval at the joint speed and bus voltage recorded with it for more
+  than `max_ticks_outside_envelope` samples in a row, and, in the landing window, no joint's
+  torque chattering more than `max_reversals_per_s`.
 """
 import math
 from dataclasses import dataclass
@@ -21,6 +25,8 @@ import numpy as np
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_recording.bag_reader import BagError, read_bag
+from humanoid_recording.torque_quality import (TorqueQualitySettings, matching_samples,
+                                               torque_quality)
 
 TILT_LIMIT = 0.6
 HEIGHT_FRACTION = 0.6
@@ -298,10 +304,12 @@ def plan_heading(plan):
     return math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
 
 
-def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None):
+def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None,
+                 torque_settings=None):
     """Evaluate a run's bag; raises BagError if the path is not a bag.
 
     motion_index: which motion of a bag holding a sequence (motion_segment; None: the last).
+    torque_settings: TorqueQualitySettings (None: config/evaluation.yaml's).
     The motion is judged against its recorded plan, in the plan's frame: the rotation about
     the plan's axes (turned by its start heading), the landing spot from where it started."""
     available = read_bag(bag_path, decode=False)
@@ -387,6 +395,8 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None):
             figures['landing_position_error_m'] = error
             checks['landing_position'] = error < POSITION_TOLERANCE
     _torque_figures(data, actuator_model, liftoff, figures, checks)
+    _torque_quality(data, actuator_model, touchdown, window_s, figures, checks,
+                    torque_settings or TorqueQualitySettings.from_yaml())
     if plan is not None:
         figures['plan_solve_time_s'] = plan.stats.solve_time_s
         # True: the plan was read from the planner's cache (its solve time is the original's).
@@ -433,6 +443,29 @@ def _torque_figures(data, actuator_model, liftoff, figures, checks):
         figures['takeoff_clipped_step_fraction'] = fraction
         checks['takeoff_torque_requests'] = fraction <= TAKEOFF_SATURATION_LIMIT
     figures['clipped_step_fraction_all'] = float(clipped.sum() / max(steps.sum(), 1.0))
+
+
+def _torque_quality(data, actuator_model, touchdown, window_s, figures, checks, settings):
+    """The envelope at the recorded speed and the landing's chatter (torque_quality.py)."""
+    actuator, state = data[graph.ACTUATOR_STATE], data[graph.ROBOT_STATE]
+    order = np.argsort(actuator.publish_time_s, kind='stable')
+    time = actuator.publish_time_s[order]
+    # The state of the same tick: the joint speed at the end of the step the torque acted in.
+    rows, states = matching_samples(time, state.publish_time_s)
+    if not rows.size:
+        figures['torque_quality_error'] = 'no /robot_state stamped as the /actuator_state'
+        checks['applied_torque_in_envelope'] = False
+        return
+    velocity = joint_matrix(state, 'joint_velocity', 'joint_name')[states]
+    applied = np.asarray(actuator.field('tau_applied'), dtype=float)[order][rows]
+    bus = np.asarray(actuator.field('bus_voltage'), dtype=float)[order][rows]
+    window = None if touchdown is None else (touchdown, touchdown + window_s)
+    quality = torque_quality(time[rows], applied, velocity, bus, actuator_model, window,
+                             settings, JOINT_NAMES)
+    figures.update(quality.figures())
+    checks['applied_torque_in_envelope'] = quality.envelope_ok
+    if window is not None and quality.chatter_ok is not None:
+        checks['landing_chatter'] = quality.chatter_ok
 
 
 def _phase_mask(data, time, phase_name):

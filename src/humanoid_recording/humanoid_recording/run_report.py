@@ -48,6 +48,7 @@ from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS,
                                          NUM_JOINTS)
 from humanoid_description.model import GRAVITY
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
+from humanoid_recording.torque_quality import table_html as torque_table_html
 from humanoid_recording.evaluation import (first_liftoff_and_touchdown, joint_matrix,
                                            quaternion_to_matrix, support_contacts)
 
@@ -254,10 +255,12 @@ def _sorted(series: TopicSeries) -> np.ndarray:
 
 @dataclass
 class TorqueCurves:
-    """Applied torque and the actuator model's interval at each /joint_states sample.
+    """Applied torque and the interval the sim clipped it to, at each /actuator_state sample.
 
-    ``tau_min``/``tau_max`` = ``actuator_model.torque_limits(velocity, bus[:, None])``, with the
-    bus voltage of the /actuator_state sample nearest in sim time.
+    ``tau_min``/``tau_max``: the interval recorded with the torque (the actuator model at the
+    joint speed and bus the physics step started with); ``velocity``: the /joint_states speed
+    nearest in sim time (the step's end). The model's interval at that end speed is the
+    evaluation's envelope check (torque_quality.py).
     """
 
     time: np.ndarray       # (N,) s
@@ -281,20 +284,21 @@ class TorqueCurves:
 
 
 def torque_curves(run: RunData, actuator_model) -> TorqueCurves:
-    """Applied torque against the recomputed actuator limit (needs /joint_states and
-    /actuator_state)."""
+    """Applied torque against the interval of the sim's clip (needs /joint_states and
+    /actuator_state). ``actuator_model`` is unused: the interval is the recorded one."""
     joints = run.series[graph.JOINT_STATES]
     actuator = run.series[graph.ACTUATOR_STATE]
-    order = _sorted(joints)
-    time = joints.publish_time_s[order]
-    velocity = joint_matrix(joints, 'velocity')[order]
-    applied = joint_matrix(joints, 'effort')[order]
-    act_order = _sorted(actuator)
-    act_time = actuator.publish_time_s[act_order]
-    bus_all = np.asarray(actuator.field('bus_voltage'), dtype=float)[act_order]
-    bus = bus_all[_nearest(act_time, time)]
-    tau_min, tau_max = actuator_model.torque_limits(np.nan_to_num(velocity), bus[:, None])
-    return TorqueCurves(time, applied, velocity, bus, np.asarray(tau_min), np.asarray(tau_max))
+    order = _sorted(actuator)
+    time = actuator.publish_time_s[order]
+    # The applied torque's interval was the model's at the step's start speed: recomputed at
+    # the published (end) speed, an elbow whipped towards its no-load speed read 557 % of it.
+    tau_min, tau_max, applied = (np.asarray(actuator.field(name), dtype=float)[order]
+                                 for name in ('tau_min', 'tau_max', 'tau_applied'))
+    bus = np.asarray(actuator.field('bus_voltage'), dtype=float)[order]
+    j_order = _sorted(joints)
+    velocity = joint_matrix(joints, 'velocity')[j_order][
+        _nearest(joints.publish_time_s[j_order], time)]
+    return TorqueCurves(time, applied, velocity, bus, tau_min, tau_max)
 
 
 @dataclass
@@ -680,8 +684,9 @@ def plot_torque(run: RunData, curves: TorqueCurves, path: Path) -> None:
     for ax in list(axes[-1, :2]) + list(axes[2, 2:]):
         ax.set_xlabel('sim time, s', fontsize=8)
     axes[0, 0].legend(fontsize=7, loc='upper right')
-    fig.suptitle('Joint torque against the actuator model limit at the recorded speed and bus '
-                 'voltage (dotted: lift-off, touchdown)', fontsize=11)
+    fig.suptitle('Joint torque against the interval the sim clipped it to: the actuator model '
+                 'at the step\'s joint speed and bus voltage (dotted: lift-off, touchdown)',
+                 fontsize=11)
     fig.subplots_adjust(left=0.045, right=0.99, bottom=0.04, top=0.945, hspace=0.38,
                         wspace=0.22)
     fig.savefig(path, dpi=90)
@@ -1278,7 +1283,7 @@ def _numbers_html(numbers: dict) -> str:
             + '</table>')
     rows = []
     for name, value in sorted(numbers.items()):
-        if name in ('checks', 'success', 'failed_checks'):
+        if name in ('checks', 'success', 'failed_checks', 'torque_quality_per_joint'):
             continue
         if isinstance(value, dict):
             for sub, subvalue in sorted(value.items()):
@@ -1353,6 +1358,11 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
     body.append('<h2>Numbers</h2>')
     body.append(_numbers_html(numbers) if numbers else
                 '<p>no report.json (run scripts/evaluate.py DIR for the verdict)</p>')
+    if numbers and numbers.get('torque_quality_per_joint'):
+        body.append('<h2>Torque quality</h2><p>Per joint, from scripts/evaluate.py: the applied '
+                    'torque against the actuator model at the joint speed and bus recorded '
+                    'with it, and the landing\'s chatter (torque_quality.py, '
+                    'config/evaluation.yaml).</p>' + torque_table_html(numbers))
     sections = (
         ('keyframes.png', 'Take-off to landing', 'Renders of the recorded states, side view '
          '(x to the right), the camera follows the base. Orange: left leg, teal: right leg, '
@@ -1360,8 +1370,8 @@ def write_index(report: Report, numbers: dict | None, path: Path) -> None:
         ('landing.png', 'After touchdown',
          f'The same camera over the {LANDING_STRIP_S:.1f} s after touchdown.'),
         ('torque.png', 'Torque against the actuator limit (Fig. 9)', 'Applied torque '
-         '(/joint_states effort) and the interval of the actuator model at the recorded joint '
-         'speed and bus voltage of the same sample.'),
+         '(/actuator_state) and the interval the sim clipped it to: the actuator model at the '
+         'joint speed and bus voltage its physics step started with.'),
         ('tracking_joints.png', 'Take-off tracking: leg joints (Fig. 8)',
          'WBIC q_des (where tracked: mode TRACK, kp &gt; 0) against the measured angles.'),
         ('tracking_centroidal.png', 'Take-off tracking: CoM and angular momentum (Fig. 8)',

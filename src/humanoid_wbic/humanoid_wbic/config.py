@@ -101,6 +101,9 @@ def parameter_specs():
         'max_delta_q': Spec('largest joint offset of q_des, rad', 0.0, 3.1416, open_low=True),
         'torque_limit_share': Spec('share of the actuator torque interval the QP may use '
                                    '(0: no torque rows)', 0.0, 1.0),
+        'torque_relaxation_weight': Spec('weight per (N m)^2 of the joint accelerations given '
+                                         'up to meet the torque rows (0: the rows are dropped '
+                                         'instead)', 0.0, 1e9),
         # 60 V: the full battery (actuators.yaml); the bus never exceeds it.
         'torque_limit_bus_voltage': Spec('bus voltage of the torque rows without a fresh '
                                          'reading, V', 0.0, 60.0, open_low=True),
@@ -164,6 +167,7 @@ class ControllerConfig:
     mpc_grace_s: float
     max_delta_q: float
     torque_limit_share: float
+    torque_relaxation_weight: float | None   # None: the torque rows are dropped when unmet
     torque_limit_bus_voltage: float
     damping_kd: np.ndarray
     flight_kp: np.ndarray
@@ -285,6 +289,7 @@ def controller_config(params):
         mpc_grace_s=_scalar(merged, 'mpc_grace_s'),
         max_delta_q=_scalar(merged, 'max_delta_q', 0, True),
         torque_limit_share=_share(merged, 'torque_limit_share'),
+        torque_relaxation_weight=(_scalar(merged, 'torque_relaxation_weight') or None),
         torque_limit_bus_voltage=_scalar(merged, 'torque_limit_bus_voltage', 0, True),
         damping_kd=_vector(merged, 'damping_kd', NUM_JOINTS),
         flight_kp=_vector(merged, 'flight.joint_kp', NUM_JOINTS),

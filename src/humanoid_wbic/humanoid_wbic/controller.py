@@ -223,7 +223,7 @@ class WbicController:
         centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
         share = cfg.torque_limit_share
         return TorqueLimits(centre - share * half, centre + share * half, gains.joint_kp,
-                            gains.joint_kd, cfg.max_delta_q)
+                            gains.joint_kd, cfg.max_delta_q, cfg.torque_relaxation_weight)
 
     def set_mpc(self, mpc):
         self.mpc = mpc if mpc.success else self.mpc

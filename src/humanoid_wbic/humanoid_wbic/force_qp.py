@@ -21,9 +21,22 @@ Joint torque limits (optional; not in Kim et al.): the joint torques are affine 
 (A_jb = S_j A S_fbᵀ, τ_nom the torques at δ_f = 0, δ_fb = 0), so τ_lo <= τ_j <= τ_hi are 2 n_j
 more rows. Where the actuators cannot give what the tasks ask, the QP then moves the forces
 (and through them the floating-base acceleration, at the Q₂ cost) to a set they can give,
-instead of the sim clipping one joint and the body doing something no one computed. If no δ_f
-meets them (the joint accelerations alone exceed a limit), the torque rows are dropped and the
-solve is the cone-only QP (``last_torque_bounds_met`` False).
+instead of the sim clipping one joint and the body doing something no one computed.
+
+If no δ_f meets them (the joint accelerations alone exceed a limit: an arm asked to swing
+faster than its motor can), the joint accelerations give way too: q̈_j = q̈_j^cmd + δ_j with
+the floating-base rows A_bb δ_fb + A_bj δ_j = S_fb J_cᵀ δ_f − r, so
+
+    δ_fb = G δ_f − K δ_j − d,   K = A_bb⁻¹ A_bj,
+    τ_j = τ_nom − A_jb d + (A_jb G − S_j J_cᵀ) δ_f + (A_jj − A_jb K) δ_j,
+
+and the cost gains w ‖diag(A_jj) δ_j‖² (the torque the relaxed accelerations stand for, w
+``relaxation_weight``), Q₂ then weighing only the forces' part of δ_fb, G δ_f − d (the base's
+reaction to the given-up accelerations is part of what w prices). Any torque is reachable
+through δ_j, so the rows always hold; w large keeps δ_j at what the forces cannot do. Without
+a weight (None) the rows are dropped instead and the solve is the cone-only QP (the command
+then leaves the actuators' interval and the sim clips it). ``last_torque_bounds_met`` is
+False in both cases, ``last_relaxed`` True in the first.
 
 Solve: first the unconstrained minimiser (a Cholesky solve); if it meets every row it is the
 optimum (convex QP) and we are done - the common case when f^ref is feasible. Otherwise OSQP,
@@ -72,14 +85,18 @@ class ReactionForceQp:
         self.last_used_osqp = False
         self.last_iterations = 0
         self.last_torque_bounds_met = True
+        self.last_relaxed = False
 
-    def solve(self, mass_fb, jc_fb_t, residual, f_ref, q1, q2, torque=None):
-        """Return (f_r, δ_f, δ_fb).
+    def solve(self, mass_fb, jc_fb_t, residual, f_ref, q1, q2, torque=None,
+              relaxation=None):
+        """Return (f_r, δ_f, δ_fb, δ_j) (δ_j zeros unless the joint accelerations gave way).
 
         mass_fb: A_fb (6 x 6); jc_fb_t: S_fb J_cᵀ (6 x 3nc); residual: r (6);
         f_ref (3nc); q1 (3nc) and q2 (6): diagonals of Q₁, Q₂ (> 0).
         torque: optional (A_jb (n_j x 6), S_j J_cᵀ (n_j x 3nc), τ_nom, τ_lo, τ_hi) for the
         joint torque rows (module docstring).
+        relaxation: optional (A_jj (n_j x n_j), w > 0): the joint accelerations give way
+        where no force meets the torque rows (module docstring); None: the rows are dropped.
         Raises QpError when the cone cannot be met (OSQP not solved or the solution outside
         the cone by more than 1e-3 N).
         """
@@ -92,8 +109,11 @@ class ReactionForceQp:
         self.last_used_osqp = False
         self.last_iterations = 0
         self.last_torque_bounds_met = True
+        self.last_relaxed = False
+        n_joints = 0 if torque is None else len(torque[2])
+        no_relaxation = np.zeros(n_joints)
         if nf == 0:
-            return np.zeros(0), np.zeros(0), -d_vec
+            return np.zeros(0), np.zeros(0), -d_vec, no_relaxation
         q2g = q2[:, None] * g_mat
         hess = 2.0 * (np.diag(q1) + g_mat.T @ q2g)
         grad = -2.0 * (q2g.T @ d_vec)
@@ -118,12 +138,45 @@ class ReactionForceQp:
                 if torque is None:
                     raise
                 self.last_torque_bounds_met = False
+                if relaxation is not None:
+                    try:
+                        return self._solve_relaxed(
+                            chol, g_mat, d_vec, q1, q2, f_ref, cone, cone_upper, torque,
+                            relaxation)
+                    except QpError:
+                        pass    # numerically failed: the cone-only solve below
                 delta_f = -lapack.dpotrs(chol_h, grad, lower=1)[0]
                 if np.max(cone @ delta_f - cone_upper) > self.tolerance:
                     delta_f = self._solve_osqp(hess, grad, cone, cone_upper, len(cone))
         f_r = f_ref + delta_f
         delta_fb = g_mat @ delta_f - d_vec
-        return f_r, delta_f, delta_fb
+        return f_r, delta_f, delta_fb, no_relaxation
+
+    def _solve_relaxed(self, chol, g_mat, d_vec, q1, q2, f_ref, cone, cone_upper, torque,
+                       relaxation):
+        """The QP in (δ_f, δ_j) of the module docstring, the torque rows held."""
+        mass_jb, jc_j_t, tau_nominal, tau_lower, tau_upper = torque
+        mass_jj, weight = relaxation
+        nf, nj = g_mat.shape[1], len(tau_nominal)
+        k_mat = lapack.dpotrs(chol, np.ascontiguousarray(mass_jb.T), lower=1)[0]
+        # δ_fb = E x − d with x = (δ_f, δ_j). Q₂ weighs the forces' part G δ_f − d only: on the
+        # whole δ_fb, relaxed joint accelerations could cancel the base acceleration of any
+        # force, and the solve put every contact at f_z_max.
+        e_mat = np.hstack([g_mat, -k_mat])
+        scale = np.diag(mass_jj)
+        hess = np.zeros((nf + nj, nf + nj))
+        hess[:nf, :nf] = 2.0 * (np.diag(q1) + g_mat.T @ (q2[:, None] * g_mat))
+        hess[nf:, nf:] = np.diag(2.0 * weight * scale * scale)
+        grad = np.concatenate([-2.0 * (g_mat.T @ (q2 * d_vec)), np.zeros(nj)])
+        torque_map = np.hstack([mass_jb @ g_mat - jc_j_t, mass_jj - mass_jb @ k_mat])
+        tau_base = tau_nominal - mass_jb @ d_vec
+        cone_x = np.hstack([cone, np.zeros((cone.shape[0], nj))])
+        rows = np.vstack([cone_x, torque_map, -torque_map])
+        upper = np.concatenate([cone_upper, tau_upper - tau_base, tau_base - tau_lower])
+        x = self._solve_osqp(hess, grad, rows, upper, len(cone))
+        delta_f, delta_j = x[:nf], x[nf:]
+        self.last_relaxed = True
+        return f_ref + delta_f, delta_f, e_mat @ x - d_vec, delta_j
 
     def _cone(self, num_contacts):
         if num_contacts not in self._cones:

@@ -11,7 +11,8 @@ priority order and the reference reaction forces:
        q̇_i  = q̇_{i−1}  + J_{i|pre}⁺ (ẋ_i^des − J_i q̇_{i−1})
        q̈_i  = q̈_{i−1}  + J̄_{i|pre} (ẍ_i^cmd − J̇_i q̇ − J_i q̈_{i−1})
        N_i = N_{i−1} (I − J_{i|pre}⁺ J_{i|pre})   (kinematic; dynamic with J̄ likewise)
-3. The reaction-force QP (force_qp.py) relaxes the floating-base acceleration and the forces.
+3. The reaction-force QP (force_qp.py) relaxes the floating-base acceleration and the forces
+   (and the joint accelerations where the actuators' torque limits need it).
 4. τ_ff = S_j (A q̈ + b + g − J_cᵀ f_r), q_des = q_j + Δq_j, q̇_des = q̇_j^cmd.
 
 All inverses are the filtered inverses of linalg.py (exact above eps, damped below).
@@ -60,6 +61,9 @@ class TorqueLimits:
     kp: np.ndarray
     kd: np.ndarray
     max_delta_q: float = np.inf
+    # Where no force meets the limits, the joint accelerations give way at this weight per
+    # (N m)² of the torque they stand for (force_qp.py); None: the limits are dropped instead.
+    relaxation_weight: float | None = None
 
     def feedback(self, delta_q, velocity_error):
         return (self.kp * np.clip(delta_q, -self.max_delta_q, self.max_delta_q)
@@ -83,7 +87,8 @@ class WbicResult:
     delta_fb: np.ndarray
     used_osqp: bool = False
     torque_limited: bool = False     # the QP had joint torque rows
-    torque_bounds_met: bool = True   # ... and met them (False: dropped, cone-only solve)
+    torque_bounds_met: bool = True   # ... and met them with the tasks' joint accelerations
+    relaxed: bool = False            # ... or by relaxing those (False too: rows dropped)
     task_names: tuple = field(default_factory=tuple)
     # (Δq_i, q̇_i, q̈_i) after the contact constraint (i = 0) and after each task i = 1..n:
     # what the priority tests look at.
@@ -181,7 +186,7 @@ class WbicSolver:
         f_ref_flat = f_ref.ravel()
         residual = ((mass[:NUM_BASE_DOF] @ qdd) + dyn.nle[:NUM_BASE_DOF]
                     - jc_fb_t @ f_ref_flat)
-        torque = None
+        torque, relaxation = None, None
         if torque_limits is not None and nc:
             joints = slice(NUM_BASE_DOF, nv)
             # The PD part of the command is known now (Δq, q̇_cmd): the rows bound τ_ff by
@@ -191,12 +196,17 @@ class WbicSolver:
                            - jac_c[:, joints].T @ f_ref_flat)
             torque = (mass[joints, :NUM_BASE_DOF], jac_c[:, joints].T, tau_nominal,
                       torque_limits.lower - feedback, torque_limits.upper - feedback)
-        f_r, delta_f, delta_fb = self.qp.solve(mass[:NUM_BASE_DOF, :NUM_BASE_DOF], jc_fb_t,
-                                               residual, f_ref_flat, q1, q2, torque)
+            if torque_limits.relaxation_weight is not None:
+                relaxation = (mass[joints, joints], torque_limits.relaxation_weight)
+        f_r, delta_f, delta_fb, delta_j = self.qp.solve(
+            mass[:NUM_BASE_DOF, :NUM_BASE_DOF], jc_fb_t, residual, f_ref_flat, q1, q2, torque,
+            relaxation)
 
         # 4. Torques and joint commands.
         qdd_final = qdd.copy()
         qdd_final[:NUM_BASE_DOF] += delta_fb
+        if delta_j.size:
+            qdd_final[NUM_BASE_DOF:] += delta_j
         tau_full = mass @ qdd_final + dyn.nle - jac_c.T @ f_r
         return WbicResult(
             tau_ff=tau_full[NUM_BASE_DOF:], q_des=dyn.joint_positions + delta_q[NUM_BASE_DOF:],
@@ -204,4 +214,5 @@ class WbicSolver:
             qddot=qdd_final, contact_indices=contact_indices, reaction_force=f_r.reshape(nc, 3),
             delta_f=delta_f, delta_fb=delta_fb, used_osqp=self.qp.last_used_osqp,
             torque_limited=torque is not None, torque_bounds_met=self.qp.last_torque_bounds_met,
+            relaxed=self.qp.last_relaxed,
             task_names=tuple(task.name for task in tasks), history=history)
