@@ -178,6 +178,44 @@ def test_landing_tracks_mpc_forces(controller, model):
     assert np.allclose(controller.last_result.reaction_force[:, 2], 60.0, atol=15.0)
 
 
+def test_landing_does_not_swing_the_arms_for_the_bodys_momentum(model):
+    """Feet down, the MPC asking the body to pitch at 6 rad/s: the orientation task turns the
+    body through the forces; with no centroidal task (config/wbic.yaml) nothing asks the
+    0.2 kg arms to cancel the momentum error, and their torques stay small. With the paper's
+    centroidal task back in the landing, they are driven past their actuators' limits."""
+    from humanoid_actuators import load_default_model
+    actuators = load_default_model()
+    arms = [j for j, name in enumerate(JOINT_NAMES) if 'shoulder' in name or 'elbow' in name]
+    state = stand_state(model)
+
+    def arm_torques(**params):
+        controller = WbicController(model, controller_config(params), actuators)
+        controller.set_phase(pm.LANDING, 0.9, '')
+        controller.dyn.update(np.r_[state.base_position, state.base_quat,
+                                    state.joint_position], np.zeros(22))
+        x = np.zeros(12)
+        x[3:6] = controller.dyn.com
+        x[7] = -6.0                        # a flip touches down turning at ~9 rad/s
+        force = np.zeros((15, 4, 3))
+        force[:, :, 2] = 52.0
+        controller.set_mpc(MpcData(0.95, 0.1, [True] * 4, force, np.tile(x, (16, 1))))
+        command = controller.compute(state, 1.0)
+        assert command.mode == MODE_TRACK, command.reason
+        # What the sim's PD + feed-forward law asks at this (still) state, before its clip.
+        asked = (command.tau_ff + command.kp * (command.q_des - state.joint_position)
+                 + command.kd * command.qd_des)
+        return np.abs(asked[arms])
+
+    assert arm_torques().max() < 2.0
+    paper = ['foot_position', 'body_orientation', 'centroidal_momentum', 'com_position',
+             'joint_posture']
+    peak = actuators.peak_torque[arms]
+    assert np.any(arm_torques(**{'landing.tasks': paper, 'torque_relaxation_weight': 0.0})
+                  > peak)
+    # The torque rows, met by giving up arm acceleration, hold them inside 95 % of the peak.
+    assert np.all(arm_torques(**{'landing.tasks': paper}) <= 0.95 * peak + 1e-6)
+
+
 def test_plan_sample_is_backward_euler(controller, model):
     """Positions interpolate; velocities, forces and contact flags are the knot ending the
     interval (its values act over (t_{k-1}, t_k]), so no force leaks past the lift-off. The

@@ -142,7 +142,8 @@ class TorqueQuality:
         return None if bound is None else bool(np.all(self.reversals_per_s <= bound))
 
     def worst_joint(self, values):
-        return self.joint_names[int(np.argmax(values))]
+        """The joint of the largest value ('' when every value is 0)."""
+        return self.joint_names[int(np.argmax(values))] if np.max(values) > 0 else ''
 
     def figures(self):
         """The report.json figures: the worst joint's numbers and a per-joint table."""
@@ -222,8 +223,12 @@ def table_html(figures):
     per_joint = figures.get('torque_quality_per_joint') if figures else None
     if not per_joint:
         return ''
+    from humanoid_description.joints import JOINT_NAMES
+    # report.json sorts its keys: the rows in the joint order again.
+    names = [n for n in JOINT_NAMES if n in per_joint] + sorted(set(per_joint) - set(JOINT_NAMES))
     rows = []
-    for name, values in per_joint.items():
+    for name in names:
+        values = per_joint[name]
         outside = values['longest_outside_ticks']
         rows.append(
             f'<tr><td>{html.escape(name)}</td>'
