@@ -158,7 +158,11 @@ def full_run(tmp_path_factory):
     record = simulated_run(run_dir / 'bag')
     (run_dir / 'report.json').write_text(json.dumps(
         {'success': False, 'checks': {'tilt': True, 'height': False},
-         'failed_checks': ['height'], 'max_tilt_after_touchdown_rad': 0.123456}))
+         'failed_checks': ['height'], 'max_tilt_after_touchdown_rad': 0.123456,
+         'chatter_window_s': 2.0, 'torque_quality_per_joint': {'left_elbow': {
+             'ticks_outside_envelope': 7, 'longest_outside_ticks': 3,
+             'max_envelope_excess_nm': 24.75, 'reversals_per_s': 6.5,
+             'max_step_share': 2.0}}}))
     report = write_report(run_dir / 'bag', run_dir / 'report', report_json=run_dir /
                           'report.json', frame_size=SIZE, video_size=SIZE)
     return run_dir, record, report
@@ -176,6 +180,10 @@ def test_every_file_is_produced(full_run):
     for name in expected - {'index.html'}:
         assert f'src="{name}"' in page
     assert '0.1235' in page and 'FAILED' in page and 'Incomplete bag' not in page
+    # The evaluation's per-joint torque quality: a table of its own, not a figure row.
+    quality = page[page.index('<h2>Torque quality</h2>'):]
+    assert '<td>left_elbow</td>' in quality and '24.75' in quality and '200' in quality
+    assert 'torque_quality_per_joint' not in page
     video = imageio.get_reader(str(run_dir / 'report' / 'run.mp4'))
     frames = [frame for frame in video]
     assert len(frames) == pytest.approx(0.3 * 30, abs=1)  # real time at 30 fps
