@@ -88,3 +88,16 @@ def test_the_push_limit_is_the_speed_it_gives(sim):
     assert np.linalg.norm(sim.base_linear_velocity_world - v0) > 0.5 * MAX_PUSH_SPEED_CHANGE
     sim.reset('stand')
     sim.apply_push('base', [0.0, 5.0, 0.0], 0.01)    # the tests' and robustness push
+
+
+@pytest.mark.parametrize('height', [0.2, 0.4, 0.5])
+def test_a_reset_on_a_platform_stands_on_its_top_at_any_height(height):
+    """The start pose stands on the box of the scene's own height (it once stood at the
+    default 0.4 m whatever the height: 10 cm inside a 0.5 m box, 20 cm over a 0.2 m one)."""
+    platform = HumanoidSimulator(load_default_model(), load_default_battery(), 'platform',
+                                 height)
+    platform.reset('stand')
+    assert platform.non_foot_contacts() == []
+    lowest = platform.start_position('stand')[2] - platform.start_position(
+        'stand', scene='flat')[2]
+    assert lowest == pytest.approx(height, abs=1e-9)

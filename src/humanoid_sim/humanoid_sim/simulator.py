@@ -174,8 +174,9 @@ class HumanoidSimulator:
         by default), checked: ValueError with the limit if it is not 3 finite numbers, is
         beyond MAX_START_XY, or puts the lowest contact point more than MAX_START_PENETRATION
         under the start surface or more than MAX_START_DROP above it. Changes nothing."""
-        scene = self.scene if scene is None else scene
+        # (The height before the scene: a scene given without a height is at its default.)
         scene_height = self.scene_height if scene is None else scene_height
+        scene = self.scene if scene is None else scene
         q_joints = pose_joint_positions(pose)
         surface = start_surface_height(scene, scene_height)
         height = base_height_on_surface(self._pin_model, q_joints, surface)
