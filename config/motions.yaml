@@ -65,7 +65,7 @@
 #
 # Documented parameter ranges (also enforced by the service):
 #   forward_jump distance 0.2-0.6 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
-#   platform_backflip height 0.2-0.5 m, table_jump height 0.1-0.35 m,
+#   platform_backflip height 0.4-0.5 m, table_jump height 0.1-0.35 m,
 #   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45-0.475 s, frontflip 0.45-0.6 s.
 
 dt: 0.025
@@ -281,7 +281,10 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      height: {default: 0.4, min: 0.2, max: 0.5, unit: m, sets: scene_height,
+      # From 0.4 m: a lower box leaves the same flight less fall to turn in, so it needs a
+      # faster take-off (AAKD at 0.3 and 0.35 m: Infeasible_Problem_Detected after 258 and 686
+      # iterations; 0.2 m: no plan in 120 s of CPU, 401 iterations; 0.4 and 0.5 m plan).
+      height: {default: 0.4, min: 0.4, max: 0.5, unit: m, sets: scene_height,
                doc: platform height; lands on the ground behind it}
   table_jump:
     scene: table
