@@ -66,7 +66,7 @@
 # Documented parameter ranges (also enforced by the service):
 #   forward_jump distance 0.2-0.6 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
 #   platform_backflip height 0.4-0.5 m, table_jump height 0.1-0.35 m,
-#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45-0.475 s, frontflip 0.45-0.6 s.
+#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45 s, frontflip 0.45-0.6 s.
 
 dt: 0.025
 terminal:
@@ -135,10 +135,11 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      # Up to 0.475 s: a longer flight needs a faster take-off than the AAKD torque margin and
-      # the touchdown floors leave (AAKD at 0.5, 0.525 and 0.6 s: Infeasible_Problem_Detected;
-      # 0.475 s plans, within the model after 2 rounds of flight-torque cuts).
-      flight_duration: {default: 0.45, min: 0.45, max: 0.475, unit: s, sets: flight_duration,
+      # 0.45 s only: a longer flight needs a faster take-off than the AAKD torque margin and
+      # the touchdown floors leave (AAKD at 0.5, 0.525 and 0.6 s: Infeasible_Problem_Detected),
+      # and the 0.475 s plan's deeper crouch puts the forearms on the ground in take-off
+      # (closed loop, perturbed seeds 1-3: FALLEN at 0.45 s, 3 of 3).
+      flight_duration: {default: 0.45, min: 0.45, max: 0.45, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   frontflip:
     sagittal_symmetry: true
