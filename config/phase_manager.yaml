@@ -1,4 +1,4 @@
-# Contact-phase state machine (humanoid_wbic.phase_manager_node, phase_machine.py).
+# Contact-phase state machine (humanoid_executive.phase_manager_node, phase_machine.py).
 # Units: s, m, rad, N, m/s, rad/s.
 phase_manager_node:
   ros__parameters:
@@ -86,7 +86,7 @@ phase_manager_node:
     # upright), else it is refused (ABORTED) with what moves and by how much (after the sim's
     # start or a reset the robot drops onto its feet: until it has first stood still for
     # stand_still_s a goal waits for that instead). The plan is moved
-    # to where the robot stands (humanoid_wbic.plan_frame): the centre of its contact points,
+    # to where the robot stands (humanoid_executive.plan_frame): the centre of its contact points,
     # its base heading. Tilt: a landing settles (STOOD) with the torso leaning up to 0.09 rad
     # (measured after two spins; upright within 0.01 rad 0.5 s later, and the take-off waits
     # stand_still_s), so a goal right after STOOD is not refused; 0.15 rad is the planner's

@@ -76,7 +76,7 @@ module_of() {
         planner) echo "humanoid_planner.planner_node planner.yaml" ;;
         mpc) echo "humanoid_mpc.mpc_node mpc.yaml" ;;
         wbic) echo "humanoid_wbic.wbic_node wbic.yaml" ;;
-        phase_manager) echo "humanoid_wbic.phase_manager_node phase_manager.yaml" ;;
+        phase_manager) echo "humanoid_executive.phase_manager_node phase_manager.yaml" ;;
         recorder) echo "humanoid_recording.recorder_node recording.yaml" ;;
         pd_stand) echo "humanoid_sim.pd_stand_node pd_stand.yaml" ;;
         *) return 1 ;;

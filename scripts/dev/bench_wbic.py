@@ -20,7 +20,7 @@ import pinocchio as pin  # noqa: E402
 
 from humanoid_description.model import GRAVITY, load_pinocchio_model  # noqa: E402
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions  # noqa
-from humanoid_wbic import phase_machine as pm  # noqa: E402
+from humanoid_description import phases as pm  # noqa: E402
 from humanoid_wbic.config import load_config_file  # noqa: E402
 from humanoid_wbic.controller import StateData, WbicController  # noqa: E402
 from humanoid_wbic.references import MpcData  # noqa: E402

@@ -29,6 +29,8 @@ from humanoid_actuators import default_config_path, load_default_battery, load_d
 from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model, scene_surface_height
 from humanoid_description.parameters import yaml_parameters
+from humanoid_executive import phase_machine as pm
+from humanoid_executive.messages import phase_inputs_from_msg
 from humanoid_mpc.config import load_mpc_config
 from humanoid_mpc.landing_controller import LandingController
 from humanoid_mpc.mpc_node import solution_message
@@ -41,11 +43,9 @@ from humanoid_recording.bag_writer import BagWriter
 from humanoid_recording.evaluation import evaluate_bag
 from humanoid_sim.sim_node import actuator_state_message, robot_state_message, stamp_of
 from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays, Perturbation
-from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.config import controller_config, flatten_ros_parameters
 from humanoid_wbic.controller import WbicController
-from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, phase_inputs_from_msg,
-                                    plan_from_msg, state_from_msg)
+from humanoid_wbic.messages import command_to_msg, mpc_from_msg, plan_from_msg, state_from_msg
 
 CONFIG = os.path.dirname(default_config_path())
 STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)

@@ -2,7 +2,7 @@
 <package format="3">
   <name>humanoid_wbic</name>
   <version>0.1.0</version>
-  <description>Whole-body impulse control and the contact-phase state machine.</description>
+  <description>Whole-body impulse control.</description>
   <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>

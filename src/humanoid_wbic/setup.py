@@ -14,12 +14,11 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
-    description='Whole-body impulse control and the contact-phase state machine.',
+    description='Whole-body impulse control.',
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
             'wbic_node = humanoid_wbic.wbic_node:main',
-            'phase_manager_node = humanoid_wbic.phase_manager_node:main',
         ],
     },
 )

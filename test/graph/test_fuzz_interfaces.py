@@ -48,7 +48,7 @@ def node_checks():
     from humanoid_recording.recorder_node import parameter_specs as recorder
     from humanoid_sim.sim_node import parameter_specs as sim
     from humanoid_wbic.config import parameter_specs as wbic
-    from humanoid_wbic.phase_manager_node import parameter_specs as phase_manager
+    from humanoid_executive.phase_manager_node import parameter_specs as phase_manager
     specs = {'sim_node': ('sim.yaml', sim()), 'planner_node': ('planner.yaml', planner()),
              'mpc_node': ('mpc.yaml', mpc()), 'wbic_node': ('wbic.yaml', wbic()),
              'phase_manager_node': ('phase_manager.yaml', phase_manager()),

@@ -78,13 +78,16 @@ def msg_constants(name):
 
 
 def test_phase_and_mode_constants_are_the_messages():
-    from humanoid_wbic import phase_machine as pm
+    from humanoid_description import phases as pm
+    from humanoid_executive import phase_machine
     from humanoid_wbic import controller
     phases = msg_constants('ControlPhase')
     assert len(phases) == len(pm.PHASE_NAMES) == 6
     for name, value in phases.items():
         assert getattr(pm, name) == value, name
         assert pm.PHASE_NAMES[value] == name
+        # The executive switches the very constants the controllers act on.
+        assert getattr(phase_machine, name) is getattr(pm, name)
     modes = msg_constants('JointCommand')
     assert modes == {'MODE_TRACK': 0, 'MODE_DAMPING': 1}
     assert (controller.MODE_TRACK, controller.MODE_DAMPING) == (modes['MODE_TRACK'],

@@ -22,7 +22,7 @@ def node_specs():
     from humanoid_sim.pd_stand_node import parameter_specs as pd_stand
     from humanoid_sim.sim_node import parameter_specs as sim
     from humanoid_wbic.config import parameter_specs as wbic
-    from humanoid_wbic.phase_manager_node import parameter_specs as phase_manager
+    from humanoid_executive.phase_manager_node import parameter_specs as phase_manager
     return [('sim.yaml', 'sim_node', sim()), ('planner.yaml', 'planner_node', planner()),
             ('mpc.yaml', 'mpc_node', mpc()), ('wbic.yaml', 'wbic_node', wbic()),
             ('phase_manager.yaml', 'phase_manager_node', phase_manager()),
@@ -182,7 +182,7 @@ def test_sim_start_only_parameters_are_read_only_and_live_ones_checked(ros):
 def test_phase_manager_mpc_planner_refuse_bad_values(ros):
     from humanoid_mpc.mpc_node import MpcNode
     from humanoid_planner.planner_node import PlannerNode
-    from humanoid_wbic.phase_manager_node import PhaseManagerNode
+    from humanoid_executive.phase_manager_node import PhaseManagerNode
     nodes = [PhaseManagerNode(), MpcNode(), PlannerNode()]
     try:
         manager, mpc, planner = nodes
@@ -217,7 +217,7 @@ def test_phase_manager_mpc_planner_refuse_bad_values(ros):
 def test_file_values_are_the_code_defaults():
     """The classes' defaults are the yaml's (no second copy of a number)."""
     from humanoid_planner.planner import PlannerSettings
-    from humanoid_wbic import phase_machine as pm
+    from humanoid_executive import phase_machine as pm
     from humanoid_wbic.config import DEFAULTS, NODE_ONLY_PARAMETERS
     planner = yaml_parameters('planner.yaml', 'planner_node')
     settings = PlannerSettings()

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from humanoid_wbic import phase_machine as pm
+from humanoid_executive import phase_machine as pm
 
 DT = 0.002
 OPEN = (False, False, False, False)

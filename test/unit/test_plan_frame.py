@@ -1,4 +1,4 @@
-"""A plan moved to where the robot stands (humanoid_wbic.plan_frame): a planar rigid transform
+"""A plan moved to where the robot stands (humanoid_executive.plan_frame): a planar rigid transform
 of every world-frame quantity of a MotionPlan message, and the start checks."""
 import math
 
@@ -8,8 +8,8 @@ import pytest
 from humanoid_msgs.msg import MotionPlan, PlanKnot
 
 from humanoid_description import graph
-from humanoid_wbic import plan_frame
-from humanoid_wbic.phase_manager_node import plan_identity, plan_receipt, stamp_key
+from humanoid_executive import plan_frame
+from humanoid_executive.phase_manager_node import plan_identity, plan_receipt, stamp_key
 
 LIMITS = plan_frame.StartLimits(linear_speed=0.1, angular_speed=0.3, tilt=0.05,
                                 surface_tolerance=0.025, fixed_distance=0.02, fixed_yaw=0.05)

@@ -1,7 +1,7 @@
 """The phase manager's plan receipt: a take-off starts only on a plan every consumer holds."""
 from humanoid_description import graph
 from humanoid_msgs.msg import MotionPlan, PlanKnot
-from humanoid_wbic.phase_manager_node import plan_identity, plan_receipt, stamp_key
+from humanoid_executive.phase_manager_node import plan_identity, plan_receipt, stamp_key
 
 CONSUMERS = ['wbic_node', 'mpc_node']
 

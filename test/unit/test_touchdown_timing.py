@@ -9,7 +9,7 @@ import pytest
 
 from humanoid_description.model import load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
-from humanoid_wbic import phase_machine as pm
+from humanoid_description import phases as pm
 from humanoid_wbic.config import load_config_file
 from humanoid_wbic.controller import StateData, WbicController
 from humanoid_wbic.references import LANDING_HIP_OFFSET, TOUCHDOWN_TIMING, PlanData, flight_turn

@@ -9,7 +9,7 @@ import pytest
 from humanoid_description.joints import JOINT_NAMES
 from humanoid_description.model import load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
-from humanoid_wbic import phase_machine as pm
+from humanoid_description import phases as pm
 from humanoid_wbic.config import DEFAULTS, controller_config, load_config_file
 from humanoid_wbic.controller import MODE_DAMPING, MODE_TRACK, StateData, WbicController
 from humanoid_wbic.force_qp import QpError

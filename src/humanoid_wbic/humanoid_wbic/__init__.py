@@ -1,1 +1,1 @@
-"""Whole-body impulse control and the contact-phase state machine."""
+"""Whole-body impulse control (the controller, its tasks and its node)."""

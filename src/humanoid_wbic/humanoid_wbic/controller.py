@@ -27,11 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from humanoid_description import phases as pm
 from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS, SIDES,
                                          joint_index)
 from humanoid_description.model import GRAVITY
 from humanoid_description.poses import pose_joint_positions, stand_com_height
-from humanoid_wbic import phase_machine as pm
 from humanoid_wbic.force_qp import QpError
 from humanoid_wbic.references import (LANDING_HIP_OFFSET, TOUCHDOWN_TIMING, TURN_SYNC,
                                       euler_zyx_to_matrix, flight_turn, quat_xyzw_to_matrix)

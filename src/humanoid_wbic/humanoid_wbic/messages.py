@@ -5,14 +5,10 @@ built. Every reader raises ValueError on a malformed message (wrong sizes, non-f
 """
 import numpy as np
 
-from humanoid_description.joints import JOINT_NAMES, NUM_CONTACTS, NUM_JOINTS
+from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
+from humanoid_description.robot_state import stamp_seconds
 from humanoid_wbic.controller import StateData
-from humanoid_wbic.phase_machine import PhaseInputs
 from humanoid_wbic.references import MpcData, PlanData
-
-
-def stamp_seconds(stamp):
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 def _vec3(v):
@@ -36,42 +32,6 @@ def state_from_msg(msg):
         joint_position=np.array(msg.joint_position, dtype=float),
         joint_velocity=np.array(msg.joint_velocity, dtype=float),
         foot_contact=tuple(bool(c) for c in msg.foot_contact))
-
-
-def robot_state_problem(msg):
-    """'' if a RobotState is well formed (array lengths, finite numbers, a unit base
-    quaternion), else what is wrong with it."""
-    if len(msg.joint_position) != NUM_JOINTS or len(msg.joint_velocity) != NUM_JOINTS:
-        return f'needs {NUM_JOINTS} joint positions and velocities'
-    if len(msg.foot_contact) != NUM_CONTACTS or len(msg.foot_normal_force) != NUM_CONTACTS:
-        return f'needs {NUM_CONTACTS} foot contacts and normal forces'
-    pose, twist = msg.base_pose, msg.base_twist
-    quat = [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
-    values = np.concatenate([_vec3(pose.position), quat, _vec3(twist.linear),
-                             _vec3(twist.angular), msg.joint_position, msg.joint_velocity,
-                             msg.foot_normal_force])
-    if not np.all(np.isfinite(values)):
-        return 'holds NaN or inf'
-    # 0.01: the sim's quaternions are unit to rounding; a further one is no rotation.
-    if abs(np.linalg.norm(quat) - 1.0) > 0.01:
-        return f'base quaternion norm {np.linalg.norm(quat):.3f} is not 1'
-    return ''
-
-
-def phase_inputs_from_msg(msg, now, surface_height=0.0, mpc_time=None):
-    """PhaseInputs of the latest RobotState ``msg`` (None: none yet) at sim time ``now``."""
-    if msg is None:
-        return PhaseInputs(time=now, state_time=None)
-    o, twist = msg.base_pose.orientation, msg.base_twist
-    return PhaseInputs(
-        time=now, state_time=stamp_seconds(msg.header.stamp), contacts=tuple(msg.foot_contact),
-        torso_up_z=1.0 - 2.0 * (o.x * o.x + o.y * o.y),
-        base_height=msg.base_pose.position.z - surface_height,
-        linear_speed=float(np.linalg.norm(_vec3(twist.linear))),
-        angular_speed=float(np.linalg.norm(_vec3(twist.angular))),
-        non_foot_contact=bool(msg.non_foot_contact),
-        non_foot_bodies=tuple(msg.non_foot_contact_bodies), mpc_time=mpc_time,
-        normal_forces=tuple(float(f) for f in msg.foot_normal_force))
 
 
 def plan_from_msg(msg):

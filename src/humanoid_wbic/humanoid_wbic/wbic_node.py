@@ -23,10 +23,11 @@ from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan,  # noqa: 
 from humanoid_wbic.config import (NODE_ONLY_PARAMETERS, controller_config,  # noqa: E402
                                   parameter_specs)
 from humanoid_wbic.controller import WbicController  # noqa: E402
-from humanoid_wbic import phase_machine as pm  # noqa: E402
-from humanoid_wbic.phase_machine import PHASE_NAMES  # noqa: E402
+from humanoid_description import phases as pm  # noqa: E402
+from humanoid_description.phases import PHASE_NAMES  # noqa: E402
+from humanoid_description.robot_state import robot_state_problem  # noqa: E402
 from humanoid_wbic.messages import (command_to_msg, mpc_from_msg, plan_from_msg,  # noqa: E402
-                                    robot_state_problem, state_from_msg)
+                                    state_from_msg)
 
 
 def load_actuators(path=''):

@@ -39,12 +39,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from humanoid_description.parameters import yaml_parameters
+from humanoid_description.phases import (DAMPING, FALLEN, FLIGHT, LANDING, PHASE_NAMES,
+                                         STAND, TAKEOFF, TERMINAL)
 
 _FILE = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
-
-STAND, TAKEOFF, FLIGHT, LANDING, FALLEN, DAMPING = range(6)   # ControlPhase constants
-PHASE_NAMES = ('STAND', 'TAKEOFF', 'FLIGHT', 'LANDING', 'FALLEN', 'DAMPING')
-TERMINAL = (FALLEN, DAMPING)
 
 # Motion outcomes (ExecuteMotion.action).
 STOOD, OUT_FALLEN, ABORTED, PLAN_FAILED, CANCELED, OUT_DAMPING = (

@@ -38,9 +38,10 @@ from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from humanoid_msgs.srv import PlanMotion
-from humanoid_wbic import phase_machine as pm
-from humanoid_wbic import plan_frame
-from humanoid_wbic.messages import phase_inputs_from_msg, robot_state_problem, stamp_seconds
+from humanoid_description.robot_state import robot_state_problem, stamp_seconds
+from humanoid_executive import phase_machine as pm
+from humanoid_executive import plan_frame
+from humanoid_executive.messages import phase_inputs_from_msg
 
 MACHINE_PARAMETERS = tuple(pm.PhaseMachineConfig().__dict__)
 

@@ -1,0 +1,24 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'humanoid_executive'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    description='The graph\'s executive: the contact-phase state machine and the phase manager.',
+    license='BSD-3-Clause',
+    entry_points={
+        'console_scripts': [
+            'phase_manager_node = humanoid_executive.phase_manager_node:main',
+        ],
+    },
+)
