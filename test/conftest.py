@@ -10,6 +10,9 @@ classified by where it is put, never by editing it:
   (scripts/test.sh, CI). They are collected only when the marker expression names them
   (``-m campaign``).
 
+Modules that tests share and the product does not ship (the sample traffic generator) live in
+test/support, which is put on the path here.
+
 Items run tier by tier (unit, graph, e2e, campaign), each tier in its collection order, so the
 fast tier reports first and plans solved by the planner's unit tests are read back from the
 cache by the graph and end-to-end runs.
@@ -25,11 +28,15 @@ on a fresh clone). The folder is exported as
 """
 import os
 import shutil
+import sys
 import tempfile
 
 import pytest
 
 TEST_ROOT = os.path.dirname(os.path.abspath(__file__))
+# test/support: modules the tests share (a traffic generator), shipped in no package.
+SUPPORT = os.path.join(TEST_ROOT, 'support')
+sys.path.insert(0, SUPPORT)
 ROOT = os.path.dirname(TEST_ROOT)
 TIERS = ('unit', 'graph', 'e2e', 'campaign')
 _cache_dir = None

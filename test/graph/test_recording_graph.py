@@ -1,7 +1,7 @@
 """Recorder and player over ROS: every graph type round trip, replay, and the 500 Hz load.
 
 Each test runs its processes on a ROS domain id of its own (150..199) and kills their process
-groups when it ends. The publisher is humanoid_recording.sample_traffic, which keeps the exact
+groups when it ends. The publisher is test/support/sample_traffic.py, which keeps the exact
 bytes it published. rmw (Fast DDS) pads every serialized message with zeros to a multiple of 4
 bytes on the wire, so a subscriber, and therefore the bag, sees the published bytes plus that
 padding (``pad4``); from the bag on, bytes are identical.
@@ -27,9 +27,10 @@ from rosgraph_msgs.msg import Clock
 
 from humanoid_recording import ros_types
 from humanoid_recording.bag_reader import Bag, read_bag
-from humanoid_recording.sample_traffic import PROFILES
+from sample_traffic import PROFILES
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+TRAFFIC = os.path.join(ROOT, 'test', 'support', 'sample_traffic.py')
 PARAMS = os.path.join(ROOT, 'config', 'recording.yaml')
 LATCHED = ('/motion_plan', '/control_phase', '/execute_motion/_action/status', '/rosout')
 
@@ -66,9 +67,11 @@ def process_group():
 
 
 def spawn(procs, module, args, domain, tmp_path, log_name):
-    """Start ``python -m module args`` in its own session; output to tmp_path/log_name."""
+    """Start ``python -m module args`` (``python module args`` for a .py path) in its own
+    session; output to tmp_path/log_name."""
     log = open(tmp_path / log_name, 'w')
-    p = subprocess.Popen([sys.executable, '-m', module, *args], env=env_for(domain, tmp_path),
+    program = [module] if module.endswith('.py') else ['-m', module]
+    p = subprocess.Popen([sys.executable, *program, *args], env=env_for(domain, tmp_path),
                          stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                          cwd=str(tmp_path))
     procs.append(p)
@@ -93,7 +96,7 @@ def traffic(procs, domain, tmp_path, out, profile='stream', rate=500.0, duration
     names = topics or list(PROFILES[profile])
     start_file = tmp_path / (log_name + '.go')
     extra = ['--topics', ','.join(topics)] if topics else []
-    p = spawn(procs, 'humanoid_recording.sample_traffic',
+    p = spawn(procs, TRAFFIC,
               ['--profile', profile, '--rate', str(rate), '--duration', str(duration),
                '--depth', '1000', '--wait-subscribers', '1', '--wait-timeout', '30',
                '--out', str(out), '--start-file', str(start_file), *extra],

@@ -12,7 +12,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
-from humanoid_recording import sample_traffic as st
+import sample_traffic as st
 from humanoid_recording.bag_reader import (Bag, BagError, Ros2DecoderFactory, read_bag,
                                            scan_mcap)
 from humanoid_recording.bag_writer import (BagExistsError, BagWriteError, BagWriter,

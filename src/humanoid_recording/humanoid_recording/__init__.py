@@ -6,6 +6,5 @@ ROS-free:
 - ``bag_reader``: per-topic arrays from a bag (``read_bag``), recovery of killed recordings.
 - ``playback``: replay timing.
 
-ROS nodes and helpers: ``recorder_node``, ``player_node``, ``ros_types``, ``sample_traffic``
-(test and benchmark traffic of every graph type).
+ROS nodes and helpers: ``recorder_node``, ``player_node``, ``ros_types``.
 """

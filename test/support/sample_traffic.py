@@ -1,9 +1,9 @@
-"""Sample traffic: publishes messages of every type the graph uses, for tests and benchmarks.
+"""Sample traffic: publishes messages of every type the graph uses, for the recorder's tests.
 
 Every message is serialized here and the bytes are published raw, so the exact bytes and
 the wall time of every publish can be written to a file (pickle) and compared with a bag::
 
-    python -m humanoid_recording.sample_traffic --profile stream --rate 500 --duration 3 \\
+    python test/support/sample_traffic.py --profile stream --rate 500 --duration 3 \\
         --depth 1000 --wait-subscribers 1 --out published.pkl
 
 Profiles: ``stream`` is the three 500 Hz streams (/robot_state, /joint_states,
