@@ -6,7 +6,8 @@ DIR is a run folder (holding bag/) or a campaign folder of them (scripts/robustn
 folder whose sub-folders hold bag/). One row per run, from its bag alone: the outcome
 (report.json, when there), the flight's duration, the lift-off CoM v_z and the angular
 momentum about the plan's main axis, each beside the plan's, and the impact's capture point x
-from the feet (run_report.touchdown_momentum) beside the plan's. No renders: ~1 s per run.
+from the feet (humanoid_recording.report.physics.touchdown_momentum) beside the plan's. No
+renders: ~1 s per run.
 Exit 2 when no run is found.
 """
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
@@ -20,8 +21,9 @@ import numpy as np
 from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model
 from humanoid_recording.bag_reader import BagError
-from humanoid_recording.run_report import (liftoff_momentum, load_run, state_arrays,
-                                           touchdown_momentum)
+from humanoid_recording.report.physics import (liftoff_momentum, state_arrays,
+                                               touchdown_momentum)
+from humanoid_recording.report.run_data import load_run
 
 HEADER = (f'{"run":34s} {"outcome":8s} {"flight s":>15s} {"lift-off v_z m/s":>17s} '
           f'{"L kg m^2/s":>17s} {"capture x m":>17s}')

@@ -9,7 +9,7 @@ import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if n
 import argparse
 import sys
 
-from humanoid_recording.run_report import write_planner_table
+from humanoid_recording.report.planner_table import write_planner_table
 
 
 def main(argv=None):

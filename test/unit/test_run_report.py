@@ -15,13 +15,16 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from humanoid_actuators import load_default_battery, load_default_model
+from humanoid_description.centroidal import impact_capture_point
 from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES, LEG_JOINTS, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.run_report import (RunRenderer, impact_capture_point, load_run,
-                                           planner_table, state_arrays, write_planner_table,
-                                           write_report, write_video)
+from humanoid_recording.report.physics import state_arrays
+from humanoid_recording.report.planner_table import planner_table, write_planner_table
+from humanoid_recording.report.render import RunRenderer, write_video
+from humanoid_recording.report.run_data import load_run
+from humanoid_recording.run_report import write_report
 from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))

@@ -87,6 +87,7 @@ def test_free_flight_momentum_is_pinocchios_centroidal_momentum(model):
 
 
 def test_impact_capture_point_by_hand_and_as_the_run_report_measures_it():
+    # The WBIC's prediction and the report's measure share humanoid_description.centroidal.
     # Feet 0.1 m behind and 0.6 m under the CoM, falling at 2 m/s, turning back at -5.
     feet = np.array([-0.1, 0.0, -0.6])
     velocity = np.array([0.0, 0.0, -2.0])
@@ -95,7 +96,7 @@ def test_impact_capture_point_by_hand_and_as_the_run_report_measures_it():
     expected_x = 0.1 + about_feet_y / (MASS * 0.6) * math.sqrt(0.6 / G)
     xi = impact_capture_point(feet, velocity, momentum, MASS, G)
     assert xi == pytest.approx([expected_x, 0.0])
-    from humanoid_recording.run_report import impact_capture_point as measured
+    from humanoid_recording.report.physics import impact_capture_point as measured
     about_feet = momentum + np.cross(-feet, MASS * velocity)
     assert np.allclose(measured(about_feet, feet, MASS, G), xi)
     with pytest.raises(ValueError, match='not below the CoM'):

@@ -5,7 +5,8 @@ Flight): the ground's impulse acts at the feet, so the whole body's angular mome
 L_c = L_G + (r_G - r_c) x m v_G, carries through the impact; once the landing has stopped the
 turn it is the CoM moving at v = (L_c,y, -L_c,x) / (m h) at its height h over the feet, and the
 linear inverted pendulum stops over xi = (r_G - r_c)_xy + v sqrt(h / g), from the feet's centre
-(humanoid_recording.run_report.impact_capture_point measures it after the fact).
+(humanoid_description.centroidal: the run report measures it after the fact with the same
+pendulum).
 
 In flight L_G is conserved and the CoM ballistic, so xi can be predicted long before the
 impact, from the present state and where the feet will be relative to the CoM when they meet
@@ -37,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from humanoid_description import centroidal
 from humanoid_wbic.references import quat_xyzw_to_matrix
 
 _UP = np.array([0.0, 0.0, 1.0])
@@ -123,17 +125,11 @@ class TouchdownPrediction:
 def impact_capture_point(feet_offset, com_velocity, angular_momentum, mass, gravity):
     """xi (xy, m from the feet's centre) of an impact with the feet at feet_offset from the CoM
     (world, m; below it), the CoM at com_velocity and the centroidal momentum angular_momentum
-    (world): L_c = L_G + (r_G - r_c) x m v, v_capture = (L_c,y, -L_c,x) / (m h).
-
-    run_report.impact_capture_point is the same pendulum, from L_c measured after the fact: it
-    is not called here so that the checks' package and the controllers' stay apart (the judge
-    does not import the judged); test_touchdown_timing ties the two."""
-    height = -float(feet_offset[2])
-    if not height > 0.0:
-        raise ValueError(f'the feet are not below the CoM (offset z {feet_offset[2]:.3f} m)')
-    about_feet = angular_momentum + np.cross(-feet_offset, mass * com_velocity)
-    speed = np.array([about_feet[1], -about_feet[0]]) / (mass * height)
-    return -feet_offset[:2] + speed * np.sqrt(height / gravity)
+    (world): L_c = L_G + (r_G - r_c) x m v, v_capture = (L_c,y, -L_c,x) / (m h)
+    (humanoid_description.centroidal, which the run report's measure shares)."""
+    about_feet = centroidal.momentum_about_feet(angular_momentum, feet_offset,
+                                                mass * com_velocity)
+    return centroidal.impact_capture_point(about_feet, feet_offset, mass, gravity)
 
 
 def predict_touchdown(geometry, plan_time, com, com_velocity, angular_momentum, base_quat,
