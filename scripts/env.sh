@@ -13,7 +13,13 @@ fi
 _site="$("$HUMANOID_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 # The ros-jazzy wheels install their ament prefix inside the venv.
 export HUMANOID_ROS_PREFIX="$HUMANOID_VENV"
-export AMENT_PREFIX_PATH="$HUMANOID_ROOT/install/humanoid_msgs:$HUMANOID_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+# Every package of the colcon install (isolated layout: one prefix each), so the ament index
+# finds their share/ folders (the installed config/: humanoid_description.parameters).
+_ament=""
+for _prefix in "$HUMANOID_ROOT"/install/*/; do
+    [ -d "${_prefix}share/ament_index" ] && _ament="$_ament${_prefix%/}:"
+done
+export AMENT_PREFIX_PATH="$_ament$HUMANOID_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$HUMANOID_VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 _msgs_py="$(ls -d "$HUMANOID_ROOT"/install/humanoid_msgs/lib/python3*/site-packages 2>/dev/null | head -n 1 || true)"
 _src_py=""
@@ -27,6 +33,6 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYTHONDONTWRITEBYTECODE=1
-unset _site _msgs_py _src_py _pkg
+unset _site _msgs_py _src_py _pkg _ament _prefix
 # Read by scripts/_env.py: this checkout's environment is in effect (no re-exec needed).
 export HUMANOID_ENV_READY="$HUMANOID_ROOT"

@@ -52,11 +52,28 @@ if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$sources" ]; then
 else
     echo "setup: colcon build"
     rm -f "$build_stamp"
-    colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
-        --install-base "$root/install" --executor sequential \
-        --event-handlers console_direct- summary+ \
-        --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
-        || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
+    build() {
+        colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
+            --install-base "$root/install" --executor sequential \
+            --event-handlers console_direct- summary+ \
+            --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF "$@" \
+            || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
+    }
+    # The Python packages with --symlink-install: the config files their share/ holds are
+    # links to config/ (through src/<package>/config), so an edited yaml is in effect with no
+    # rebuild. The messages are built as plain files (a build folder does not switch modes).
+    # A Python package built before as copies does not switch to links in place (colcon's
+    # symlink_data fails on its old share/): its build and install folders go first, once.
+    mode_stamp="$root/install/.python-symlink-install"
+    if [ ! -f "$mode_stamp" ]; then
+        for pkg in "$root"/src/*/setup.py; do
+            name="$(basename "$(dirname "$pkg")")"
+            rm -rf "${root:?}/build/$name" "${root:?}/install/$name"
+        done
+    fi
+    build --packages-select humanoid_msgs
+    build --packages-skip humanoid_msgs --symlink-install
+    touch "$mode_stamp"
     echo "$sources" > "$build_stamp"
 fi
 # The compiled actuator plugin, in place next to its source (src/ is on PYTHONPATH); skipped when

@@ -25,10 +25,10 @@ import numpy as np
 import yaml
 from rclpy.serialization import serialize_message
 
-from humanoid_actuators import default_config_path, load_default_battery, load_default_model
+from humanoid_actuators import load_default_battery, load_default_model
 from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model, scene_surface_height
-from humanoid_description.parameters import yaml_parameters
+from humanoid_description.parameters import config_path, yaml_parameters
 from humanoid_executive import phase_machine as pm
 from humanoid_executive.messages import phase_inputs_from_msg
 from humanoid_mpc.config import load_mpc_config
@@ -47,7 +47,6 @@ from humanoid_wbic.config import controller_config, flatten_ros_parameters
 from humanoid_wbic.controller import WbicController
 from humanoid_wbic.messages import command_to_msg, mpc_from_msg, plan_from_msg, state_from_msg
 
-CONFIG = os.path.dirname(default_config_path())
 STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)
 AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
 AFTER_FALL_S = 0.3
@@ -63,7 +62,7 @@ TOPICS = {graph.ROBOT_STATE: 'humanoid_msgs/msg/RobotState',
 
 def ros_parameters(file_name):
     """The flat parameters of a file's first node section (its node's)."""
-    with open(os.path.join(CONFIG, file_name)) as stream:
+    with open(config_path(file_name)) as stream:
         document = yaml.safe_load(stream)
     return yaml_parameters(file_name, next(iter(document)))
 
@@ -185,12 +184,12 @@ def main():
                             perturbation=perturbation)
     sim.reset('stand')
     model = load_pinocchio_model(armature=actuators.reflected_inertia)
-    with open(os.path.join(CONFIG, 'wbic.yaml')) as stream:
+    with open(config_path('wbic.yaml')) as stream:
         wbic_params = {**flatten_ros_parameters(yaml.safe_load(stream)),
                        **parse_pairs(args.wbic)}
     controller = WbicController(model, controller_config(wbic_params), actuators)
     mpc_params = {**ros_parameters('mpc.yaml'), **parse_pairs(args.mpc)}
-    mpc_config = load_mpc_config(os.path.join(CONFIG, 'mpc.yaml'))
+    mpc_config = load_mpc_config(config_path('mpc.yaml'))
     mpc_config = dataclasses.replace(mpc_config, **{k: v for k, v in mpc_params.items()
                                                      if hasattr(mpc_config, k)})
     landing = LandingController(mpc_config, model, mpc_params.get('full_contact_landing', True))

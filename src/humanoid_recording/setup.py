@@ -3,6 +3,10 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = 'humanoid_recording'
+# The package's files of the repository's config/, their one source: config/ here holds links
+# to them (copied by a plain install, linked by scripts/setup.sh's --symlink-install), found in
+# share/ through the ament index (humanoid_description.parameters.config_path).
+CONFIG = ['config/recording.yaml']
 
 setup(
     name=package_name,
@@ -11,6 +15,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+        ('share/' + package_name + '/config', CONFIG),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -4,8 +4,8 @@
   eq. (1)-(3), U10 saturation, current and gearbox limits, belt stages), clipping, friction and
   the planner's linear torque-speed approximation. See ``motor.py``.
 * ``Battery``: eq. (4) power and eq. (5) bus droop with the 50 % floor. See ``battery.py``.
-* ``load_default_model()`` / ``load_default_battery()``: both from config/actuators.yaml, found
-  via $HUMANOID_CONFIG_DIR or by walking up from this package to the repository root.
+* ``load_default_model()`` / ``load_default_battery()``: both from config/actuators.yaml as
+  installed to this package's share/ (or $HUMANOID_CONFIG_DIR): ``default_config_path()``.
 """
 
 from .battery import Battery, BusState

@@ -17,16 +17,14 @@ Layout (units in the key names; see config/actuators.yaml for the values and the
 """
 
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 
 import yaml
 from humanoid_description.joints import JOINT_NAMES
+from humanoid_description.parameters import config_path
 
 CONFIG_FILE_NAME = 'actuators.yaml'
-CONFIG_DIR_ENV_VAR = 'HUMANOID_CONFIG_DIR'
 
 _TOP_LEVEL_KEYS = ('motor_efficiency', 'coulomb_velocity_scale_rad_s', 'battery', 'modules',
                    'joints')
@@ -215,22 +213,6 @@ def read_config_file(path):
 
 
 def default_config_path():
-    """Path of config/actuators.yaml.
-
-    $HUMANOID_CONFIG_DIR wins when set; otherwise walk up from this file to the first directory
-    holding config/actuators.yaml (the repository root, also from a colcon install inside it).
-    """
-    env_dir = os.environ.get(CONFIG_DIR_ENV_VAR)
-    if env_dir:
-        candidate = Path(env_dir) / CONFIG_FILE_NAME
-        if not candidate.is_file():
-            raise FileNotFoundError(f'${CONFIG_DIR_ENV_VAR} is {env_dir!r} but {candidate} '
-                                    'does not exist')
-        return candidate
-    here = Path(__file__).resolve()
-    for directory in here.parents:
-        candidate = directory / 'config' / CONFIG_FILE_NAME
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f'no config/{CONFIG_FILE_NAME} above {here}; set '
-                            f'${CONFIG_DIR_ENV_VAR} to the directory holding it')
+    """Path of config/actuators.yaml as installed to this package's share/ (or in
+    $HUMANOID_CONFIG_DIR when set): humanoid_description.parameters.config_path."""
+    return config_path(CONFIG_FILE_NAME)

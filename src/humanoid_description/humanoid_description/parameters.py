@@ -51,20 +51,33 @@ class Spec:
 KINDS = ('bool', 'int', 'float', 'str', 'bool[]', 'int[]', 'float[]', 'str[]')
 
 
-def config_dir():
-    """The repository's config/ folder ($HUMANOID_CONFIG_DIR wins when set)."""
+def config_path(file_name):
+    """Path of a config/ file as its package installed it: share/<package>/config/<file_name>
+    (setup.py data_files), found through the ament index among the humanoid_* packages.
+
+    $HUMANOID_CONFIG_DIR, when set, is the folder to read instead (a test's own copy).
+    :raises FileNotFoundError: naming where it looked (no build yet: run scripts/setup.sh).
+    """
     env_dir = os.environ.get(CONFIG_DIR_ENV_VAR)
     if env_dir:
-        return Path(env_dir)
-    here = Path(__file__).resolve()
-    for directory in here.parents:
-        if (directory / 'config' / 'sim.yaml').is_file():
-            return directory / 'config'
-    raise FileNotFoundError(f'no config/ folder above {here}; set ${CONFIG_DIR_ENV_VAR}')
-
-
-def config_path(file_name):
-    return config_dir() / file_name
+        candidate = Path(env_dir) / file_name
+        if not candidate.is_file():
+            raise FileNotFoundError(f'${CONFIG_DIR_ENV_VAR} is {env_dir!r} but {candidate} '
+                                    'does not exist')
+        return candidate
+    from ament_index_python.packages import get_packages_with_prefixes
+    found = [Path(prefix) / 'share' / package / 'config' / file_name
+             for package, prefix in sorted(get_packages_with_prefixes().items())
+             if package.startswith('humanoid_')]
+    found = [path for path in found if path.is_file()]
+    if len(found) > 1:
+        raise FileNotFoundError(f'config {file_name} is installed by more than one package: '
+                                f'{", ".join(map(str, found))}')
+    if not found:
+        raise FileNotFoundError(f'no humanoid_* package on AMENT_PREFIX_PATH installs config '
+                                f'{file_name} (build with scripts/setup.sh, source '
+                                f'scripts/env.sh, or set ${CONFIG_DIR_ENV_VAR})')
+    return found[0]
 
 
 def flatten(tree, prefix=''):

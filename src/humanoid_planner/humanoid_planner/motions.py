@@ -8,14 +8,12 @@ and the optimiser need, with the contact schedule fixed in advance.
 """
 
 import math
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import yaml
 from humanoid_description.model import (SCENES, platform_back_edge, scene_surface_height,
                                          table_front_edge)
-
+from humanoid_description.parameters import config_path
 from humanoid_planner.kinematics import SEQUENCES
 
 MOTIONS_FILE = 'motions.yaml'
@@ -43,15 +41,9 @@ _TERMINAL_KEYS = ('rotation_tolerance', 'secondary_angle_tolerance', 'capture_po
 
 
 def default_motions_path():
-    """config/motions.yaml: $HUMANOID_CONFIG_DIR, else the first config/ above this file."""
-    env_dir = os.environ.get('HUMANOID_CONFIG_DIR')
-    if env_dir and (Path(env_dir) / MOTIONS_FILE).is_file():
-        return Path(env_dir) / MOTIONS_FILE
-    for directory in Path(__file__).resolve().parents:
-        candidate = directory / 'config' / MOTIONS_FILE
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f'no config/{MOTIONS_FILE} found above {__file__}')
+    """config/motions.yaml as installed to this package's share/ (or in $HUMANOID_CONFIG_DIR
+    when set): humanoid_description.parameters.config_path."""
+    return config_path(MOTIONS_FILE)
 
 
 @dataclass(frozen=True)

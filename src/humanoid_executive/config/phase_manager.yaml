@@ -1,0 +1,1 @@
+../../../config/phase_manager.yaml

@@ -1,0 +1,1 @@
+../../../config/pd_stand.yaml
