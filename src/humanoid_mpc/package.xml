@@ -6,8 +6,14 @@
   <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>humanoid_description</exec_depend>
   <exec_depend>humanoid_msgs</exec_depend>
+  <exec_depend>humanoid_actuators</exec_depend>
+  <exec_depend>humanoid_description</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <!-- pip only, no rosdep key (requirements.txt pins them): osqp -->
   <export>
     <build_type>ament_python</build_type>
   </export>

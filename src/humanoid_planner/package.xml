@@ -6,9 +6,15 @@
   <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>humanoid_msgs</exec_depend>
-  <exec_depend>humanoid_description</exec_depend>
   <exec_depend>humanoid_actuators</exec_depend>
+  <exec_depend>humanoid_description</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>casadi-pip</exec_depend>
+  <!-- pip only, no rosdep key (requirements.txt pins them): adam-robotics -->
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -6,12 +6,15 @@
   <maintainer email="dev@humanoid-acrobatics.invalid">humanoid acrobatics developers</maintainer>
   <license>BSD-3-Clause</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>humanoid_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>humanoid_actuators</exec_depend>
   <exec_depend>humanoid_description</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>
