@@ -192,12 +192,12 @@ def main():
     mpc_config = load_mpc_config(config_path('mpc.yaml'))
     mpc_config = dataclasses.replace(mpc_config, **{k: v for k, v in mpc_params.items()
                                                      if hasattr(mpc_config, k)})
-    landing = LandingController(mpc_config, model, mpc_params.get('full_contact_landing', True))
+    landing = LandingController(mpc_config, model, mpc_params['full_contact_landing'])
     phase_params = {**ros_parameters('phase_manager.yaml'), **parse_pairs(args.phase)}
     machine = pm.PhaseMachine(pm.PhaseMachineConfig(
         **{k: v for k, v in phase_params.items() if k in pm.PhaseMachineConfig().__dict__}))
-    surface = phase_params.get('surface_height', 0.0)
-    lead = phase_params.get('takeoff_lead_s', 0.05)
+    surface = phase_params['surface_height']
+    lead = phase_params['takeoff_lead_s']
 
     plan_msg = plan_to_msg(plan, stamp_of(0.0))
     controller.set_plan(plan_from_msg(plan_msg))
