@@ -6,7 +6,7 @@ package_name = 'humanoid_recording'
 # The package's files of the repository's config/, their one source: config/ here holds links
 # to them (copied by a plain install, linked by scripts/setup.sh's --symlink-install), found in
 # share/ through the ament index (humanoid_description.parameters.config_path).
-CONFIG = ['config/recording.yaml']
+CONFIG = ['config/recording.yaml', 'config/evaluation.yaml']
 
 setup(
     name=package_name,
