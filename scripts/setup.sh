@@ -62,18 +62,17 @@ else
     # The Python packages with --symlink-install: the config files their share/ holds are
     # links to config/ (through src/<package>/config), so an edited yaml is in effect with no
     # rebuild. The messages are built as plain files (a build folder does not switch modes).
-    # A Python package built before as copies does not switch to links in place (colcon's
-    # symlink_data fails on its old share/): its build and install folders go first, once.
-    mode_stamp="$root/install/.python-symlink-install"
-    if [ ! -f "$mode_stamp" ]; then
-        for pkg in "$root"/src/*/setup.py; do
-            name="$(basename "$(dirname "$pkg")")"
+    # A Python package installed before as copies (its build folder keeps install.log) does
+    # not switch to links in place: colcon then runs symlink_data --force, which fails on a
+    # data file the old install lacked. Its build and install folders go first.
+    for pkg in "$root"/src/*/setup.py; do
+        name="$(basename "$(dirname "$pkg")")"
+        if [ -f "$root/build/$name/install.log" ]; then
             rm -rf "${root:?}/build/$name" "${root:?}/install/$name"
-        done
-    fi
+        fi
+    done
     build --packages-select humanoid_msgs
     build --packages-skip humanoid_msgs --symlink-install
-    touch "$mode_stamp"
     echo "$sources" > "$build_stamp"
 fi
 # The compiled actuator plugin, in place next to its source (src/ is on PYTHONPATH); skipped when
