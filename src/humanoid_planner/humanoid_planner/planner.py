@@ -144,6 +144,17 @@ class PlannerSettings:
         return tuple(f.name for f in fields(cls) if f.name != 'weights')
 
 
+def orientation_arrays(kin, sequence, knots):
+    """(angles, rotation matrices, quaternions xyzw, world angular velocities) of NLP knots."""
+    angles = knots[:, lay.SLICES['base_orientation']]
+    rotations = np.array([rotation_matrix(sequence, a) for a in angles])
+    quaternions = np.array([rotation_to_quaternion_xyzw(r) for r in rotations])
+    omega_fn = kin.angular_velocity()
+    omegas = np.array([np.array(omega_fn(angles[k], knots[k, lay.SLICES['base_angular_rate']]))
+                       .ravel() for k in range(len(knots))])
+    return angles, rotations, quaternions, omegas
+
+
 def actuator_limit_failure(mode, ratios, times):
     """Why a plan is refused by the exact check, or '' when it is not.
 
@@ -684,17 +695,13 @@ class Planner:
     def _pair_torque(self, kin, sequence, dt, prev, current):
         """Exact eq. (13) joint torques of a knot from it and its predecessor (NLP knots)."""
         knots = np.vstack([prev, current])
-        angles = knots[:, lay.SLICES['base_orientation']]
-        rotations = np.array([rotation_matrix(sequence, a) for a in angles])
-        omega_fn = kin.angular_velocity()
+        _, rotations, quaternions, omegas = orientation_arrays(kin, sequence, knots)
         arrays = {
             'base_position': knots[:, lay.SLICES['base_position']],
-            'base_orientation': np.array([rotation_to_quaternion_xyzw(r) for r in rotations]),
-            'rotation': rotations, 'joint_position': knots[:, lay.SLICES['joint_position']],
+            'base_orientation': quaternions, 'rotation': rotations,
+            'joint_position': knots[:, lay.SLICES['joint_position']],
             'base_linear_velocity': knots[:, lay.SLICES['base_velocity']],
-            'base_angular_velocity': np.array([
-                np.array(omega_fn(angles[k], knots[k, lay.SLICES['base_angular_rate']])).ravel()
-                for k in range(2)]),
+            'base_angular_velocity': omegas,
             'joint_velocity': knots[:, lay.SLICES['joint_velocity']],
             'contact_force': knots[:, lay.F].reshape(2, NC, 3)}
         return exact_generalized_forces(self.pin_model, self._pin_data, arrays, dt)[1, 6:]
@@ -758,12 +765,7 @@ class Planner:
     def _make_plan(self, task, mode, knots, stats):
         kin = self.kinematics(task.sequence)
         n = len(knots)
-        angles = knots[:, lay.SLICES['base_orientation']]
-        rotations = np.array([rotation_matrix(task.sequence, a) for a in angles])
-        quats = np.array([rotation_to_quaternion_xyzw(r) for r in rotations])
-        omega_fn = kin.angular_velocity()
-        omegas = np.array([np.array(omega_fn(angles[k], knots[k, lay.SLICES['base_angular_rate']]))
-                           .ravel() for k in range(n)])
+        angles, rotations, quats, omegas = orientation_arrays(kin, task.sequence, knots)
         in_contact = np.zeros((n, NC), dtype=bool)
         in_contact[:task.n_stance + 1] = True
         axis = np.zeros(3)
