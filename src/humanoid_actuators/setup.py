@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import Extension, find_packages, setup
 
 package_name = 'humanoid_actuators'
@@ -31,7 +29,7 @@ setup(
     ext_modules=ext_modules,
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+        ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', CONFIG),
     ],
     install_requires=['setuptools'],

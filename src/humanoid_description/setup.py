@@ -10,7 +10,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+        ('share/' + package_name, ['package.xml'] + glob('urdf/*')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

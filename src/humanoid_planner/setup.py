@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'humanoid_planner'
@@ -14,7 +12,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml'] + glob('urdf/*') + glob('meshes/*')),
+        ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', CONFIG),
     ],
     install_requires=['setuptools'],
