@@ -78,7 +78,7 @@ phase_manager_node:
     # Before TAKEOFF the robot must have stood still (four contacts, the settle speeds above)
     # for stand_still_s of sim time: a plan starts from rest, and a cached plan arrives while
     # the robot is still settling after the sim's start (the WBIC's stand converges within
-    # ~0.5 s; 1.0 s as scripts/dev/closed_loop.py stands). A goal that waits stand_still_wait_s
+    # ~0.5 s; 1.0 s gives it twice that). A goal that waits stand_still_wait_s
     # without it is ABORTED.
     stand_still_s: 1.0
     stand_still_wait_s: 5.0

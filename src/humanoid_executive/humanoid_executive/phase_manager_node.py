@@ -3,11 +3,13 @@
 * /robot_state (and a 10 ms sim-time watchdog for staleness) -> PhaseMachine.step; every switch
   is published on /control_phase (latched) with its cause.
 * /execute_motion (ExecuteMotion.action): uses the latest /motion_plan if it matches the goal
-  (motion, mode, parameters), else asks /plan_motion; publishes that plan on /motion_plan (so
-  the WBIC holds the very plan being executed), waits until every plan consumer (WBIC, MPC)
-  has acknowledged that plan on /plan_ack, then STAND -> TAKEOFF and waits - without
-  blocking anything: the execute coroutine awaits futures completed by the state callback -
-  until the motion ends; feedback = phase and times; cancel -> safe stand (phase_machine).
+  (motion, mode, parameters), else asks /plan_motion; once the robot has stood still, moves
+  the plan to where it stands and publishes it on /motion_plan (so the WBIC holds the very
+  plan being executed), waits until every plan consumer (WBIC, MPC) has acknowledged it on
+  /plan_ack, then STAND -> TAKEOFF (that order is takeoff_sequence.py's, which
+  scripts/dev/closed_loop.py steps too) and waits - without blocking anything: the execute
+  coroutine awaits futures completed by the state callback - until the motion ends;
+  feedback = phase and times; cancel -> safe stand (phase_machine).
 * No plan obtainable, or a consumer rejects it or does not acknowledge it within
   plan_ack_wait_s: the goal ends PLAN_FAILED and the robot stays in STAND (damping a standing
   robot would drop it; the WBIC damps if it ever lacks the plan in TAKEOFF).
@@ -40,7 +42,7 @@ from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, Ro
 from humanoid_msgs.srv import PlanMotion
 from humanoid_description.robot_state import robot_state_problem, stamp_seconds
 from humanoid_executive import phase_machine as pm
-from humanoid_executive import plan_frame
+from humanoid_executive import plan_frame, takeoff_sequence
 from humanoid_executive.messages import phase_inputs_from_msg
 
 MACHINE_PARAMETERS = tuple(pm.PhaseMachineConfig().__dict__)
@@ -113,8 +115,6 @@ def derive_machine_config(values):
 
 PLAN_ACK_DEPTH = 10                # /plan_ack subscription history: > the consumers
 PLAN_IDENTITIES_KEPT = 16          # plans seen on /motion_plan whose acks can still count
-STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim time stops
-PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
 SIM_LOST_CHECK_PERIOD_S = 0.5      # wall s between checks of sim_lost_wall_s (a tenth of it)
 
 
@@ -415,8 +415,8 @@ class PhaseManagerNode(Node):
 
     async def _get_plan(self, request):
         """The plan of a goal in the planner's frame (canonical: standing at the origin,
-        facing +x), or (None, why not). Not published here: _plan_where_robot_stands moves it
-        to the robot first."""
+        facing +x), or (None, why not). Not published here: the takeoff sequence moves it to
+        the robot first."""
         if not await self._wait_for_sim_clock(self.params['planner_wait_s']):
             return None, 'no sim time: the node has had no /clock message'
         if plan_matches(self._plan, request):
@@ -451,107 +451,74 @@ class PhaseManagerNode(Node):
         return response.plan, ''
 
     def _start_limits(self):
-        p = self.params
-        return plan_frame.StartLimits(
-            linear_speed=p['settle_linear_speed'], angular_speed=p['settle_angular_speed'],
-            tilt=p['start_tilt_limit_rad'], surface_tolerance=p['start_surface_tolerance_m'],
-            fixed_distance=p['fixed_scene_distance_m'], fixed_yaw=p['fixed_scene_yaw_rad'])
+        return takeoff_sequence.start_limits(self.params)
 
     def _not_ready(self):
         """'' if a goal can start now (STAND, the robot standing still), else why not."""
         with self._lock:
-            state, phase = self._state, self.machine.phase
-            cause, has_stood = self.machine.cause, self._has_stood
-        if phase != pm.STAND:
-            return f'the phase manager is in {pm.PHASE_NAMES[phase]} ({cause})' + (
-                '; reset first' if phase in pm.TERMINAL else '')
-        if state is None or not has_stood:
-            # None yet, or the robot still settling after the sim's start or reset: not a
-            # robot that moves, _wait_standing_still waits for it.
-            return ''
-        inputs = phase_inputs_from_msg(state, stamp_seconds(state.header.stamp),
-                                       self.params['surface_height'])
-        o = state.base_pose.orientation
-        problem = plan_frame.stillness_problem(
-            inputs.contacts, inputs.linear_speed, inputs.angular_speed,
-            plan_frame.quat_tilt(o.x, o.y, o.z, o.w), self._start_limits())
-        return f'the robot is not standing still: {problem}' if problem else ''
+            return takeoff_sequence.not_ready(self.machine, self._state, self._has_stood,
+                                              self.params['surface_height'],
+                                              self._start_limits())
 
-    def _plan_where_robot_stands(self, plan):
-        """(the plan moved to the robot's measured start pose and published, '') or (None, why
-        not). A scene with a box keeps the plan's frame (the box is the world's): the robot
-        must stand at its start."""
-        with self._lock:
-            state = self._state
-        position, o = state.base_pose.position, state.base_pose.orientation
-        quat = (o.x, o.y, o.z, o.w)
-        points = self._kinematics.contact_points((position.x, position.y, position.z), quat,
-                                                 state.joint_position)
-        robot = plan_frame.measured_pose(points, quat)
-        start = plan_frame.plan_start_pose(plan)
-        fixed = plan.scene not in ('', 'flat')
-        problem = plan_frame.start_problem(start, robot, fixed, self._start_limits())
-        if problem:
-            return None, f'cannot start here: {problem}'
-        moved = plan_frame.transform_plan(plan, plan_frame.PlanarTransform.between(
-            start, start if fixed else robot))
+    def _place_plan(self, plan, state):
+        """takeoff_sequence.place_plan, stamped now and known as this node's own (the lock
+        held)."""
+        moved, reason = takeoff_sequence.place_plan(plan, state, self._kinematics,
+                                                    self._start_limits())
+        if moved is None:
+            return None, reason
         moved.header.stamp = self.get_clock().now().to_msg()
         moved.header.frame_id = 'world'
-        with self._lock:
-            self._own_plan_stamps.add(stamp_key(moved.header.stamp))
-            self._on_plan(moved)
+        self._own_plan_stamps.add(stamp_key(moved.header.stamp))
+        self._on_plan(moved)
+        start = plan_frame.plan_start_pose(moved)
         self.get_logger().info(
-            f'{plan.motion}: plan moved to the robot: start ({robot.x:.3f}, {robot.y:.3f}) m, '
-            f'heading {robot.yaw:.3f} rad' + (' (box scene: plan frame kept)' if fixed else ''))
-        self.plan_pub.publish(moved)
+            f'{plan.motion}: plan moved to the robot: start ({start.x:.3f}, {start.y:.3f}) m, '
+            f'heading {start.yaw:.3f} rad' + (' (box scene: plan frame kept)'
+                                              if plan.scene not in ('', 'flat') else ''))
         return moved, ''
 
-    async def _wait_for_plan_receipt(self, plan):
-        """'' once every plan consumer holds plan, else why not (a rejection, or no receipt
-        within plan_ack_wait_s of sim time; the wall bound: a sim that stops)."""
+    def _receipt(self, plan):
+        """(held, refusal, waiting) of the plan consumers for plan (the lock held)."""
         consumers = list(self.params['plan_consumers'])
-        wait = self.params['plan_ack_wait_s']
-        deadline = self._now() + wait
-        wall_deadline = time.monotonic() + PLAN_ACK_WALL_LIMIT_S
         identity = plan_identity(plan)
-        republish = self.params['plan_republish_s']
-        published = self._now()
-        while True:
-            with self._lock:
-                held, refusal = plan_receipt(self._plan_acks, identity,
-                                             self._plan_identities, consumers)
-            if held or refusal:
-                return refusal
-            if republish > 0.0 and self._now() - published >= republish:
-                # A plan or an ack lost (or a consumer not up yet): the same plan again, with
-                # the same stamp; each consumer acknowledges it again.
-                self.get_logger().warn(f'no plan receipt from all of {consumers} after '
-                                       f'{republish:.2f} s: publishing the plan again')
-                self.plan_pub.publish(plan)
-                published = self._now()
-            if self._now() > deadline or time.monotonic() > wall_deadline:
-                missing = [name for name in consumers if not plan_receipt(
-                    self._plan_acks, identity, self._plan_identities, [name])[0]]
-                return (f'no acknowledgement of the plan on {graph.PLAN_ACK} from '
-                        f'{", ".join(missing)} within {wait:.2f} s of sim time')
-            await self._pause(0.005, wall=True)
+        held, refusal = plan_receipt(self._plan_acks, identity, self._plan_identities,
+                                     consumers)
+        waiting = [name for name in consumers if not plan_receipt(
+            self._plan_acks, identity, self._plan_identities, [name])[0]]
+        return held, refusal, waiting
 
-    async def _wait_standing_still(self):
-        # A plan starts from rest: with a cached plan the goal can arrive while the robot is
-        # still settling onto its feet after the sim's start (PhaseMachine.standing_still).
-        # The wall bound: a sim that stops leaves the sim clock (and this wait) standing.
-        deadline = self._now() + self.params['stand_still_wait_s']
-        wall_deadline = time.monotonic() + STAND_STILL_WALL_LIMIT_S
+    async def _take_off(self, goal_handle, plan):
+        """Step the takeoff_sequence from the planner's plan to TAKEOFF (-> None, with
+        self._done waiting for the motion's end) or to a refusal (-> the result)."""
+        sequence = takeoff_sequence.TakeoffSequence(
+            self.machine, goal_handle.request.motion,
+            takeoff_sequence.SequenceTimes.from_values(self.params),
+            functools.partial(self._place_plan, plan), self.params['surface_height'],
+            self._start_limits())
         while True:
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                return self._result(pm.CANCELED, 'canceled before take-off')
             with self._lock:
-                still = self._state_time is not None and self.machine.standing_still(
-                    self._state_time, self.params['stand_still_s'])
-                in_stand = self.machine.phase == pm.STAND
-            if still:
-                return True
-            if not in_stand or self._now() > deadline or time.monotonic() > wall_deadline:
-                return False
-            await self._pause(0.02, wall=True)     # on wall time, for the same reason
+                step = sequence.advance(self._now(), time.monotonic(), self._state,
+                                        self._receipt)
+                if step.action == takeoff_sequence.TAKEOFF:
+                    self._done = Future()
+                    self._publish(step.transition)
+                    return None
+            if step.action == takeoff_sequence.REFUSE:
+                self.get_logger().error(f'{goal_handle.request.motion}: {step.reason}')
+                goal_handle.abort()
+                return self._result(step.outcome, step.reason)
+            if step.action == takeoff_sequence.PUBLISH:
+                if step.reason:
+                    self.get_logger().warn(step.reason)
+                self.plan_pub.publish(step.plan)
+            # On wall time: a sim that stops leaves the sim clock (and a sim-time wait)
+            # standing; the sequence's deadlines bound both.
+            await self._pause(0.005 if sequence.stage == takeoff_sequence.RECEIPT else 0.02,
+                              wall=True)
 
     async def _execute(self, goal_handle):
         request = goal_handle.request
@@ -570,36 +537,9 @@ class PhaseManagerNode(Node):
             plan, reason = await self._get_plan(request)
             if plan is None:
                 return refuse(pm.PLAN_FAILED, reason)
-            if not await self._wait_standing_still():
-                reason = (f'refused: the robot did not stand still for '
-                          f'{self.params["stand_still_s"]:.1f} s within '
-                          f'{self.params["stand_still_wait_s"]:.1f} s of sim time')
-                now = self._not_ready()
-                return refuse(pm.ABORTED, reason + (f' ({now})' if now else ''))
-            plan, reason = self._plan_where_robot_stands(plan)
-            if plan is None:
-                return refuse(pm.ABORTED, f'refused: {reason}')
-            reason = await self._wait_for_plan_receipt(plan)
-            if reason:
-                return refuse(pm.PLAN_FAILED, reason)
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-                return self._result(pm.CANCELED, 'canceled before take-off')
-            reason = self._not_ready()
-            if reason:
-                # Moved while the consumers took the plan: it no longer starts where it is.
-                return refuse(pm.ABORTED, f'refused: {reason}')
-            with self._lock:
-                # TAKEOFF starts takeoff_lead_s ahead: the WBIC gets the phase before its start
-                # (holding the plan's first knot until then) instead of a few ticks into it.
-                start = self._now() + self.params['takeoff_lead_s']
-                transition, reason = self.machine.execute(request.motion, plan.liftoff_time,
-                                                          plan.touchdown_time, start)
-                self._done = Future()
-                self._publish(transition)
-            if transition is None:
-                goal_handle.abort()
-                return self._result(pm.ABORTED, reason)
+            refused = await self._take_off(goal_handle, plan)
+            if refused is not None:
+                return refused
             motion = await self._done
             result = self._result(motion.outcome, motion.message, motion)
             if motion.outcome == pm.CANCELED:
