@@ -2,12 +2,16 @@
 """One motion in closed loop in one process: the graph's libraries without the graph.
 
 The same HumanoidSimulator, PhaseMachine, WbicController and LandingController the nodes run,
-exchanging the same messages (RobotState, ControlPhase, MpcSolution, JointCommand) in the order
-of the lock-step graph, with the graph's latencies made explicit and repeatable: the WBIC gets
-a phase switch ``--phase-delay`` ticks after the state that caused it, and an MPC solution
-``--mpc-delay`` ticks after the state it was solved on. About 5x faster than the graph (no DDS,
-no recorder node): a test bed for tuning, not the system. The run is written as a rosbag2 bag
-(DIR/bag) and judged by the very evaluation of scripts/evaluate.py (DIR/report.json).
+exchanging the same messages (RobotState, ControlPhase, MotionPlan, MpcSolution, JointCommand)
+in the order of the lock-step graph, with the graph's latencies made explicit and repeatable:
+the WBIC gets a phase switch or a plan ``--phase-delay`` ticks after the state that caused it,
+and an MPC solution ``--mpc-delay`` ticks after the state it was solved on. The goal is given
+at the start with its plan and goes the phase manager's way to TAKEOFF
+(humanoid_executive.takeoff_sequence): the robot stands still for stand_still_s, the plan is
+moved to where it stands and delivered, and TAKEOFF starts takeoff_lead_s ahead. About 5x
+faster than the graph (no DDS, no recorder node): a test bed for tuning, not the system. The
+run is written as a rosbag2 bag (DIR/bag) and judged by the very evaluation of
+scripts/evaluate.py (DIR/report.json).
 
 usage: scripts/dev/closed_loop.py MOTION [--out DIR] [--mode aakd|kd] [--param NAME=VALUE]...
                               [--wbic NAME=VALUE]... [--mpc NAME=VALUE]... [--phase NAME=VALUE]...
@@ -30,6 +34,8 @@ from humanoid_description import graph
 from humanoid_description.model import load_pinocchio_model, scene_surface_height
 from humanoid_description.parameters import config_path, yaml_parameters
 from humanoid_executive import phase_machine as pm
+from humanoid_executive import takeoff_sequence as ts
+from humanoid_executive.plan_frame import ContactKinematics
 from humanoid_executive.messages import phase_inputs_from_msg
 from humanoid_mpc.config import load_mpc_config
 from humanoid_mpc.landing_controller import LandingController
@@ -47,7 +53,6 @@ from humanoid_wbic.config import controller_config, flatten_ros_parameters
 from humanoid_wbic.controller import WbicController
 from humanoid_wbic.messages import command_to_msg, mpc_from_msg, plan_from_msg, state_from_msg
 
-STAND_BEFORE_S = 1.0     # s standing before the goal (the graph stands while it plans)
 AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
 AFTER_FALL_S = 0.3
 # --perturb: as scripts/run_motion.sh --perturb (config/sim.yaml's sim_node values with its
@@ -197,17 +202,26 @@ def main():
     machine = pm.PhaseMachine(pm.PhaseMachineConfig(
         **{k: v for k, v in phase_params.items() if k in pm.PhaseMachineConfig().__dict__}))
     surface = phase_params['surface_height']
-    lead = phase_params['takeoff_lead_s']
 
+    # The planner's plan, as the planner node publishes it; the sequence publishes it again,
+    # moved to where the robot stands, and that is the plan the consumers execute.
     plan_msg = plan_to_msg(plan, stamp_of(0.0))
-    controller.set_plan(plan_from_msg(plan_msg))
-    landing.set_landing_orientation(plan_msg.landing_base_orientation)
     recorder = Recorder(os.path.join(args.out, 'bag'))
     recorder.write(graph.MOTION_PLAN, plan_msg)
+    limits = ts.start_limits(phase_params)
+    kinematics = ContactKinematics(model)
+    sequence = ts.TakeoffSequence(
+        machine, args.motion, ts.SequenceTimes.from_values(phase_params),
+        lambda at: ts.place_plan(plan_msg, at, kinematics, limits), surface, limits)
+    consumers = list(phase_params['plan_consumers'])
+    delivered = None      # the plan the consumers hold (each acknowledges it on delivery)
+
+    def receipt(placed):
+        held = delivered is placed
+        return held, '', [] if held else consumers
 
     pending = []          # (deliver at tick, kind, payload): the graph's latencies
     mpc_time = None
-    executed = False
     end_time = None
     wall_start = time.perf_counter()
     controller.set_phase(pm.STAND, 0.0, '')
@@ -219,16 +233,20 @@ def main():
         controller.set_bus_voltage(actuator_state.bus_voltage, sim.time)
         sim.clear_step_counters()
         now = sim.time
-        if not executed and now >= STAND_BEFORE_S:
-            transition, reason = machine.execute(args.motion, plan.liftoff_time,
-                                                 plan.touchdown_time, now + lead)
-            if transition is None:
-                sys.exit(f'closed_loop: execute refused: {reason}')
-            executed = True
-            print(f'{now:7.3f} s  STAND -> {transition.name}: {transition.cause}')
-            pending.append((sim.tick + args.phase_delay, 'phase', transition))
-            recorder.write(graph.CONTROL_PHASE,
-                           phase_message(transition, machine, state.header.stamp))
+        if sequence.stage != ts.DONE:
+            step = sequence.advance(now, time.monotonic(), state, receipt)
+            if step.action == ts.REFUSE:
+                sys.exit(f'closed_loop: {step.outcome}: {step.reason}')
+            if step.action == ts.PUBLISH:
+                step.plan.header.stamp = state.header.stamp
+                recorder.write(graph.MOTION_PLAN, step.plan)
+                pending.append((sim.tick + args.phase_delay, 'plan', step.plan))
+            if step.action == ts.TAKEOFF:
+                transition = step.transition
+                print(f'{now:7.3f} s  STAND -> {transition.name}: {transition.cause}')
+                pending.append((sim.tick + args.phase_delay, 'phase', transition))
+                recorder.write(graph.CONTROL_PHASE,
+                               phase_message(transition, machine, state.header.stamp))
         transition = machine.step(phase_inputs_from_msg(state, now, surface, mpc_time))
         if transition is not None:
             print(f'{now:7.3f} s  {pm.PHASE_NAMES[transition.previous]} -> {transition.name}: '
@@ -255,6 +273,10 @@ def main():
             pending.remove(item)
             if item[1] == 'phase':
                 controller.set_phase(item[2].phase, item[2].time, args.motion)
+            elif item[1] == 'plan':
+                controller.set_plan(plan_from_msg(item[2]))
+                landing.set_landing_orientation(item[2].landing_base_orientation)
+                delivered = item[2]
             else:
                 controller.set_mpc(mpc_from_msg(item[2]))
         command = controller.compute(state_from_msg(state), now)

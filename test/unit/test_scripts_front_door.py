@@ -43,10 +43,13 @@ def fresh_shell_environment():
 
 
 def checkout_files():
-    """(path, size, mtime) of every file of the checkout but .git's."""
+    """(path, size, mtime) of every file of the checkout but .git's and the test run's plan
+    cache (which the run's other tests, on other pytest-xdist workers, write at any time)."""
     found = set()
+    run_cache = os.path.realpath(os.environ.get('HUMANOID_PLAN_CACHE') or os.devnull)
     for top, dirs, files in os.walk(ROOT):
-        dirs[:] = [d for d in dirs if not (top == ROOT and d == '.git')]
+        dirs[:] = [d for d in dirs if not (top == ROOT and d == '.git')
+                   and os.path.realpath(os.path.join(top, d)) != run_cache]
         for name in files + [d for d in dirs]:
             path = os.path.join(top, name)
             try:

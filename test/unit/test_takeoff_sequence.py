@@ -48,14 +48,14 @@ class Run:
         self.steps = []
 
     def tick(self, receipt=lambda plan: (False, '', ['wbic_node', 'mpc_node']), speed=0.0,
-             advance_clock=True):
+             advance_clock=True, wall_step=TICK):
         state = state_at(self.t, speed)
         self.machine.step(phase_inputs_from_msg(state, self.t))
         step = self.sequence.advance(self.t, self.wall, state, receipt)
         self.steps.append((self.t, step))
         if advance_clock:
             self.t += TICK
-        self.wall += TICK
+        self.wall += wall_step
         return step
 
     def until(self, action, receipt=lambda plan: (False, '', ['wbic_node', 'mpc_node']),
@@ -102,9 +102,12 @@ def test_a_robot_that_does_not_stand_still_in_time_is_refused_with_what_moves():
 
 def test_a_sim_clock_that_stops_ends_the_wait_on_wall_time():
     run = Run()
-    step = run.until(ts.REFUSE, speed=0.5, advance_clock=False, limit_s=1.0)
-    assert step.outcome == pm.ABORTED
-    assert run.wall - 100.0 == pytest.approx(ts.STAND_STILL_WALL_LIMIT_S, abs=2 * TICK)
+    step = run.tick(speed=0.5, advance_clock=False, wall_step=1.0)
+    while step.action == ts.WAIT and run.wall < 1000.0:
+        wall = run.wall
+        step = run.tick(speed=0.5, advance_clock=False, wall_step=1.0)
+    assert step.outcome == pm.ABORTED and run.t == 0.0
+    assert wall - 100.0 == pytest.approx(ts.STAND_STILL_WALL_LIMIT_S, abs=1.01)
 
 
 def test_a_start_the_plan_cannot_make_is_refused():
