@@ -19,7 +19,8 @@ and its plan is handed to the trials, which put it in their node's plan cache: n
 again, on any node. A grid point whose plan fails is not run: its trials count as failures.
 
 usage: scripts/campaign.py MOTION [MOTION...] [--grid default|ends|ends-mid|N] [--seeds N]
-           [--first-seed S] [--no-perturb] [--closed-loop] [--parallel N] [--address ADDR]
+           [--first-seed S] [--no-perturb] [--closed-loop [--latency P,M]] [--parallel N]
+           [--address ADDR]
            [--param MOTION.NAME=V1,V2,...]... [--out DIR] [--timeout S] [--dry-run]
   --grid: default (each motion's default parameters), ends (each range's two ends), ends-mid
           (both ends, the middle and the default), N (N values evenly over each range); grid
@@ -175,7 +176,8 @@ def _where():
 
 def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout_s, plan):
     """One trial in OUT/<trial>/ (log OUT/<trial>.log); returns its summary: the report.json
-    figures, wall time, host, ROS domain id, exit status."""
+    figures, wall time, host, ROS domain id, exit status. closed_loop: None (the graph) or
+    closed_loop.py's extra arguments (a list, maybe empty)."""
     import signal
     sys.path.insert(0, os.path.join(root, 'src', 'humanoid_recording'))
     from humanoid_recording.campaign import trial_name
@@ -191,9 +193,9 @@ def run_trial(root, out, motion, parameters, seed, perturb, closed_loop, timeout
             with open(temporary, 'wb') as stream:
                 stream.write(plan['data'])
             os.replace(temporary, entry)
-    if closed_loop:
+    if closed_loop is not None:
         inner = ['python3', os.path.join(root, 'scripts', 'dev', 'closed_loop.py'), motion,
-                 '--out', run_dir, '--seed', str(seed), '--plan-cache', cache]
+                 '--out', run_dir, '--seed', str(seed), '--plan-cache', cache, *closed_loop]
         inner += ['--perturb'] if perturb else []
         for pname, value in parameters:
             inner += ['--param', f'{pname}={value!r}']
@@ -292,6 +294,9 @@ def parse_args(argv):
     parser.add_argument('--no-perturb', action='store_true')
     parser.add_argument('--closed-loop', action='store_true',
                         help='each trial through scripts/dev/closed_loop.py instead of the graph')
+    parser.add_argument('--latency', default='', metavar='PHASE,MPC',
+                        help="with --closed-loop: the graph's latencies in ticks, a phase "
+                             "switch's and an MPC solution's (closed_loop.py's defaults: 1,2)")
     parser.add_argument('--parallel', type=int, default=0,
                         help='local mode: trials at once (default: CPUs / 2 for graph trials, '
                              'the CPUs for closed-loop ones)')
@@ -309,6 +314,19 @@ def parse_args(argv):
                         help='print the grid points and trials, run nothing')
     parser.add_argument('--plan-point', default='', help=argparse.SUPPRESS)
     return parser.parse_args(argv)
+
+
+def closed_loop_arguments(closed_loop, latency):
+    """closed_loop.py's extra arguments of a campaign (None: graph trials) from --latency."""
+    if not latency:
+        return [] if closed_loop else None
+    if not closed_loop:
+        raise ValueError('--latency is for closed-loop trials (--closed-loop)')
+    parts = latency.split(',')
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise ValueError(f'--latency {latency!r}: two whole numbers of ticks, PHASE,MPC')
+    phase, mpc = (int(p) for p in parts)
+    return ['--phase-delay', str(phase), '--mpc-delay', str(mpc)]
 
 
 def default_parallel(closed_loop, cpus=None):
@@ -345,10 +363,17 @@ def main(argv=None):
     except ValueError as error:
         print(f'campaign: {error}', file=sys.stderr)
         return 2
+    try:
+        loop_args = closed_loop_arguments(args.closed_loop, args.latency)
+    except ValueError as error:
+        print(f'campaign: {error}', file=sys.stderr)
+        return 2
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     trials = trial_plan(points, seeds)
     perturb = not args.no_perturb
     kind = 'closed loop (scripts/dev/closed_loop.py)' if args.closed_loop else 'graph'
+    if args.latency:
+        kind += f', latencies {args.latency} ticks'
     out = os.path.abspath(args.out or os.path.join(
         ROOT, 'runs', f'campaign_{time.strftime("%Y%m%d_%H%M%S")}'))
     if args.dry_run:
@@ -406,7 +431,7 @@ def main(argv=None):
                             'host': '', 'domain_id': -1, 'run_dir': '',
                             'note': f'not run: the plan failed ({planned[point]["status"]})'})
             continue
-        ref = trial_task.remote(root, out, motion, parameters, seed, perturb, args.closed_loop,
+        ref = trial_task.remote(root, out, motion, parameters, seed, perturb, loop_args,
                                 args.timeout, plan_refs[point])
         pending[ref] = (motion, parameters, seed)
     while pending:

@@ -16,8 +16,8 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
 # Motions that succeed end to end (docs/results.md): each stood in at least 9 of 10 perturbed
 # graph trials of its latest campaign. The front flip lands 0.065-0.098 m off its spot where
-# 0.1 m is allowed (it stays in test_closed_loop_motions.py too); the platform back flip's plan
-# takes ~60 s of this test's time.
+# 0.1 m is allowed (test_landing_statistics.py counts it over seeds too); the platform back
+# flip's plan takes ~60 s of this test's time.
 WORKING_MOTIONS = ['vertical_jump', 'forward_jump', 'lateral_jump', 'spin180', 'table_jump',
                    'frontflip', 'backflip', 'platform_backflip']
 
