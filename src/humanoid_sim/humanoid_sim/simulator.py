@@ -66,7 +66,7 @@ def validate_command(command):
         value = np.asarray(getattr(command, field), dtype=float)
         if value.shape != (NUM_JOINTS,):
             raise ValueError(f'{field} has {value.size} entries, expected {NUM_JOINTS}')
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(value).all():
             raise ValueError(f'{field} holds NaN or inf')
         if field in ('kp', 'kd') and np.any(value < 0.0):
             raise ValueError(f'{field} is negative for joint '
@@ -183,7 +183,7 @@ class HumanoidSimulator:
         if base_position is None:
             return np.array([0.0, 0.0, height + 0.002])
         position = np.asarray(base_position, dtype=float)
-        if position.shape != (3,) or not np.all(np.isfinite(position)):
+        if position.shape != (3,) or not np.isfinite(position).all():
             raise ValueError(f'base_position must be 3 finite numbers (x, y, z), not '
                              f'{np.asarray(base_position).tolist()}')
         if np.any(np.abs(position[:2]) > MAX_START_XY):
@@ -323,7 +323,7 @@ class HumanoidSimulator:
     def check_push(self, body, impulse, duration):
         """The body id of a push, checked (ValueError with the limit; changes nothing)."""
         impulse = np.asarray(impulse, dtype=float)
-        if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
+        if impulse.shape != (3,) or not np.isfinite(impulse).all():
             raise ValueError('impulse must be 3 finite numbers')
         if not (np.isfinite(duration) and 0.0 < duration <= 1.0):
             raise ValueError(f'duration must be in (0, 1] s, not {duration}')

@@ -143,7 +143,7 @@ class WbicController:
     def configure(self, config):
         """New parameters (already checked by config.controller_config)."""
         self.config = config
-        if not all(ref is None or np.all(np.isfinite(ref))
+        if not all(ref is None or np.isfinite(ref).all()
                    for ref in (self._com_height_ref, self._posture_ref)):
             self.restart_references()
         self.solver = WbicSolver(config.settings)
@@ -231,7 +231,7 @@ class WbicController:
     # ----- output -----
     def damping(self, reason, state=None):
         q = (np.clip(state.joint_position, self.lower, self.upper) if state is not None
-             and np.all(np.isfinite(state.joint_position)) else self.stand_joints.copy())
+             and np.isfinite(state.joint_position).all() else self.stand_joints.copy())
         zeros = np.zeros(NUM_JOINTS)
         return Command(MODE_DAMPING, q, zeros, zeros.copy(), zeros.copy(),
                        self.config.damping_kd.copy(), f'wbic/DAMPING: {reason}', reason)
@@ -593,7 +593,7 @@ class WbicController:
         result = self.solver.solve(dyn, contacts, tasks, f_ref, force_weight,
                                    gains.floating_base_weight,
                                    self.torque_limits(gains, now))
-        if not (np.all(np.isfinite(result.tau_ff)) and np.all(np.isfinite(result.q_des))):
+        if not (np.isfinite(result.tau_ff).all() and np.isfinite(result.q_des).all()):
             return self.damping('WBIC produced a non-finite command', state)
         delta = np.clip(result.q_des - dyn.joint_positions, -cfg.max_delta_q, cfg.max_delta_q)
         q_des = np.clip(dyn.joint_positions + delta, self.lower, self.upper)

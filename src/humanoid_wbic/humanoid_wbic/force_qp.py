@@ -214,7 +214,7 @@ class ReactionForceQp:
         status = result.info.status_val
         self.last_iterations = int(result.info.iter)
         accepted = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-        if status not in accepted or result.x is None or not np.all(np.isfinite(result.x)):
+        if status not in accepted or result.x is None or not np.isfinite(result.x).all():
             raise QpError(f'OSQP status {result.info.status}')
         violation = float(np.max(rows @ result.x - upper))
         if violation > 1e-3:

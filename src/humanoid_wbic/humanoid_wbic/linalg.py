@@ -21,10 +21,18 @@ import numpy as np
 from scipy.linalg import lapack
 
 
+def _add_to_diagonal(matrix, value):
+    """matrix + value I, as a new array (the same numbers as with np.eye, without building it:
+    these inverses run several times a tick)."""
+    out = matrix.copy()
+    out.flat[::out.shape[0] + 1] += value
+    return out
+
+
 def _well_conditioned_solve(gram, rhs, eps):
     """S⁻¹ rhs by Cholesky when every eigenvalue of S exceeds eps (certified by a Cholesky
     factorisation of S − eps I); None otherwise."""
-    shifted = gram - eps * np.eye(gram.shape[0])
+    shifted = _add_to_diagonal(gram, -eps)
     if lapack.dpotrf(shifted, lower=1)[1] != 0:
         return None
     chol, info = lapack.dpotrf(gram, lower=1)
@@ -51,7 +59,7 @@ def filtered_inverse(gram, eps):
     if eps <= 0.0:
         raise ValueError(f'eps must be > 0, not {eps}')
     w, u, info = lapack.dsyevd(gram, compute_v=1, lower=0)
-    if info != 0 or not np.all(np.isfinite(w)):
+    if info != 0 or not np.isfinite(w).all():
         raise np.linalg.LinAlgError(f'eigen-decomposition failed (info {info})')
     w = np.maximum(w, 0.0)
     inv = w / np.maximum(w * w, eps * eps)    # 1/w above eps, w/eps² below
@@ -63,7 +71,7 @@ def damped_solve(gram, rhs, damping):
     whose own projector is never used; see wbic.py)."""
     if gram.shape[0] == 0:
         return np.zeros(rhs.shape)
-    chol, info = lapack.dpotrf(gram + damping * np.eye(gram.shape[0]), lower=1)
+    chol, info = lapack.dpotrf(_add_to_diagonal(gram, damping), lower=1)
     if info != 0:
         raise np.linalg.LinAlgError(f'damped Gram matrix not positive definite (info {info})')
     return lapack.dpotrs(chol, rhs, lower=1)[0]

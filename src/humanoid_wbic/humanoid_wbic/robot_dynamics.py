@@ -18,6 +18,9 @@ from humanoid_description.joints import CONTACT_NAMES, NUM_JOINTS
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 NUM_BASE_DOF = 6
+_STATE_SIZES = (3, 4, 3, 3, NUM_JOINTS, NUM_JOINTS)
+_STATE_NAMES = ('base_position', 'base_quat', 'lin_vel', 'ang_vel', 'joint_position',
+                'joint_velocity')
 
 
 def state_from_world_twist(base_position, base_quat_xyzw, lin_vel_world, ang_vel_world,
@@ -30,13 +33,14 @@ def state_from_world_twist(base_position, base_quat_xyzw, lin_vel_world, ang_vel
     parts = [np.asarray(x, dtype=float).ravel() for x in
              (base_position, base_quat_xyzw, lin_vel_world, ang_vel_world, joint_position,
               joint_velocity)]
-    sizes = (3, 4, 3, 3, NUM_JOINTS, NUM_JOINTS)
-    for part, size, name in zip(parts, sizes, ('base_position', 'base_quat', 'lin_vel',
-                                               'ang_vel', 'joint_position', 'joint_velocity')):
-        if part.shape != (size,):
-            raise ValueError(f'{name} must have {size} entries, not {part.shape}')
-        if not np.all(np.isfinite(part)):
-            raise ValueError(f'{name} has a non-finite entry')
+    # One finiteness test of the whole state; the part at fault is looked for only on failure.
+    if not (all(part.shape == (size,) for part, size in zip(parts, _STATE_SIZES))
+            and np.isfinite(np.concatenate(parts)).all()):
+        for part, size, name in zip(parts, _STATE_SIZES, _STATE_NAMES):
+            if part.shape != (size,):
+                raise ValueError(f'{name} must have {size} entries, not {part.shape}')
+            if not np.isfinite(part).all():
+                raise ValueError(f'{name} has a non-finite entry')
     pos, quat, lin, ang, qj, vj = parts
     norm = np.linalg.norm(quat)
     if abs(norm - 1.0) > 1e-3:
@@ -87,7 +91,7 @@ class RobotDynamics:
         v = np.asarray(v, dtype=float)
         if q.shape != (self.model.nq,) or v.shape != (self.nv,):
             raise ValueError(f'q, v must have shapes ({self.model.nq},), ({self.nv},)')
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise ValueError('q or v has a non-finite entry')
         model, data = self.model, self.data
         self.q, self.v = q.copy(), v.copy()
@@ -188,7 +192,7 @@ class RobotDynamics:
         as they are.
         """
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
+        if q.shape != (self.model.nq,) or not np.isfinite(q).all():
             raise ValueError(f'q must be {self.model.nq} finite values')
         model, data = self.model, self._placement_data
         pin.framesForwardKinematics(model, data, q)

@@ -11,6 +11,9 @@ import pinocchio as pin
 
 from humanoid_wbic.task_base import Task
 
+_IDENTITY = np.eye(3)
+_IDENTITY.flags.writeable = False
+
 
 class BodyOrientationTask(Task):
     """Orientation of a frame (default the base); reference: rotation matrix, ω, ω̇ (world)."""
@@ -27,9 +30,9 @@ class BodyOrientationTask(Task):
     def set_reference(self, rotation, angular_velocity=None, angular_acceleration=None):
         """rotation: 3x3 world rotation of the frame; velocities in world axes."""
         rotation = np.asarray(rotation, dtype=float)
-        if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
+        if rotation.shape != (3, 3) or not np.isfinite(rotation).all():
             raise ValueError('rotation must be a finite 3x3 matrix')
-        if np.abs(rotation @ rotation.T - np.eye(3)).max() > 1e-6:
+        if np.abs(rotation @ rotation.T - _IDENTITY).max() > 1e-6:
             raise ValueError('rotation is not orthonormal')
         self.rotation_desired = rotation.copy()
         self.angular_velocity_desired = (np.zeros(3) if angular_velocity is None else

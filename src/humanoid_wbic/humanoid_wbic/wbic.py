@@ -101,6 +101,15 @@ class WbicSolver:
     def __init__(self, settings=None):
         self.settings = settings or WbicSettings()
         self.qp = ReactionForceQp(self.settings.mu, self.settings.fz_min, self.settings.fz_max)
+        self._identities = {}          # nv -> read-only np.eye(nv) (built once, not per solve)
+
+    def _identity(self, nv):
+        eye = self._identities.get(nv)
+        if eye is None:
+            eye = np.eye(nv)
+            eye.flags.writeable = False
+            self._identities[nv] = eye
+        return eye
 
     def _last_task(self, task, null_kin, null_dyn, minv, delta_q, qdot, qdd):
         """The lowest-priority task: the same recursion, but its own projector is never needed,
@@ -135,14 +144,14 @@ class WbicSolver:
         contact_indices = tuple(int(i) for i in contact_indices)
         nc = len(contact_indices)
         nv = dyn.nv
-        eye = np.eye(nv)
+        eye = self._identity(nv)
         minv = dyn.mass_matrix_inv
         f_ref = np.zeros((nc, 3)) if f_ref is None else np.asarray(f_ref, dtype=float)
-        if f_ref.shape != (nc, 3) or not np.all(np.isfinite(f_ref)):
+        if f_ref.shape != (nc, 3) or not np.isfinite(f_ref).all():
             raise ValueError(f'f_ref must be a finite ({nc}, 3) array')
         q1 = np.broadcast_to(np.asarray(q1, dtype=float), (3 * nc,))
         q2 = np.broadcast_to(np.asarray(q2, dtype=float), (NUM_BASE_DOF,))
-        if np.any(q1 <= 0.0) or np.any(q2 <= 0.0):
+        if (q1 <= 0.0).any() or (q2 <= 0.0).any():
             raise ValueError('QP weights q1, q2 must be > 0')
 
         # 1. Contact constraint.
