@@ -68,7 +68,7 @@ def validate_command(command):
             raise ValueError(f'{field} has {value.size} entries, expected {NUM_JOINTS}')
         if not np.isfinite(value).all():
             raise ValueError(f'{field} holds NaN or inf')
-        if field in ('kp', 'kd') and np.any(value < 0.0):
+        if field in ('kp', 'kd') and (value < 0.0).any():
             raise ValueError(f'{field} is negative for joint '
                              f'{JOINT_NAMES[int(np.argmax(value < 0.0))]}')
 
@@ -146,6 +146,15 @@ class HumanoidSimulator:
                                     for c in CONTACT_NAMES])
         self._foot_bodies = {self.model.body(name).id for name in FOOT_LINKS}
         self._leg_side = self._body_leg_sides()
+        self._base_body = self.model.body('base').id
+        # Per body, for non_foot_contacts' array test: its leg (0 none, 1 left, 2 right),
+        # whether it is a foot, and its name.
+        self._body_leg = np.zeros(self.model.nbody, dtype=int)
+        for body, side in self._leg_side.items():
+            self._body_leg[body] = 1 if side == 'left' else 2
+        self._body_is_foot = np.zeros(self.model.nbody, dtype=bool)
+        self._body_is_foot[list(self._foot_bodies)] = True
+        self._body_names = [self.model.body(body).name for body in range(self.model.nbody)]
         self._joint_lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
         self._joint_upper = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 1]
         self.reset()
@@ -247,7 +256,7 @@ class HumanoidSimulator:
 
     @property
     def base_rotation(self):
-        return self.data.xmat[self.model.body('base').id].reshape(3, 3).copy()
+        return self.data.xmat[self._base_body].reshape(3, 3).copy()
 
     @property
     def base_linear_velocity_world(self):
@@ -284,25 +293,26 @@ class HumanoidSimulator:
 
     @property
     def com_position(self):
-        return self.data.subtree_com[self.model.body('base').id].copy()
+        return self.data.subtree_com[self._base_body].copy()
 
     def non_foot_contacts(self):
         """Names of robot bodies other than the feet touching the world or the other leg."""
         # (Collision filtering already keeps the torso and arms off the legs.)
-        bodies = set()
-        for i in range(self.data.ncon):
-            contact = self.data.contact[i]
-            b1 = int(self.model.geom_bodyid[contact.geom1])
-            b2 = int(self.model.geom_bodyid[contact.geom2])
-            leg_to_leg = (b1 in self._leg_side and b2 in self._leg_side
-                          and self._leg_side[b1] != self._leg_side[b2])
-            if not leg_to_leg and 0 not in (b1, b2):
-                continue    # the torso box touching its own hips, say: not a contact here
-            for body in (b1, b2):
-                # A foot on the ground, or on the other foot, is a foot contact.
-                if body != 0 and body not in self._foot_bodies:
-                    bodies.add(self.model.body(body).name)
-        return sorted(bodies)
+        if self.data.ncon == 0:
+            return []
+        # On the arrays of all contacts at once (a Python loop over data.contact[i] cost
+        # 0.1 ms a tick standing on 16 contact points).
+        b1 = self.model.geom_bodyid[self.data.contact.geom1]
+        b2 = self.model.geom_bodyid[self.data.contact.geom2]
+        leg1, leg2 = self._body_leg[b1], self._body_leg[b2]
+        leg_to_leg = (leg1 != 0) & (leg2 != 0) & (leg1 != leg2)
+        # Else only a contact with the world counts (the torso box touching its own hips,
+        # say, is not a contact here).
+        counted = leg_to_leg | (b1 == 0) | (b2 == 0)
+        bodies = np.concatenate([b1[counted], b2[counted]])
+        # A foot on the ground, or on the other foot, is a foot contact.
+        bodies = bodies[(bodies != 0) & ~self._body_is_foot[bodies]]
+        return sorted({self._body_names[body] for body in bodies.tolist()})
 
     # ----------------------------------------------------------------- commands
     def set_command(self, command):
