@@ -21,7 +21,6 @@ from sensor_msgs.msg import BatteryState, JointState
 from humanoid_actuators import ActuatorModel, Battery, default_config_path
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
-from humanoid_description.message_arrays import float64_array
 from humanoid_description.model import SCENES, scene_surface_height
 from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_description.poses import POSE_LEG_FLEXION
@@ -236,7 +235,7 @@ class SimNode(Node):
         # The very samples of the RobotState (its measured, possibly noisy, joint angles).
         joints.position = state.joint_position
         joints.velocity = state.joint_velocity
-        joints.effort = float64_array(sim.tau_applied)
+        joints.effort = sim.tau_applied.tolist()
         self.joint_state_pub.publish(joints)
 
         odom = Odometry()
@@ -339,10 +338,10 @@ def robot_state_message(sim, stamp=None):
     _fill_vector(state.base_twist.linear, sim.base_linear_velocity_world)
     _fill_vector(state.base_twist.angular, sim.base_angular_velocity_world)
     state.joint_name = list(JOINT_NAMES)
-    state.joint_position = float64_array(sim.measured_joint_positions())
-    state.joint_velocity = float64_array(sim.joint_velocities)
+    state.joint_position = sim.measured_joint_positions().tolist()
+    state.joint_velocity = sim.joint_velocities.tolist()
     state.foot_contact = [bool(c) for c in sim.measured_foot_contacts()]
-    state.foot_normal_force = sim.foot_normal_forces    # float64[4]: a (4,) array, as it is
+    state.foot_normal_force = sim.foot_normal_forces.tolist()
     others = sim.non_foot_contacts()
     state.non_foot_contact = bool(others)
     state.non_foot_contact_bodies = others
@@ -358,10 +357,10 @@ def actuator_state_message(sim, stamp=None):
     actuator.bus_floor_active = bool(sim.bus_floor_active)
     # The interval the last physics step's clip used (its joint speed and bus voltage).
     tau_min, tau_max = sim.actuators.torque_limits(sim.clip_velocity, sim.clip_bus_voltage)
-    actuator.tau_min = float64_array(tau_min)
-    actuator.tau_max = float64_array(tau_max)
-    actuator.tau_requested = float64_array(sim.tau_requested)
-    actuator.tau_applied = float64_array(sim.tau_applied)
+    actuator.tau_min = tau_min.tolist()
+    actuator.tau_max = tau_max.tolist()
+    actuator.tau_requested = sim.tau_requested.tolist()
+    actuator.tau_applied = sim.tau_applied.tolist()
     actuator.saturated = [bool(s) for s in sim.saturated]
     actuator.saturated_steps = sim.saturated_steps.astype(int).tolist()
     actuator.physics_steps = int(sim.physics_steps)

@@ -6,7 +6,6 @@ built. Every reader raises ValueError on a malformed message (wrong sizes, non-f
 import numpy as np
 
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
-from humanoid_description.message_arrays import float64_array
 from humanoid_description.robot_state import stamp_seconds
 from humanoid_wbic.controller import StateData
 from humanoid_wbic.references import MpcData, PlanData
@@ -90,9 +89,9 @@ def command_to_msg(command, control_tick, stamp):
     msg.mode = int(command.mode)
     msg.source = command.source[:200]
     msg.name = list(JOINT_NAMES)
-    msg.q_des = float64_array(command.q_des)
-    msg.qd_des = float64_array(command.qd_des)
-    msg.tau_ff = float64_array(command.tau_ff)
-    msg.kp = float64_array(command.kp)
-    msg.kd = float64_array(command.kd)
+    msg.q_des = command.q_des.tolist()
+    msg.qd_des = command.qd_des.tolist()
+    msg.tau_ff = command.tau_ff.tolist()
+    msg.kp = command.kp.tolist()
+    msg.kd = command.kd.tolist()
     return msg
