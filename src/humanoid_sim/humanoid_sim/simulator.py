@@ -60,9 +60,18 @@ def damping_command(kd):
     return JointCommandArrays(zeros, zeros, zeros, zeros, np.full(NUM_JOINTS, float(kd)), True)
 
 
+_COMMAND_FIELDS = ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd')
+
+
 def validate_command(command):
     """Raise ValueError if a command has wrong lengths, non-finite values or negative gains."""
-    for field in ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd'):
+    values = [np.asarray(getattr(command, field), dtype=float) for field in _COMMAND_FIELDS]
+    # One test of the whole command; the field at fault is looked for only on failure.
+    if (all(value.shape == (NUM_JOINTS,) for value in values)
+            and np.isfinite(np.concatenate(values)).all()
+            and (np.concatenate(values[3:]) >= 0.0).all()):
+        return
+    for field in _COMMAND_FIELDS:
         value = np.asarray(getattr(command, field), dtype=float)
         if value.shape != (NUM_JOINTS,):
             raise ValueError(f'{field} has {value.size} entries, expected {NUM_JOINTS}')
@@ -155,6 +164,9 @@ class HumanoidSimulator:
         self._body_is_foot = np.zeros(self.model.nbody, dtype=bool)
         self._body_is_foot[list(self._foot_bodies)] = True
         self._body_names = [self.model.body(body).name for body in range(self.model.nbody)]
+        # The bodies a contact can be reported for: neither the world nor a foot.
+        self._body_reported = ~self._body_is_foot
+        self._body_reported[0] = False
         self._joint_lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
         self._joint_upper = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 1]
         self.reset()
@@ -302,8 +314,10 @@ class HumanoidSimulator:
             return []
         # On the arrays of all contacts at once (a Python loop over data.contact[i] cost
         # 0.1 ms a tick standing on 16 contact points).
-        b1 = self.model.geom_bodyid[self.data.contact.geom1]
-        b2 = self.model.geom_bodyid[self.data.contact.geom2]
+        pairs = self.model.geom_bodyid[self.data.contact.geom]      # (ncon, 2) bodies
+        if not self._body_reported[pairs].any():
+            return []      # feet on the world or on each other only (standing, landing)
+        b1, b2 = pairs[:, 0], pairs[:, 1]
         leg1, leg2 = self._body_leg[b1], self._body_leg[b2]
         leg_to_leg = (leg1 != 0) & (leg2 != 0) & (leg1 != leg2)
         # Else only a contact with the world counts (the torso box touching its own hips,
@@ -311,7 +325,7 @@ class HumanoidSimulator:
         counted = leg_to_leg | (b1 == 0) | (b2 == 0)
         bodies = np.concatenate([b1[counted], b2[counted]])
         # A foot on the ground, or on the other foot, is a foot contact.
-        bodies = bodies[(bodies != 0) & ~self._body_is_foot[bodies]]
+        bodies = bodies[self._body_reported[bodies]]
         return sorted({self._body_names[body] for body in bodies.tolist()})
 
     # ----------------------------------------------------------------- commands
