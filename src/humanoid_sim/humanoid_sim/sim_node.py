@@ -66,6 +66,10 @@ class SimNode(Node):
         self._timeouts = 0
         self._commanded = False
 
+        # The messages of a tick, built once and filled again on every publish (every field
+        # that is set is set each time; a message costs 10-60 us to construct in rclpy).
+        self._messages = dict(state=RobotState(), joints=JointState(), odom=Odometry(),
+                              battery=BatteryState(), actuator=ActuatorState())
         stream = graph.stream_qos()
         self.clock_pub = self.create_publisher(Clock, graph.CLOCK, graph.clock_qos())
         self.state_pub = self.create_publisher(RobotState, graph.ROBOT_STATE, stream)
@@ -226,10 +230,11 @@ class SimNode(Node):
         every = max(1, round(self._live['control_rate_hz'] / self._live['clock_rate_hz']))
         if sim.tick % every == 0 or not clear_counters or sim.tick == 0:
             self.clock_pub.publish(Clock(clock=stamp))
-        state = robot_state_message(sim, stamp)
+        messages = self._messages
+        state = robot_state_message(sim, stamp, messages['state'])
         self.state_pub.publish(state)
 
-        joints = JointState()
+        joints = messages['joints']
         joints.header.stamp = stamp
         joints.name = list(JOINT_NAMES)
         # The very samples of the RobotState (its measured, possibly noisy, joint angles).
@@ -238,7 +243,7 @@ class SimNode(Node):
         joints.effort = sim.tau_applied.tolist()
         self.joint_state_pub.publish(joints)
 
-        odom = Odometry()
+        odom = messages['odom']
         odom.header.stamp = stamp
         odom.header.frame_id = 'world'
         odom.child_frame_id = 'base'
@@ -249,7 +254,7 @@ class SimNode(Node):
         _fill_vector(odom.twist.twist.angular, rotation.T @ sim.base_angular_velocity_world)
         self.odom_pub.publish(odom)
 
-        battery = BatteryState()
+        battery = messages['battery']
         battery.header.stamp = stamp
         battery.voltage = float(sim.bus_voltage)
         battery.current = float(sim.battery_power / max(sim.bus_voltage, 1e-6))
@@ -266,7 +271,7 @@ class SimNode(Node):
         battery.present = True
         self.battery_pub.publish(battery)
 
-        actuator = actuator_state_message(sim, stamp)
+        actuator = actuator_state_message(sim, stamp, messages['actuator'])
         self.actuator_pub.publish(actuator)
         if clear_counters:
             sim.clear_step_counters()
@@ -327,10 +332,11 @@ def check_rates(values):
     return values
 
 
-def robot_state_message(sim, stamp=None):
+def robot_state_message(sim, stamp=None, state=None):
     """The RobotState of a HumanoidSimulator now: what the controllers see (measured joint
-    positions and contact flags, with the perturbation's noise and jitter when it is on)."""
-    state = RobotState()
+    positions and contact flags, with the perturbation's noise and jitter when it is on).
+    state: a RobotState to fill (every field is set), else a new one."""
+    state = RobotState() if state is None else state
     state.header.stamp = stamp if stamp is not None else stamp_of(sim.time)
     state.header.frame_id = 'world'
     state.control_tick = sim.tick
@@ -348,9 +354,10 @@ def robot_state_message(sim, stamp=None):
     return state
 
 
-def actuator_state_message(sim, stamp=None):
-    """The ActuatorState of a HumanoidSimulator since its step counters were last cleared."""
-    actuator = ActuatorState()
+def actuator_state_message(sim, stamp=None, actuator=None):
+    """The ActuatorState of a HumanoidSimulator since its step counters were last cleared.
+    actuator: an ActuatorState to fill (every field is set), else a new one."""
+    actuator = ActuatorState() if actuator is None else actuator
     actuator.header.stamp = stamp if stamp is not None else stamp_of(sim.time)
     actuator.bus_voltage = float(sim.bus_voltage)
     actuator.battery_power = float(sim.battery_power)
