@@ -28,7 +28,7 @@ def robot_state_problem(msg):
     values = np.concatenate([vec3(pose.position), quat, vec3(twist.linear),
                              vec3(twist.angular), msg.joint_position, msg.joint_velocity,
                              msg.foot_normal_force])
-    if not np.isfinite(values).all():
+    if not np.all(np.isfinite(values)):
         return 'holds NaN or inf'
     # 0.01: the sim's quaternions are unit to rounding; a further one is no rotation.
     if abs(np.linalg.norm(quat) - 1.0) > 0.01:
