@@ -16,8 +16,8 @@ import numpy as np
 
 
 def _gain(value, dim, name):
-    # Assigned into a fresh array: the broadcast np.broadcast_to(...).copy() made, at a fifth
-    # of its cost (gains are set on every tick).
+    # The broadcast of np.broadcast_to(value, (dim,)).copy(), by assignment into a fresh
+    # array: a fifth of its cost (the gains are set on every tick).
     value = np.asarray(value, dtype=float)
     if value.ndim > 1:
         raise ValueError(f'{name} must be a scalar or a {dim}-vector, not {value.shape}')
