@@ -60,15 +60,24 @@ def damping_command(kd):
     return JointCommandArrays(zeros, zeros, zeros, zeros, np.full(NUM_JOINTS, float(kd)), True)
 
 
+_COMMAND_FIELDS = ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd')
+
+
 def validate_command(command):
     """Raise ValueError if a command has wrong lengths, non-finite values or negative gains."""
-    for field in ('q_des', 'qd_des', 'tau_ff', 'kp', 'kd'):
+    values = [np.asarray(getattr(command, field), dtype=float) for field in _COMMAND_FIELDS]
+    # One test of the whole command; the field at fault is looked for only on failure.
+    if (all(value.shape == (NUM_JOINTS,) for value in values)
+            and np.isfinite(np.concatenate(values)).all()
+            and (np.concatenate(values[3:]) >= 0.0).all()):
+        return
+    for field in _COMMAND_FIELDS:
         value = np.asarray(getattr(command, field), dtype=float)
         if value.shape != (NUM_JOINTS,):
             raise ValueError(f'{field} has {value.size} entries, expected {NUM_JOINTS}')
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(value).all():
             raise ValueError(f'{field} holds NaN or inf')
-        if field in ('kp', 'kd') and np.any(value < 0.0):
+        if field in ('kp', 'kd') and (value < 0.0).any():
             raise ValueError(f'{field} is negative for joint '
                              f'{JOINT_NAMES[int(np.argmax(value < 0.0))]}')
 
@@ -146,6 +155,18 @@ class HumanoidSimulator:
                                     for c in CONTACT_NAMES])
         self._foot_bodies = {self.model.body(name).id for name in FOOT_LINKS}
         self._leg_side = self._body_leg_sides()
+        self._base_body = self.model.body('base').id
+        # Per body, for non_foot_contacts' array test: its leg (0 none, 1 left, 2 right),
+        # whether it is a foot, and its name.
+        self._body_leg = np.zeros(self.model.nbody, dtype=int)
+        for body, side in self._leg_side.items():
+            self._body_leg[body] = 1 if side == 'left' else 2
+        self._body_is_foot = np.zeros(self.model.nbody, dtype=bool)
+        self._body_is_foot[list(self._foot_bodies)] = True
+        self._body_names = [self.model.body(body).name for body in range(self.model.nbody)]
+        # The bodies a contact can be reported for: neither the world nor a foot.
+        self._body_reported = ~self._body_is_foot
+        self._body_reported[0] = False
         self._joint_lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
         self._joint_upper = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 1]
         self.reset()
@@ -183,7 +204,7 @@ class HumanoidSimulator:
         if base_position is None:
             return np.array([0.0, 0.0, height + 0.002])
         position = np.asarray(base_position, dtype=float)
-        if position.shape != (3,) or not np.all(np.isfinite(position)):
+        if position.shape != (3,) or not np.isfinite(position).all():
             raise ValueError(f'base_position must be 3 finite numbers (x, y, z), not '
                              f'{np.asarray(base_position).tolist()}')
         if np.any(np.abs(position[:2]) > MAX_START_XY):
@@ -247,7 +268,7 @@ class HumanoidSimulator:
 
     @property
     def base_rotation(self):
-        return self.data.xmat[self.model.body('base').id].reshape(3, 3).copy()
+        return self.data.xmat[self._base_body].reshape(3, 3).copy()
 
     @property
     def base_linear_velocity_world(self):
@@ -284,25 +305,28 @@ class HumanoidSimulator:
 
     @property
     def com_position(self):
-        return self.data.subtree_com[self.model.body('base').id].copy()
+        return self.data.subtree_com[self._base_body].copy()
 
     def non_foot_contacts(self):
         """Names of robot bodies other than the feet touching the world or the other leg."""
         # (Collision filtering already keeps the torso and arms off the legs.)
-        bodies = set()
-        for i in range(self.data.ncon):
-            contact = self.data.contact[i]
-            b1 = int(self.model.geom_bodyid[contact.geom1])
-            b2 = int(self.model.geom_bodyid[contact.geom2])
-            leg_to_leg = (b1 in self._leg_side and b2 in self._leg_side
-                          and self._leg_side[b1] != self._leg_side[b2])
-            if not leg_to_leg and 0 not in (b1, b2):
-                continue    # the torso box touching its own hips, say: not a contact here
-            for body in (b1, b2):
-                # A foot on the ground, or on the other foot, is a foot contact.
-                if body != 0 and body not in self._foot_bodies:
-                    bodies.add(self.model.body(body).name)
-        return sorted(bodies)
+        if self.data.ncon == 0:
+            return []
+        # On the arrays of all contacts at once (a Python loop over data.contact[i] cost
+        # 0.1 ms a tick standing on 16 contact points).
+        pairs = self.model.geom_bodyid[self.data.contact.geom]      # (ncon, 2) bodies
+        if not self._body_reported[pairs].any():
+            return []      # feet on the world or on each other only (standing, landing)
+        b1, b2 = pairs[:, 0], pairs[:, 1]
+        leg1, leg2 = self._body_leg[b1], self._body_leg[b2]
+        leg_to_leg = (leg1 != 0) & (leg2 != 0) & (leg1 != leg2)
+        # Else only a contact with the world counts (the torso box touching its own hips,
+        # say, is not a contact here).
+        counted = leg_to_leg | (b1 == 0) | (b2 == 0)
+        bodies = np.concatenate([b1[counted], b2[counted]])
+        # A foot on the ground, or on the other foot, is a foot contact.
+        bodies = bodies[self._body_reported[bodies]]
+        return sorted({self._body_names[body] for body in bodies.tolist()})
 
     # ----------------------------------------------------------------- commands
     def set_command(self, command):
@@ -323,7 +347,7 @@ class HumanoidSimulator:
     def check_push(self, body, impulse, duration):
         """The body id of a push, checked (ValueError with the limit; changes nothing)."""
         impulse = np.asarray(impulse, dtype=float)
-        if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
+        if impulse.shape != (3,) or not np.isfinite(impulse).all():
             raise ValueError('impulse must be 3 finite numbers')
         if not (np.isfinite(duration) and 0.0 < duration <= 1.0):
             raise ValueError(f'duration must be in (0, 1] s, not {duration}')
