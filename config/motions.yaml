@@ -82,8 +82,7 @@ terminal:
   # CoM 7 cm behind the heels of a 0.4 m forward jump and it fell back; 0 (CoM over the feet)
   # let a 0.3 m lateral jump and the forward jump topple over the leading edge. At 0.5 the
   # table jump landed at the nominal friction (0.8, where the feet slide a little) but toppled
-  # forward over its toes in 5 of 10 perturbed trials, all those with friction 0.85-0.98; 0.7
-  # lands both (and the other four motions, closed loop).
+  # forward over its toes on grippier ground (friction 0.85-0.98); 0.7 lands both.
   capture_time_scale: 0.7
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
   # m, lowest CoM at touchdown above the landing surface. Unbounded, the back flip's plan
@@ -104,9 +103,8 @@ motions:
     # at planner.yaml's 0.5 every contact sat on the pyramid for 0.15 s, and the WBIC's feedback
     # (its pyramid is 0.6) took the contacts to the sim's cone on a ground of friction 0.63-0.77
     # (the robustness trials' range is 0.6-1.0): those runs clipped torque on 1.7-2.7 % of the
-    # take-off steps, left 1.5-2 cm behind the plan at twice its backward speed, and fell
-    # (closed loop: 8 of the 11 failures of 37 runs). At 0.4, two thirds of the trials' lowest
-    # friction, with 0.2 left to the WBIC: 32/37, none clipped.
+    # take-off steps, left 1.5-2 cm behind the plan at twice its backward speed, and fell.
+    # 0.4: two thirds of the trials' lowest friction, with 0.2 left to the WBIC's feedback.
     friction_coefficient: 0.4
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
@@ -137,8 +135,7 @@ motions:
     parameters:
       # 0.45 s only: a longer flight needs a faster take-off than the AAKD torque margin and
       # the touchdown floors leave (AAKD at 0.5, 0.525 and 0.6 s: Infeasible_Problem_Detected),
-      # and the 0.475 s plan's deeper crouch puts the forearms on the ground in take-off
-      # (closed loop, perturbed seeds 1-3: FALLEN at 0.45 s, 3 of 3).
+      # and the 0.475 s plan's deeper crouch puts the forearms on the ground in take-off.
       flight_duration: {default: 0.45, min: 0.45, max: 0.45, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   frontflip:
@@ -160,8 +157,8 @@ motions:
     landing_turn: 0.2
     # The feet touch down 3-8 cm nearer the CoM than the plan's (the robot's CoM flies 2-4 cm
     # high, and the feet sweep back at ~3.5 m/s relative to it in the last knots: the body's
-    # 9 rad/s turn); 0.8 (not 0.7) puts them 2.3 cm further ahead. 0.7: fell forward in 6 of
-    # 11 closed-loop trials; 0.9: fell back in 1 of 11, 1.0 (box +-0.3 m): 6 of 11.
+    # 9 rad/s turn); 0.8 (not 0.7) puts them 2.3 cm further ahead. At 0.7 it fell forward
+    # over the toes, from 0.9 up it fell back.
     capture_time_scale: 0.8
     displacement: [0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
@@ -238,35 +235,29 @@ motions:
     # The landing's approach (docs/control_equations.md, take-off plan). Unbounded, the plan kicked
     # the legs out of the tuck in its last knot (feet 7-10 m/s down, 4-5 m/s along, relative to the
     # CoM): the robot touched down 20-30 ms late with its feet sweeping, they slid 9-18 cm towards
-    # the CoM,
-    # and the flip went on to -291..-502 deg (0/11 closed loop). At 2 m/s over the last two
+    # the CoM, and the flip went on to -291..-502 deg. At 2 m/s over the last two
     # knot intervals the feet land where planned and stay; bounding the feet alone, the plan
     # held the legs still under a torso whipping at 15 rad/s (-470 deg, hips at their 68 N m
     # peak), hence the turn rate too (8 rad/s: infeasible).
     max_touchdown_foot_speed: 2.0
     max_touchdown_turn_rate: 10.0
     # Touch down 0.4 rad short: the landing turns the torso on, past the touchdown, by the
-    # hips' give (closed loop, 25 ms knots: turn 0 ended at -471..-478 deg, 0.5 at
-    # -303..-458, 0.8: arms to the ground; 20 ms knots: 0.3 -330..-382, 0.4 -339..-427).
-    # With the take-off's CoM task first (config/wbic.yaml): closed loop (seeds
-    # 0-10) 0.4 0/11, 0.45 2/11, 0.5 3/11, 0.55 3/11, 0.6 1/11, but in the graph (ten
-    # perturbed trials each) 0.5 0/10 and 0.4 2/10: the closed loop does not predict the
-    # graph here.
+    # hips' give (with 20 ms knots a flip touching down 0.3 rad short ended at -330..-382 deg,
+    # 0.4 short at -339..-427, touching down at the full turn at -471..-478).
     landing_turn: 0.4
     dt: 0.02                # 20 ms knots: at 15 ms it does not solve (IPOPT: infeasible)
     # Arms at touchdown no more than 0.8 rad raised forward: unbounded the plan landed them
     # raised 1.3-1.6 rad, and the landing's swing put the hands on the platform's top 0.15 s
-    # after touchdown (FALLEN, 6 of 6 closed loop). At -0.5 the arms went out sideways
+    # after touchdown (FALLEN). At -0.5 the arms went out sideways
     # (ab/ad 1.5 rad) and the flips over-rotated (-415..-429 deg).
     min_touchdown_shoulder_pitch: -0.8
     # Forearms 5 cm clear of the platform in flight. Unbounded, the plan's arm
     # swing into the landing posture passed 4.3 cm from the platform's back edge 20 ms before
     # touchdown; flips turning as planned or later (the flight follows the turn) swept a
-    # forearm into the edge: all four graph failures of ten, four of 37 closed
-    # loop. 3 cm did not change the plan (22/37); 5 and 10 cm spread the arms at touchdown
-    # (ab/ad 1.0-1.2 rad against 0.49), and the landing's arm swing then brought them down
-    # on the platform's back face 60-80 ms after touchdown (1/37 and 4/37), hence the ab/ad
-    # bound: 0.5 rad, the unbounded plan's own. Closed loop 26/37 (23 without), graph 8/10.
+    # forearm into the edge. 3 cm did not change the plan; at 5 cm the plan spread the arms
+    # at touchdown (ab/ad 1.0-1.2 rad against 0.49) and the landing's arm swing brought them
+    # down on the platform's back face 60-80 ms after touchdown, hence the ab/ad bound:
+    # 0.5 rad, the unbounded plan's own.
     arm_edge_clearance: 0.05
     max_touchdown_shoulder_abad: 0.5
     torque_margin: 0.85     # as the back flip (at 0.80 it lands and falls on its back)

@@ -8,11 +8,9 @@ mpc_node:
     # landings with pitch rates up to ~3 rad/s at 10 Hz, 6 rad/s at 20 Hz.
     # Solved at 30 Hz, not the paper's 10 Hz (docs/decisions.md): a flip's landing is decided in its
     # first 0.1-0.2 s, while the CoM, still carried backwards by the impact, slows over the
-    # heels; at 10 Hz the WBIC follows one solution's first-step force for 0.1 s of that. On
-    # the back flip, closed loop, seeds 0-10 at the four phase / MPC delays (1 / 2, 1 / 8,
-    # 2 / 2, 2 / 8 ticks): 24 of 44 at 10 Hz, 27 at 20 Hz, 29 at 30 Hz, paired by seed +5 / -0
-    # for 30 Hz (same take-offs: the landing alone differs). Front flip 44 / 44 at both 10 and
-    # 30 Hz. The cost: 3 x the solves, ~3-6 ms each, for the ~2 s of a landing.
+    # heels; at 10 Hz the WBIC follows one solution's first-step force for 0.1 s of that, and
+    # more back flips stood at 30 Hz with the same take-offs. The cost: 3 x the solves, ~3-6
+    # ms each, for the ~2 s of a landing.
     dt: 0.1
     horizon: 15
     rate_hz: 30.0

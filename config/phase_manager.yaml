@@ -25,12 +25,8 @@ phase_manager_node:
     # points have touched, the first 4 ms (2 ticks) ago, so a late heel does not leave the
     # robot landing on joint PD alone. A point that touched counts although its sensor opened
     # again: on impact the toes chatter (a back flip waited 66 ms for two closed together).
-    # 4 ms, not 20: each tick waited is one more of the impact on the
-    # flight's joint PD, and the MPC's first solution reaches the WBIC a few ticks after
-    # LANDING begins. Closed loop (scripts/dev/closed_loop.py, seeds 0-25 at phase / MPC delays
-    # 1 / 2 ticks and 0-10 at 2 / 8), platform back flip: 20 ms 26/37 (5/11 at 2 / 8), 10 ms
-    # 29 (8/11), 4 ms 30 (9/11); at 4 ms back flip 33 (33), front flip 36 (36), the five
-    # jumps 40/40 (seeds 0-3 at both delays; 39 at 20 ms).
+    # 4 ms (2 ticks), not 20: each tick waited is one more of the impact on the flight's joint
+    # PD, and the MPC's first solution reaches the WBIC a few ticks after LANDING begins.
     landing_min_contacts: 2
     landing_partial_s: 0.004
     # Landing needs the MPC: no solution for 2.5 MPC periods -> DAMPING.

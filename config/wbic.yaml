@@ -91,42 +91,19 @@ wbic_node:
       # needs) and the feet touched down 7 cm nearer the CoM than planned; with it 0.1 rad.
       feedforward_share: 1.0
       # Touchdown timing, for a plan that carries touchdown_timing (config/motions.yaml
-      # flight_corrections; the numbers below are the back flip's), touchdown_timing.py and
-      # docs/control_equations.md, Flight.
-      # Its outcome is set by the impact's capture point xi (the momentum about the feet), which
-      # spreads -0.17..+0.21 m over perturbed seeds where the feet reach +-0.067 m: the plan's legs
-      # sweep forward at ~6 m/s relative to the CoM at touchdown, so a few ms of turn or flight
-      # move the feet centimetres. xi is predicted in flight from the state (L_G conserved, the
-      # CoM ballistic, the feet at the plan's offset at the plan time of touchdown, turned by
-      # body_turn_share of the attitude the body will have): over closed-loop seeds 0-10 the
-      # prediction at 0.1-0.25 s after lift-off correlated 0.97-0.99 with the measured xi at
-      # body_turn_share 0.5 (0.32-0.70 at 0, 0.94-0.96 at 1). Averaged over 0.06-0.1 s, the
-      # flips that stood had it at -0.075..-0.099 m along the turn (xi x +0.075..+0.099 m for
-      # a back flip), those that went on over at -0.033..+0.015: target_m -0.075 is the edge
-      # of the first. Past the target the plan time is advanced
-      # once, at decision_time_s (its mean over the window), by gain_s_per_m per m (the tuck
-      # opens sooner: the larger inertia slows the turn): 0.6 s/m, with 0.8 s/m some went on
-      # to fall forward; 0.03-0.05 s moved a measured xi by 0.08-0.16 m. Delays, with an
-      # earlier plan whose heels were 0.08 m apart in the tuck: 0.01 s turned two standing
-      # flips into falls; up to 0.02 s saved none of eight forward falls, up to 0.04 s kept
-      # three tucked until their heels touched in the air.
-      # Closed loop, seeds 0-10: 5/11 -> 8/11 (at the
-      # graph's phase / MPC delay 2 / 8: 3/11 -> 5/11); seeds 11-25: 1/15 -> 4/15 (most of
-      # those fall forward, short of turn: a delay would be the remedy, the unsafe direction).
-      # advance_rate 0.2: 7/11, 3/11, 5/15. In the graph (20 perturbed trials, the same day):
-      # 5/20 -> 8/20. In 3 of ~50 advanced runs the heels touched each other in the tuck,
-      # 0.21 s after lift-off: the phase manager ignores it (touchdown_earliest_fraction), the
-      # flip lands and stands, but the checks (evaluate.py) take that contact for the first
-      # touchdown and fail the run on its tilt.
-      # Delays too, up to max_delay_s 0.05 s, for a flip short of turn (the same
-      # gain below the target). The heels now stay 0.12 m apart in the plan's tuck (config/
-      # motions.yaml), so a longer tuck no longer brings them together, and the take-off no
-      # longer depends on the phase message's arrival tick. Closed loop with the 30 Hz MPC,
-      # seeds 0-25 at phase / MPC delay 1 / 2 and seeds 0-10 at 2 / 8: 21 of 37 stand without
-      # delays, 26 with max_delay_s 0.03, 26 with 0.05 (8 / 11 at 2 / 8, against 7 and 6). Three
-      # of the forward falls stood with it (seeds 6, 8, 10); it costs none that stood without.
-      # The failures left: a forearm on the ground in the push (3 of 26 seeds), flips that
-      # stand 0.100-0.106 m off the spot (0.1 m allowed), two over-rotations.
+      # flight_corrections; the numbers are the back flip's), touchdown_timing.py and
+      # docs/control_equations.md, Flight. Whether a flip stands is set by the impact's capture
+      # point xi (the whole body's momentum about the feet), and a few ms of turn or flight move
+      # it centimetres: the plan's legs sweep forward at ~6 m/s relative to the CoM at
+      # touchdown. xi is predicted in flight from the state (L_G conserved, the CoM ballistic,
+      # the feet at the plan's offset at the plan time of touchdown, turned by body_turn_share
+      # of the attitude the body will have: 0.5, the share whose prediction tracked the
+      # measured xi best), averaged over window_s from decision_time_s. Past target_m the plan
+      # time is advanced once (the tuck opens sooner: the larger inertia slows the turn), short
+      # of it delayed, by gain_s_per_m per m, at most max_advance_s / max_delay_s, the joint
+      # rates rising by at most advance_rate while it ramps. target_m -0.075: the edge of the
+      # band of xi of the flips that stood (-0.075..-0.099 m along the turn); 0.6 s/m: 0.03-0.05
+      # s moved a measured xi by 0.08-0.16 m, and a larger gain overshoots into a forward fall.
       touchdown_timing:
         decision_time_s: 0.1
         window_s: 0.04
@@ -137,28 +114,18 @@ wbic_node:
         body_turn_share: 0.5
         max_delay_s: 0.05
       # The feet at touchdown, for a plan that carries landing_hip_offset (config/motions.yaml
-      # flight_corrections; the numbers below are the platform back flip's),
-      # controller._landing_hip_offset and docs/control_equations.md, Flight. Over 37
-      # closed-loop runs (seeds 0-25 at phase / MPC delay 1 / 2, 0-10 at 2 / 8) the impact's
-      # capture point xi (run_report.touchdown_momentum: the whole body's momentum about the
-      # feet, the vertical impulse's moment included) parted the outcomes: every flip that
-      # stood had xi = -0.007..+0.128 m from the feet's centre, six of the seven that fell had
-      # +0.145..+0.186 (CoM left over the toes, tipping forward onto the platform, or a forearm
-      # on it). The plan's own is +0.140: its capture-point
-      # row (config/motions.yaml, capture_point_over_feet) counts the CoM's horizontal speed
-      # and the spin but not the -m (r_G - r_c)_x v_z of the 3.3 m/s fall onto feet 0.16 m
-      # ahead of the CoM, 11 kg m^2/s. xi moves ~2.3 cm per cm of the feet. Planning with a
-      # capture-time share of 0.55 (plan xi +0.082) changed the whole flip: 17/37. So the
-      # plan stays and the flight moves the feet: xi along the turn (the negative of xi x for
-      # this back flip) is predicted as touchdown_timing does (its body_turn_share) over the
-      # same window, and both hip pitches are offset by gain x (prediction - target) (sign:
-      # the hips' lever along the turn at the plan's touchdown attitude), ramped in at
-      # offset_rate. target -0.045: the middle of the band that stood. Closed loop, 37 runs:
-      # 30 without; constant offsets -0.05 rad 32, -0.12 rad 27 (the low seeds then went on
-      # over, -447..-455 deg); gain 1.5 rad/m up to 0.15 rad 31 (xi of all within
-      # -0.02..+0.13, but three touched down early and went on over); 1.0 up to 0.1: 34 (the
-      # failures seeds 12, 19 and 25, xi +0.17..+0.19 without it); 1.0 up to 0.15: 35 (12 and
-      # 19 left; 11/11 at 2 / 8). 0.6 rad/s: 0.15 rad in 0.25 s of the flip's 0.5 s flight.
+      # flight_corrections; the numbers are the platform back flip's),
+      # controller._landing_hip_offset and docs/control_equations.md, Flight. The plan's
+      # capture-point row counts the CoM's horizontal speed and the spin but not the moment of
+      # the vertical fall onto feet ahead of the CoM, -m (r_G - r_c)_x v_z (11 kg m^2/s for a
+      # 3.3 m/s fall onto feet 0.16 m ahead), so the plan's own xi is +0.140 m, past the band
+      # of xi of the flips that stood (-0.007..+0.128 m; those that fell tipped forward over
+      # the toes). The flight moves the feet instead: xi along the turn is predicted as
+      # touchdown_timing does, and both hip pitches are offset by gain x (prediction - target)
+      # (sign: the hips' lever along the turn at the plan's touchdown attitude), at most
+      # max_offset_rad, ramped in at offset_rate. target -0.045: the middle of that band;
+      # 1.0 rad/m: xi moves ~2.3 cm per cm of the feet; 0.6 rad/s: 0.15 rad in 0.25 s of the
+      # flip's 0.5 s flight.
       landing_hip_offset:
         decision_time_s: 0.1
         window_s: 0.04
@@ -216,34 +183,23 @@ wbic_node:
     takeoff:
       # CoM, body orientation, posture: NOT the paper's centroidal momentum task here. With
       # both feet held, the CM task's only free directions are the 0.2 kg arms: it whipped them
-      # to their torque limits (spin: elbows 2 rad off the plan, 16 % of take-off steps
-      # clipped) and the plan's arm motion was lost. The plan's momentum is still tracked
-      # through its joint trajectory (posture) and body rate; the landing keeps the CM task.
-      # The CoM first (body orientation first before): in the push's last 125 ms, with
-      # the hips and knees at their torque rows, the CoM task under the body's left the back
-      # flip 0.23 m/s faster backwards than planned (-0.47 against -0.24 m/s; m h dv = 3 kg
-      # m^2/s more turn about the feet at touchdown). CoM first: -0.13 against -0.09 at
-      # lift-off, the momentum -9.66 against -9.52 kg m^2/s. Closed loop (seeds 0-10): back
-      # flip 0-1/11 -> 5/11; front flip 6/6 at the default delays and 6/6 at phase / MPC delay
-      # 2 / 8 (seeds 0-5); vertical, forward, lateral, spin and table jumps 3/3 each (seeds
-      # 0-2); take-off clipped 0.0 % in all of them.
+      # to their torque limits and the plan's arm motion was lost. The plan's momentum is still
+      # tracked through its joint trajectory (posture) and body rate. The CoM first: under the
+      # body's orientation, with the hips and knees at their torque rows in the push's last
+      # 125 ms, it left the back flip 0.23 m/s faster backwards than planned (m h dv = 3 kg
+      # m^2/s more turn about the feet at touchdown); first, within 0.04 m/s.
       tasks: [com_position, body_orientation, joint_posture]
       body_orientation:
         kp: [150.0, 150.0, 100.0]
         kd: [25.0, 25.0, 20.0]
       centroidal_momentum:
         kd: [10.0, 10.0, 10.0]
-      # CoM: x stiff (200 / 30: 2.3 Hz, damping ratio 1.06), z soft (50 / 15: 1.1 Hz, 1.06).
-      # The push lags the plan by 1-4 cm in height while the hips sit at their torque rows;
-      # at 100 / 20 in z that lag was fed back as extra vertical thrust (front flip lift-off
-      # 2.08-2.14 m/s against the plan's ~2.0) and the turn's momentum spread 8.43-9.17 kg m²/s
-      # (plan 8.70) over ten perturbed trials; at 200 / 50 in x, z: 2.05-2.12 m/s, 8.69-8.87
-      # in 8 of 10 and the closed loop's front flip 2/10 -> 6/10.
-      # x 400 / 40 (3.2 Hz, damping ratio 1.0): at 200 / 30 the front flip left
-      # the ground 0.03-0.11 m/s slower forward than planned (0.12 of 0.23 m/s), touched down
-      # with its CoM 7-8 cm behind the heels and sat back (the CI run's 270 deg fall; closed
-      # loop at graph-like latencies 8/9); at 400 / 40 9/9 there and 4/4 at the default
-      # latencies, the jumps and spin unchanged (3/3 each); the flat back flip 2/6 -> 0/9.
+      # CoM: x 400 / 40 (3.2 Hz, damping ratio 1.0), z soft (50 / 15: 1.1 Hz, 1.06). z: the
+      # push lags the plan by 1-4 cm in height while the hips sit at their torque rows, and a
+      # stiffer z fed that lag back as extra vertical thrust, spreading the flips' momentum
+      # about the plan's. x: at 200 / 30 the front flip left the ground 0.03-0.11 m/s slower
+      # forward than planned (of 0.23 m/s) and touched down with its CoM 7-8 cm behind the
+      # heels, sitting back.
       com_position:
         kp: [400.0, 100.0, 50.0]
         kd: [40.0, 20.0, 15.0]
