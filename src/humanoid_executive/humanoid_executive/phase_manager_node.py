@@ -475,7 +475,7 @@ class PhaseManagerNode(Node):
         self.get_logger().info(
             f'{plan.motion}: plan moved to the robot: start ({start.x:.3f}, {start.y:.3f}) m, '
             f'heading {start.yaw:.3f} rad' + (' (box scene: plan frame kept)'
-                                              if plan.scene not in ('', 'flat') else ''))
+                                              if takeoff_sequence.box_scene(plan) else ''))
         return moved, ''
 
     def _receipt(self, plan):

@@ -92,6 +92,11 @@ def not_ready(machine, state, has_stood, surface_height, limits):
     return f'the robot is not standing still: {problem}' if problem else ''
 
 
+def box_scene(plan):
+    """Has the plan's scene a box fixed in the world (platform, table), so its frame stays?"""
+    return plan.scene not in ('', 'flat')
+
+
 def place_plan(plan, state, kinematics, limits):
     """(the plan moved to the robot's measured start pose, '') or (None, why not).
 
@@ -105,7 +110,7 @@ def place_plan(plan, state, kinematics, limits):
                                        state.joint_position)
     robot = plan_frame.measured_pose(points, quat)
     start = plan_frame.plan_start_pose(plan)
-    fixed = plan.scene not in ('', 'flat')
+    fixed = box_scene(plan)
     problem = plan_frame.start_problem(start, robot, fixed, limits)
     if problem:
         return None, f'cannot start here: {problem}'
