@@ -151,3 +151,15 @@ def test_closed_loop_reports_take_the_loops_real_time_factor():
     trial = grid_trial('vertical_jump', (), 1, report)
     assert trial.real_time_factor == pytest.approx(0.5)
     assert trial.rotation_target_deg == -360.0 and trial.parameters == ()
+
+
+def test_closed_loop_latencies_become_closed_loop_arguments_and_bad_ones_are_refused(campaign):
+    assert campaign.closed_loop_arguments(False, '') is None           # graph trials
+    assert campaign.closed_loop_arguments(True, '') == []
+    assert campaign.closed_loop_arguments(True, '2,8') == ['--phase-delay', '2',
+                                                          '--mpc-delay', '8']
+    for bad in ('2', '2,x', '2,8,1', '-1,2', 'nan,2'):
+        with pytest.raises(ValueError, match='two whole numbers'):
+            campaign.closed_loop_arguments(True, bad)
+    with pytest.raises(ValueError, match='--closed-loop'):
+        campaign.closed_loop_arguments(False, '2,8')
