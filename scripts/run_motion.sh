@@ -129,19 +129,9 @@ consumers="$(printf '%s\n' wbic_node mpc_node | grep -vxF -f <(printf '%s_node\n
     start_args+=(--param "phase_manager:plan_consumers:=[$consumers]")
 for p in "${node_params[@]+"${node_params[@]}"}"; do start_args+=(--param "$p"); done
 
-"$root/scripts/start.sh" "${start_args[@]}" > "$out/start.out" 2>&1 &
-graph_pid=$!
-stop_graph() {
-    if kill -0 "$graph_pid" 2>/dev/null; then
-        kill -TERM "$graph_pid" 2>/dev/null || true
-        wait "$graph_pid" 2>/dev/null || true
-    fi
-}
-trap 'stop_graph' EXIT
-trap 'stop_graph; exit 130' INT TERM
-for _ in $(seq 1 100); do [ -f "$out/domain_id" ] && break; sleep 0.1; done
-[ -f "$out/domain_id" ] || { echo "run_motion.sh: the graph did not start; see $out/start.out" >&2; exit 1; }
-export ROS_DOMAIN_ID="$(cat "$out/domain_id")"
+# shellcheck source=scripts/graph_session.sh
+. "$root/scripts/graph_session.sh"
+start_graph run_motion.sh "$out" "${start_args[@]}"
 
 wall_start=$(date +%s.%N)
 declare -a exec_args=("$motion" --mode "$mode" --result "$out/execute_result.json")

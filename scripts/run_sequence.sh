@@ -32,19 +32,9 @@ out="${out:-$root/runs/sequence_$(date +%Y%m%d_%H%M%S)}"
 mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 cd "$out"
-"$root/scripts/start.sh" --run-dir "$out" > "$out/start.out" 2>&1 &
-graph_pid=$!
-stop_graph() {
-    if kill -0 "$graph_pid" 2>/dev/null; then
-        kill -TERM "$graph_pid" 2>/dev/null || true
-        wait "$graph_pid" 2>/dev/null || true
-    fi
-}
-trap 'stop_graph' EXIT
-trap 'stop_graph; exit 130' INT TERM
-for _ in $(seq 1 100); do [ -f "$out/domain_id" ] && break; sleep 0.1; done
-[ -f "$out/domain_id" ] || { echo "run_sequence.sh: the graph did not start; see $out/start.out" >&2; exit 1; }
-export ROS_DOMAIN_ID="$(cat "$out/domain_id")"
+# shellcheck source=scripts/graph_session.sh
+. "$root/scripts/graph_session.sh"
+start_graph run_sequence.sh "$out" --run-dir "$out"
 index=0
 for item in "${motions[@]}"; do
     motion="${item%%:*}"

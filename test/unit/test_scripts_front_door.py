@@ -7,7 +7,7 @@ import pytest
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 SCRIPTS = os.path.join(ROOT, 'scripts')
-SOURCED = {'env.sh', 'topic_list.sh', '_env.py'}    # libraries, not commands
+SOURCED = {'env.sh', 'topic_list.sh', 'graph_session.sh', '_env.py'}    # libraries, not commands
 
 
 def commands(folder):
