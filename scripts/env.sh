@@ -33,6 +33,13 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYTHONDONTWRITEBYTECODE=1
+# One BLAS thread per process: the graph's six nodes and the tests' two workers share two
+# cores, and the planner's MUMPS with a threaded OpenBLAS fought them (a plan's wall time 0.61x
+# with one thread; a lone solve spent as much CPU again spinning in the second thread).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
+# The planner's compiled derivative kernels (humanoid_planner/kernels.py, built by setup.sh);
+# empty: none, the planner evaluates its derivatives in casadi's virtual machine.
+export HUMANOID_KERNEL_CACHE="${HUMANOID_KERNEL_CACHE-$HUMANOID_ROOT/build/planner_kernels}"
 unset _site _msgs_py _src_py _pkg _ament _prefix
 # Read by scripts/_env.py: this checkout's environment is in effect (no re-exec needed).
 export HUMANOID_ENV_READY="$HUMANOID_ROOT"

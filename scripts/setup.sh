@@ -4,11 +4,12 @@
 # usage: scripts/setup.sh
 #   Needs CPython 3.11 (python3, or $PYTHON) and a C compiler; no system ROS. Creates .venv
 #   (or $HUMANOID_VENV) with the ROS 2 Jazzy wheels pinned in requirements.txt, builds the
-#   colcon workspace (build/, install/, log/) and the actuator plugin's C extension. A second
-#   run takes about a second: each step is skipped when its inputs did not change.
+#   colcon workspace (build/, install/, log/), the actuator plugin's C extension and the
+#   planner's compiled kernels (build/planner_kernels, ~2 min the first time). A second run
+#   takes about a second: each step is skipped when its inputs did not change.
 set -euo pipefail
 case "${1:-}" in
-    -h|--help) sed -n 2,8p "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n 2,9p "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     '') ;;
     *) echo "setup.sh: unexpected argument '$1' (see --help)" >&2; exit 2 ;;
 esac
@@ -85,4 +86,10 @@ ext_build="$root/build/humanoid_actuators_ext"
 . "$root/scripts/env.sh"
 "$venv/bin/python" -c 'import rclpy, humanoid_msgs.msg' \
     || { echo "error: build finished but humanoid_msgs does not import" >&2; exit 1; }
+# The planner's compiled derivative kernels (humanoid_planner/kernels.py; ~2 min the first
+# time, then only when the planner's sources, the URDF, its config or casadi change).
+if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
+    "$venv/bin/python" -m humanoid_planner.kernels --if-stale \
+        || { echo "error: building the planner's kernels failed (see above)" >&2; exit 1; }
+fi
 echo "setup: ready"

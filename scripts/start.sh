@@ -142,10 +142,6 @@ launcher() {
     esac
 }
 
-# One BLAS thread per node: six processes share two cores, and the planner's MUMPS with a
-# threaded OpenBLAS fought the 500 Hz pair for them (a plan's wall time 0.61x with one thread).
-export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
-
 for name in ${nodes//,/ }; do
     spec="$(module_of "$name")" || { echo "start.sh: unknown node '$name'" >&2; exit 2; }
     module="${spec% *}"

@@ -10,20 +10,18 @@ command). The node logs the same figure every 10 s, its publish timed apart.
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import os
 
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+import argparse
+import time
 
-import argparse  # noqa: E402
-import time  # noqa: E402
+import numpy as np
+import pinocchio as pin
 
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-
-from humanoid_description.model import GRAVITY, load_pinocchio_model  # noqa: E402
+from humanoid_description.model import GRAVITY, load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions  # noqa
-from humanoid_description import phases as pm  # noqa: E402
-from humanoid_wbic.config import load_config_file  # noqa: E402
-from humanoid_wbic.controller import StateData, WbicController  # noqa: E402
-from humanoid_wbic.references import MpcData  # noqa: E402
+from humanoid_description import phases as pm
+from humanoid_wbic.config import load_config_file
+from humanoid_wbic.controller import StateData, WbicController
+from humanoid_wbic.references import MpcData
 
 ROOT = _env.ROOT
 

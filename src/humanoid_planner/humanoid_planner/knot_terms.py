@@ -46,9 +46,10 @@ class KnotTerm:
         return self.fn.map(self.count)(*self.inputs(x, prev), *self.args)
 
 
-def _local_derivatives(term, nx):
-    """SX functions of one knot: (J nonzeros, their (row, z) pattern), (triu H nonzeros,
-    their (z, z) pattern), with z = [x; x_prev] (x_prev only if the term uses it)."""
+def _local_derivatives(term, nx, kernels=None):
+    """Functions of one knot: (J nonzeros, their (row, z) pattern), (triu H nonzeros,
+    their (z, z) pattern), with z = [x; x_prev] (x_prev only if the term uses it); SX, or
+    their compiled twins from ``kernels`` (a kernels.KernelCache)."""
     fn = term.fn if term.fn.is_a('SXFunction') else term.fn.expand()
     inputs = [fn.sx_in(i) for i in range(fn.n_in())]
     n_dec = 2 if term.uses_prev else 1
@@ -68,6 +69,8 @@ def _local_derivatives(term, nx):
                else cs.SX(0, 1))
     jac_fn = cs.Function(f'{term.name}_jac', inputs, [jac_nz])
     hess_fn = cs.Function(f'{term.name}_hess', inputs + [lam], [hess_nz])
+    if kernels is not None:
+        jac_fn, hess_fn = kernels.kernel(jac_fn), kernels.kernel(hess_fn)
     return (jac_fn, np.array(j_rows, dtype=int), np.array(j_cols, dtype=int),
             hess_fn, np.array([h_rows[k] for k in keep], dtype=int),
             np.array([h_cols[k] for k in keep], dtype=int), out.numel())
@@ -98,13 +101,14 @@ def _assembly(rows, cols, n_rows, n_cols):
     return sparsity, assembly
 
 
-def structured_derivatives(constraints, costs, v, params, x, prev):
+def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None):
     """Jacobian of g and upper-triangular Hessian of the Lagrangian, from the terms.
 
     constraints: KnotTerms in the order of g (each contributes vec of its (n_out, count)
     output); costs: KnotTerms of scalar cost parts (f is their sum). v, params: the NLP's MX
     symbols; x: the decision matrix reshape(v, NX, m), prev: its predecessors (column 0's
-    the standing start, from params). Returns casadi Functions
+    the standing start, from params); kernels: a kernels.KernelCache for the blocks, or None
+    (casadi's virtual machine). Returns casadi Functions
     ``jac_g(x, p) -> (g, jac_g_x)`` and ``hess_lag(x, p, lam_f, lam_g) -> triu(hess)`` in the
     names nlpsol expects.
     """
@@ -117,7 +121,7 @@ def structured_derivatives(constraints, costs, v, params, x, prev):
     g_parts = []
     offset = 0
     for is_cost, term in [(False, t) for t in constraints] + [(True, t) for t in costs]:
-        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _local_derivatives(term, nx)
+        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _local_derivatives(term, nx, kernels)
         inputs = term.inputs(x, prev)
         if not is_cost:
             g_parts.append(cs.vec(term.evaluate(x, prev)))

@@ -199,7 +199,7 @@ class KinoDynamicProblem:
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
                  jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
-                 structured=True, flight_torque_cuts=False):
+                 structured=True, flight_torque_cuts=False, kernels=None):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -215,6 +215,7 @@ class KinoDynamicProblem:
         self._expand = bool(expand)
         self._jit = bool(jit)
         self._structured = bool(structured)
+        self._kernels = kernels     # kernels.KernelCache of the derivative blocks, or None
         start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - start
@@ -530,6 +531,10 @@ class KinoDynamicProblem:
             'ipopt.tol': 1e-6, 'ipopt.constr_viol_tol': 1e-6, 'ipopt.max_iter': 1000,
             'ipopt.nlp_scaling_method': 'gradient-based',
             'ipopt.bound_relax_factor': 0.0,
+            # No 'nlp_grad' (the Lagrangian's gradient in x and p, for lam_p, which nothing
+            # reads): casadi builds it by reverse AD over the whole expanded NLP, 3.5-4.5 s of
+            # a 5 s nlpsol set-up; IPOPT's own multipliers (lam_x, lam_g) are unaffected.
+            'no_nlp_grad': True, 'calc_lam_p': False,
         }
         options.update({f'ipopt.{k}': val for k, val in self._ipopt_options.items()})
         options['expand'] = self._expand
@@ -549,7 +554,7 @@ class KinoDynamicProblem:
         options['iteration_callback'] = self.deadline
         if self._structured:
             options['jac_g'], options['hess_lag'] = structured_derivatives(
-                terms, costs, v, params, x, prev)
+                terms, costs, v, params, x, prev, self._kernels)
         self.solver = cs.nlpsol('kinodynamic', 'ipopt', nlp, options)
         self._nlp, self._options, self._warm_solver = nlp, options, None
         self._cost_terms_fn = cs.Function('cost_parts', [v, params], [tracking, smoothing])
@@ -559,11 +564,18 @@ class KinoDynamicProblem:
     def warm_solver(self):
         """IPOPT started from a converged neighbour's primal and dual values (built on first
         use; with structured derivatives it shares their Functions, so only f and g expand)."""
-        if self._warm_solver is None:
-            options = dict(self._options)
-            options.update({f'ipopt.{k}': v for k, v in WARM_START_OPTIONS.items()})
-            self._warm_solver = cs.nlpsol('kinodynamic_warm', 'ipopt', self._nlp, options)
+        self.build_warm_solver()
         return self._warm_solver
+
+    def build_warm_solver(self):
+        """Build warm_solver now if it is not yet; returns the seconds it took (0 if built)."""
+        if self._warm_solver is not None:
+            return 0.0
+        start = time.perf_counter()
+        options = dict(self._options)
+        options.update({f'ipopt.{k}': v for k, v in WARM_START_OPTIONS.items()})
+        self._warm_solver = cs.nlpsol('kinodynamic_warm', 'ipopt', self._nlp, options)
+        return time.perf_counter() - start
 
     # ---- per-request data ----------------------------------------------------------------
 

@@ -17,6 +17,7 @@ from humanoid_description.parameters import yaml_parameters
 
 from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
+from humanoid_planner.kernels import KernelCache
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
                                          rotation_to_quaternion_xyzw)
 from humanoid_planner.motions import MotionLibrary
@@ -183,12 +184,14 @@ class Planner:
     """
 
     def __init__(self, settings=None, motions_path=None, actuator_model=None, battery=None,
-                 plan_cache=None, warm_start=True):
+                 plan_cache=None, warm_start=True, kernel_cache=None):
         """plan_cache: a plan_cache.PlanCache to keep successful plans on disk (None: only the
         in-memory cache of this process), and with them the converged solutions that warm
         start a neighbouring request. warm_start: start IPOPT from the nearest converged
         request of the same NLP shape (another distance, height or rotation) with its
-        multipliers; a warm solve that fails is solved again cold."""
+        multipliers; a warm solve that fails is solved again cold. kernel_cache: a
+        kernels.KernelCache of compiled derivative blocks (None: $HUMANOID_KERNEL_CACHE's,
+        none if that is empty; False: none, casadi's virtual machine)."""
         import humanoid_actuators
         from humanoid_description.model import load_pinocchio_model
         self.settings = settings or PlannerSettings()
@@ -208,6 +211,9 @@ class Planner:
         self._lock = threading.Lock()
         self.plan_cache = plan_cache
         self.warm_start = bool(warm_start)
+        if kernel_cache is None:
+            kernel_cache = KernelCache.from_environment()
+        self.kernel_cache = kernel_cache or None
         # The models a plan depends on, for the disk cache's key.
         self._models_digest = state_digest(self.actuators, self.battery) if plan_cache else ''
 
@@ -310,7 +316,8 @@ class Planner:
                                      foot_approach=foot_approach,
                                      knee_separation=knee_separation,
                                      arm_clearance=arm_clearance,
-                                     flight_torque_cuts=flight_torque_cuts)
+                                     flight_torque_cuts=flight_torque_cuts,
+                                     kernels=self.kernel_cache)
         self._problems[key] = problem
         return problem, problem.build_time_s
 
@@ -506,6 +513,9 @@ class Planner:
         shape = self.problem_key(task, mode)
         values = self._parameter_vector(task)
         neighbour = self._nearest(shape, task.motion, values) if self.warm_start else None
+        if neighbour is not None:
+            # Built once per problem on first use: a build, not part of this solve's time.
+            build_time += problem.build_warm_solver()
         start = time.perf_counter()
         cpu_start = time.process_time()
         deadline = cpu_start + float(time_limit_s)     # CPU time (DeadlineCallback)
@@ -541,7 +551,9 @@ class Planner:
                 task, plan, sol, pack, deadline, time_limit_s)
             iterations += more
             build_time += cut_build
-        elapsed = time.perf_counter() - start
+        else:
+            cut_build = 0.0
+        elapsed = time.perf_counter() - start - cut_build
         stats = plan.stats
         stats.success, stats.solver_status = success, status
         stats.solve_time_s, stats.solve_cpu_time_s = elapsed, time.process_time() - cpu_start
@@ -619,6 +631,7 @@ class Planner:
         """
         problem, build_time = self.problem(task, plan.mode, time_limit_s,
                                            flight_torque_cuts=True)
+        build_time += problem.build_warm_solver()     # every round restarts warm
         lbx, ubx, lbg, ubg = self.bounds(task, pack[1], problem)
         cut = np.zeros((FLIGHT_TORQUE_CUT_SIZE, task.n_flight))
         cut_knots = set()
