@@ -87,7 +87,7 @@ ext_build="$root/build/humanoid_actuators_ext"
 "$venv/bin/python" -c 'import rclpy, humanoid_msgs.msg' \
     || { echo "error: build finished but humanoid_msgs does not import" >&2; exit 1; }
 # The planner's compiled derivative kernels (humanoid_planner/kernels.py; ~2 min the first
-# time, then only when the planner's sources, the URDF, its config or casadi change).
+# time, then only when the modules that define them, the robot model or casadi change).
 if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
     "$venv/bin/python" -m humanoid_planner.kernels --if-stale \
         || { echo "error: building the planner's kernels failed (see above)" >&2; exit 1; }

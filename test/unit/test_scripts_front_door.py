@@ -43,13 +43,15 @@ def fresh_shell_environment():
 
 
 def checkout_files():
-    """(path, size, mtime) of every file of the checkout but .git's and the test run's plan
-    cache (which the run's other tests, on other pytest-xdist workers, write at any time)."""
+    """(path, size, mtime) of every file of the checkout but .git's, the test run's plan
+    cache and the planner's kernel cache (which the run's other tests, on other pytest-xdist
+    workers, write at any time)."""
     found = set()
-    run_cache = os.path.realpath(os.environ.get('HUMANOID_PLAN_CACHE') or os.devnull)
+    written = {os.path.realpath(os.environ.get(name) or os.devnull)
+               for name in ('HUMANOID_PLAN_CACHE', 'HUMANOID_KERNEL_CACHE')}
     for top, dirs, files in os.walk(ROOT):
         dirs[:] = [d for d in dirs if not (top == ROOT and d == '.git')
-                   and os.path.realpath(os.path.join(top, d)) != run_cache]
+                   and os.path.realpath(os.path.join(top, d)) not in written]
         for name in files + [d for d in dirs]:
             path = os.path.join(top, name)
             try:

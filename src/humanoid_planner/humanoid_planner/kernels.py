@@ -116,15 +116,25 @@ def _build_sequence(motions, modes):
     return cache.compiled, cache.loaded, cache.used
 
 
+# The modules that define the per-knot functions (a change elsewhere in the planner, such as
+# its bounds or its orchestration, compiles nothing new).
+KERNEL_SOURCES = ('kernels', 'knot_terms', 'optimizer', 'kinematics', 'layout')
+
+
 def inputs_fingerprint():
-    """SHA-256 hex of what the kernels are built from: the planner's sources and the URDF
-    (plan_cache.source_fingerprint), the motion library and planner.yaml, casadi, the
-    compiler's command."""
-    from humanoid_description.parameters import config_path
-    from humanoid_planner.motions import default_motions_path
-    from humanoid_planner.plan_cache import source_fingerprint
-    digest = hashlib.sha256(source_fingerprint().encode())
-    for path in (default_motions_path(), config_path('planner.yaml')):
+    """SHA-256 hex of what the kernels are built from: the modules that define the per-knot
+    functions, humanoid_description's sources and the URDF, casadi, the compile command."""
+    import humanoid_description
+    from humanoid_description.model import urdf_path
+    here = os.path.dirname(os.path.abspath(__file__))
+    description = os.path.dirname(os.path.abspath(humanoid_description.__file__))
+    paths = [os.path.join(here, f'{name}.py') for name in KERNEL_SOURCES]
+    paths += sorted(os.path.join(description, name) for name in os.listdir(description)
+                    if name.endswith('.py'))
+    paths.append(urdf_path())
+    digest = hashlib.sha256()
+    for path in paths:
+        digest.update(os.path.basename(path).encode())
         with open(path, 'rb') as stream:
             digest.update(stream.read())
     digest.update(cs.__version__.encode())
