@@ -16,10 +16,8 @@ import json
 import sys
 import time
 
-PAPER = {  # Table III, s: (KD, AAKD)
-    'spin180': (4.09, 4.67), 'forward_jump': (2.43, 3.10), 'lateral_jump': (2.98, 3.24),
-    'frontflip': (3.35, 5.29), 'backflip': (6.51, 8.77),
-}
+from humanoid_recording.report.planner_table import PAPER_TABLE_III
+
 ALL = ('backflip', 'frontflip', 'spin180', 'forward_jump', 'lateral_jump', 'platform_backflip',
        'table_jump')
 SHAPE_PARAMETERS = ('flight_duration',)   # these change the knot count: no warm start
@@ -79,7 +77,7 @@ def table(records, motions):
         kd = by_key.get((motion, 'kd', 'cold'))
         aakd = by_key.get((motion, 'aakd', 'cold'))
         warm = by_key.get((motion, 'aakd', 'warm'))
-        paper = PAPER.get(motion)
+        paper = PAPER_TABLE_III.get(motion)
         overhead = '-'
         if kd and aakd and kd['solve_time_s'] > 0:
             overhead = f'{100.0 * (aakd["solve_time_s"] / kd["solve_time_s"] - 1.0):.0f}'

@@ -373,6 +373,8 @@ def test_planner_table(tmp_path):
                 'iterations': 50, 'max_torque_ratio': 1.9},
                {'motion': 'backflip', 'mode': 'aakd', 'success': True, 'solve_time_s': 9.0,
                 'iterations': 55, 'max_torque_ratio': 0.95},
+               {'motion': 'backflip', 'mode': 'aakd', 'start': 'warm', 'success': True,
+                'solve_time_s': 0.5, 'iterations': 4, 'max_torque_ratio': 0.96},
                {'motion': 'table_jump', 'mode': 'aakd', 'success': False, 'solve_time_s': 3.0,
                 'iterations': 80, 'max_torque_ratio': 1.2}]
     rows = planner_table(records)
@@ -382,7 +384,8 @@ def test_planner_table(tmp_path):
     path.write_text(json.dumps(records))
     files = write_planner_table(path, tmp_path / 'out')
     table = files['table.md'].read_text()
-    assert '| backflip | 6.00 | 9.00 | +50 | 50 | 55 | 1.90 | 0.95 | 6.51 | 8.77 | +35 |' in table
+    assert ('| backflip | 6.00 | 9.00 | +50 | 50 | 55 | 1.90 | 0.95 | 0.50 (4) | 6.51 | 8.77 '
+            '| +35 |') in table
     assert '3.00 (failed)' in table
     assert '<td>8.77</td>' in files['table.html'].read_text()
     path.write_text('{"not": "records"}')

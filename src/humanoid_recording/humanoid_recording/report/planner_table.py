@@ -27,6 +27,7 @@ class TableRow:
     kd: dict | None
     aakd: dict | None
     paper: tuple[float, float] | None
+    aakd_warm: dict | None = None     # a neighbouring request started from this one's solution
 
     @property
     def overhead_percent(self) -> float | None:
@@ -37,12 +38,14 @@ class TableRow:
 
 
 def planner_table(records: list[dict]) -> list[TableRow]:
-    """Rows of Table III from bench_planner records (repeats: median time, worst ratio)."""
-    grouped: dict[tuple[str, str], list[dict]] = {}
+    """Rows of Table III from bench_planner records (repeats: median time, worst ratio). KD and
+    AAKD are the cold solves (records without 'start' are cold); warm AAKD solves are apart."""
+    grouped: dict[tuple[str, str, str], list[dict]] = {}
     motions: list[str] = []
     for record in records:
         motion, mode = str(record['motion']), str(record['mode']).lower()
-        grouped.setdefault((motion, mode), []).append(record)
+        start = str(record.get('start', 'cold')).lower()
+        grouped.setdefault((motion, mode, start), []).append(record)
         if motion not in motions:
             motions.append(motion)
 
@@ -54,13 +57,14 @@ def planner_table(records: list[dict]) -> list[TableRow]:
                 'max_torque_ratio': float(max(r.get('max_torque_ratio', float('nan'))
                                               for r in group)),
                 'success': all(bool(r.get('success')) for r in group), 'count': len(group)}
-    return [TableRow(m, merge(grouped.get((m, 'kd'))), merge(grouped.get((m, 'aakd'))),
-                     PAPER_TABLE_III.get(m)) for m in motions]
+    return [TableRow(m, merge(grouped.get((m, 'kd', 'cold'))),
+                     merge(grouped.get((m, 'aakd', 'cold'))), PAPER_TABLE_III.get(m),
+                     merge(grouped.get((m, 'aakd', 'warm')))) for m in motions]
 
 
 _TABLE_HEAD = ('motion', 'KD s', 'AAKD s', 'AAKD overhead %', 'KD iter', 'AAKD iter',
-               'KD max τ/limit', 'AAKD max τ/limit', 'paper KD s', 'paper AAKD s',
-               'paper overhead %')
+               'KD max τ/limit', 'AAKD max τ/limit', 'AAKD warm s (iter)', 'paper KD s',
+               'paper AAKD s', 'paper overhead %')
 
 
 def _table_cells(row: TableRow) -> list[str]:
@@ -74,14 +78,19 @@ def _table_cells(row: TableRow) -> list[str]:
             f'{overhead:+.0f}' if overhead is not None else '-',
             cell(row.kd, 'iterations', 'd'), cell(row.aakd, 'iterations', 'd'),
             cell(row.kd, 'max_torque_ratio', '.2f'), cell(row.aakd, 'max_torque_ratio', '.2f'),
+            (cell(row.aakd_warm, 'solve_time_s', '.2f') + f' ({row.aakd_warm["iterations"]})'
+             if row.aakd_warm else '-'),
             f'{row.paper[0]:.2f}' if row.paper else '-', f'{row.paper[1]:.2f}' if row.paper
             else '-', f'{100.0 * (row.paper[1] / row.paper[0] - 1.0):+.0f}' if row.paper else '-']
 
 
-_TABLE_NOTE = ('Solve time: IPOPT wall time of one solve of the compiled problem '
-               '(scripts/dev/bench_planner.py). max τ/limit: worst |τ| / actuator limit over knots '
-               'and joints by the exact check (> 1: the plan asks for more than the actuators '
-               'give). Paper: Table III. Times depend on the machine.')
+_TABLE_NOTE = ('Solve time: IPOPT wall time of one cold solve (from the reference) of the '
+               'built problem, its flight-torque cut rounds included '
+               '(scripts/dev/bench_planner.py); warm: a neighbouring request (the parameter '
+               '5 % of its range away) started from that solution. max τ/limit: worst |τ| / '
+               'actuator limit over knots and joints by the exact check (> 1: the plan asks '
+               'for more than the actuators give). Paper: Table III. Times depend on the '
+               'machine.')
 
 
 def planner_table_markdown(rows: list[TableRow]) -> str:
