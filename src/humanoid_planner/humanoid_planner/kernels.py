@@ -126,17 +126,14 @@ def inputs_fingerprint():
     functions, humanoid_description's sources and the URDF, casadi, the compile command."""
     import humanoid_description
     from humanoid_description.model import urdf_path
+    from humanoid_planner.plan_cache import files_digest
     here = os.path.dirname(os.path.abspath(__file__))
     description = os.path.dirname(os.path.abspath(humanoid_description.__file__))
     paths = [os.path.join(here, f'{name}.py') for name in KERNEL_SOURCES]
     paths += sorted(os.path.join(description, name) for name in os.listdir(description)
                     if name.endswith('.py'))
     paths.append(urdf_path())
-    digest = hashlib.sha256()
-    for path in paths:
-        digest.update(os.path.basename(path).encode())
-        with open(path, 'rb') as stream:
-            digest.update(stream.read())
+    digest = files_digest(paths)
     digest.update(cs.__version__.encode())
     digest.update(' '.join((COMPILER,) + COMPILE_FLAGS).encode())
     return digest.hexdigest()

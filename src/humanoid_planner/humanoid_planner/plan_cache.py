@@ -34,12 +34,17 @@ def source_fingerprint():
         root = os.path.dirname(importlib.import_module(name).__file__)
         paths += sorted(os.path.join(root, f) for f in os.listdir(root) if f.endswith('.py'))
     paths.append(urdf_path())
+    return files_digest(paths).hexdigest()
+
+
+def files_digest(paths):
+    """hashlib SHA-256 object over the files' names and contents, in the order given."""
     digest = hashlib.sha256()
     for path in paths:
         digest.update(os.path.basename(path).encode())
         with open(path, 'rb') as stream:
             digest.update(stream.read())
-    return digest.hexdigest()
+    return digest
 
 
 def state_digest(*objects):
