@@ -11,13 +11,13 @@ from sensor_msgs.msg import JointState
 from humanoid_actuators import load_default_model
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions
-from humanoid_planner.motions import MotionLibrary
 from humanoid_recording.bag_reader import BagError
 from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.evaluation import (MOTION_TARGETS, SUPPORT_HEIGHT_TOLERANCE,
+from humanoid_recording.evaluation import (SUPPORT_HEIGHT_TOLERANCE,
                                            Evaluation, accumulated_rotation,
                                            contacts_at_support, evaluate_bag,
-                                           first_liftoff_and_touchdown, quaternion_to_matrix)
+                                           first_liftoff_and_touchdown, quaternion_to_matrix,
+                                           rotation_target)
 from humanoid_recording.torque_quality import TorqueQualitySettings
 
 DT = 0.002
@@ -50,7 +50,9 @@ def synthetic_backflip(path, fall=False, rotation=-2 * math.pi, torque_excess=0.
                         ('/motion_plan', 'humanoid_msgs/msg/MotionPlan'),
                         ('/control_phase', 'humanoid_msgs/msg/ControlPhase')):
         writer.add_topic(topic, kind)
-    plan = MotionPlan(motion='backflip', mode='aakd', scene='flat')
+    plan = MotionPlan(motion='backflip', mode='aakd', scene='flat',
+                      target_rotation=-2 * math.pi)
+    plan.target_axis.y = 1.0
     start, knot = PlanKnot(), PlanKnot()      # standing start, feet land 0.15 m behind
     start.base_pose.position.z = STAND_Z
     knot.base_pose.position.x = -0.15
@@ -226,6 +228,9 @@ def test_rotation_and_contact_helpers():
     assert accumulated_rotation(rotations, 'pitch')[-1] == pytest.approx(-2 * math.pi)
     yaw = quaternion_to_matrix(np.cos(angles / 4), 0 * angles, 0 * angles, np.sin(-angles / 4))
     assert accumulated_rotation(yaw, 'yaw')[-1] == pytest.approx(math.pi)
+    roll = quaternion_to_matrix(np.cos(angles / 2), np.sin(angles / 2), 0 * angles,
+                                0 * angles)
+    assert accumulated_rotation(roll, 'roll')[-1] == pytest.approx(-2 * math.pi)
     time = np.arange(100) * 0.01
     contacts = np.ones((100, 4), dtype=bool)
     contacts[40:75] = False  # 0.35 s: the flight
@@ -238,10 +243,30 @@ def test_rotation_and_contact_helpers():
     assert first_liftoff_and_touchdown(time, contacts)[1] == pytest.approx(0.55)
 
 
-def test_every_jump_has_a_rotation_target_and_the_summary_names_only_known_figures():
-    # Every motion of the library is judged on its rotation (the jumps: pitch 0).
-    assert set(MotionLibrary.from_yaml().names()) <= set(MOTION_TARGETS)
-    assert MOTION_TARGETS['vertical_jump'] == ('pitch', 0.0)
+def test_the_rotation_target_is_the_plans_own():
+    # A spin asked for 1.5 rad is judged against 1.5 rad, not the default request's pi; a
+    # back flip moved to a robot facing -x turns about its own y (world -y).
+    spin = MotionPlan(motion='spin180', target_rotation=1.5)
+    spin.target_axis.z = 1.0
+    assert rotation_target(spin, np.eye(3)) == ('yaw', 1.5)
+    flip = MotionPlan(motion='backflip', target_rotation=-2 * math.pi)
+    flip.target_axis.y = -1.0
+    turned = np.diag([-1.0, -1.0, 1.0])       # world into the frame of a robot facing -x
+    assert rotation_target(flip, turned) == ('pitch', pytest.approx(-2 * math.pi))
+    assert rotation_target(flip, np.eye(3)) == ('pitch', pytest.approx(2 * math.pi))
+    roll = MotionPlan(target_rotation=0.5)
+    roll.target_axis.x = 1.0
+    assert rotation_target(roll, np.eye(3)) == ('roll', 0.5)
+    assert rotation_target(MotionPlan(motion='vertical_jump'), np.eye(3)) == ('pitch', 0.0)
+    with pytest.raises(ValueError, match='about no axis'):
+        rotation_target(MotionPlan(target_rotation=1.0), np.eye(3))
+    nan_axis = MotionPlan(target_rotation=1.0)
+    nan_axis.target_axis.z = math.nan
+    with pytest.raises(ValueError, match='not finite'):
+        rotation_target(nan_axis, np.eye(3))
+
+
+def test_the_summary_names_only_known_figures():
     line = Evaluation({'motion': 'dance', 'landing_position_error_m': 0.01,
                        'max_tilt_after_touchdown_rad': 0.1}, {'tilt': True}, []).summary()
     assert line == 'dance: SUCCESS; landing error 0.010 m, max tilt 0.10 rad'
@@ -260,6 +285,13 @@ def synthetic_sequence(path):
 
     def plan(motion, heading, back):
         message = MotionPlan(motion=motion, mode='aakd', scene='flat')
+        # The planner's axis (spin: +z pi, back flip: +y -2 pi), moved by the start heading.
+        if motion == 'spin180':
+            message.target_rotation, message.target_axis.z = math.pi, 1.0
+        else:
+            message.target_rotation = -2 * math.pi
+            message.target_axis.x = -math.sin(heading)
+            message.target_axis.y = math.cos(heading)
         start, end = PlanKnot(), PlanKnot()
         for knot, shift in ((start, 0.0), (end, back)):
             knot.base_pose.orientation.z = math.sin(heading / 2)

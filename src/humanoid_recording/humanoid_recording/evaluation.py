@@ -48,14 +48,6 @@ SUPPORT_HEIGHT_TOLERANCE = 0.05
 # Torque samples: |applied - interval| must be below this (N m): float round-off only.
 TORQUE_TOLERANCE = 1e-6
 
-# Rotation axis and target of each motion (rad, right-hand rule about the axis in the world).
-MOTION_TARGETS = {
-    'backflip': ('pitch', -2 * math.pi), 'frontflip': ('pitch', 2 * math.pi),
-    'platform_backflip': ('pitch', -2 * math.pi), 'spin180': ('yaw', math.pi),
-    'forward_jump': ('pitch', 0.0), 'lateral_jump': ('pitch', 0.0), 'table_jump': ('pitch', 0.0),
-    'vertical_jump': ('pitch', 0.0),
-}
-
 REQUIRED_TOPICS = (graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.MOTION_PLAN, graph.CONTROL_PHASE)
 
 
@@ -110,14 +102,20 @@ def quaternion_to_matrix(w, x, y, z):
     ], -2)
 
 
-def accumulated_rotation(rotations, axis):
-    """Unwrapped rotation (rad) about the world 'pitch' (y) or 'yaw' (z) axis over time.
+ROTATION_AXES = ('roll', 'pitch', 'yaw')
 
-    Pitch: the angle of the body z axis in the world x-z plane, atan2(z_x, z_z), positive
-    about +y. Yaw: the angle of the body x axis in the world x-y plane. Unwrapped sample to
-    sample, so a full flip reads 2 pi.
+
+def accumulated_rotation(rotations, axis):
+    """Unwrapped rotation (rad) about the world 'roll' (x), 'pitch' (y) or 'yaw' (z) axis.
+
+    Roll: the angle of the body z axis in the world y-z plane, atan2(-z_y, z_z), positive
+    about +x. Pitch: the angle of the body z axis in the world x-z plane, atan2(z_x, z_z),
+    positive about +y. Yaw: the angle of the body x axis in the world x-y plane. Unwrapped
+    sample to sample, so a full flip reads 2 pi.
     """
-    if axis == 'pitch':
+    if axis == 'roll':
+        angle = np.arctan2(-rotations[:, 1, 2], rotations[:, 2, 2])
+    elif axis == 'pitch':
         angle = np.arctan2(rotations[:, 0, 2], rotations[:, 2, 2])
     elif axis == 'yaw':
         angle = np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])
@@ -304,6 +302,26 @@ def plan_heading(plan):
     return math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
 
 
+def rotation_target(plan, to_plan):
+    """(axis name, target rad) the plan asks for, in the plan's frame.
+
+    The plan's target_axis (world, moved with the plan) turned into the plan's frame by
+    to_plan; its largest component names the axis, and its sign turns the plan's
+    target_rotation into a right-hand angle about that positive axis. A plan that turns by
+    nothing is judged on pitch 0. Raises ValueError for a turn about no axis."""
+    rotation = float(plan.target_rotation)
+    a = plan.target_axis
+    axis = to_plan @ np.array([a.x, a.y, a.z], dtype=float)
+    if not math.isfinite(rotation) or not np.all(np.isfinite(axis)):
+        raise ValueError('the plan\'s target rotation or axis is not finite')
+    if rotation == 0.0:
+        return 'pitch', 0.0
+    if np.linalg.norm(axis) < 0.5:
+        raise ValueError(f'the plan turns {rotation:.3f} rad about no axis')
+    index = int(np.argmax(np.abs(axis)))
+    return ROTATION_AXES[index], rotation * float(np.sign(axis[index]))
+
+
 def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None,
                  torque_settings=None):
     """Evaluate a run's bag; raises BagError if the path is not a bag.
@@ -377,13 +395,18 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None,
         checks['only_feet_touch'] = not figures['non_foot_contact_after_touchdown']
         checks['end_speed'] = figures['end_speed_mps'] < END_SPEED_LIMIT
         end = np.flatnonzero(window)[-1]
-        if motion in MOTION_TARGETS:
-            axis, target = MOTION_TARGETS[motion]
-            rotation = accumulated_rotation(rotations[:end + 1], axis)[-1]
-            figures['rotation_axis'] = axis
-            figures['rotation_target_deg'] = math.degrees(target)
-            figures['rotation_achieved_deg'] = math.degrees(rotation)
-            checks['rotation'] = abs(rotation - target) < ROTATION_TOLERANCE
+        if plan is not None:
+            try:
+                axis, target = rotation_target(plan, to_plan)
+            except ValueError as error:
+                figures['rotation_error'] = str(error)
+                checks['rotation'] = False
+            else:
+                rotation = accumulated_rotation(rotations[:end + 1], axis)[-1]
+                figures['rotation_axis'] = axis
+                figures['rotation_target_deg'] = math.degrees(target)
+                figures['rotation_achieved_deg'] = math.degrees(rotation)
+                checks['rotation'] = abs(rotation - target) < ROTATION_TOLERANCE
         if plan is not None and plan.knots:
             # Target: the start plus the plan's landing-spot displacement (its feet at
             # touchdown, where the robot comes to rest), compared with where the base rests.
