@@ -254,6 +254,15 @@ def test_the_rotation_target_is_the_plans_own():
     turned = np.diag([-1.0, -1.0, 1.0])       # world into the frame of a robot facing -x
     assert rotation_target(flip, turned) == ('pitch', pytest.approx(-2 * math.pi))
     assert rotation_target(flip, np.eye(3)) == ('pitch', pytest.approx(2 * math.pi))
+    # A flip's plan touches down 0.2 rad short of its turn (at -2 pi + 0.2, the knot pitched
+    # +0.2) and lands on through it (landing_base_orientation upright): -2 pi in all.
+    landing = MotionPlan(motion='backflip', target_rotation=-2 * math.pi + 0.2)
+    landing.target_axis.y = 1.0
+    touchdown = PlanKnot()
+    touchdown.base_pose.orientation.w = math.cos(0.1)
+    touchdown.base_pose.orientation.y = math.sin(0.1)
+    landing.knots = [PlanKnot(), touchdown]
+    assert rotation_target(landing, np.eye(3)) == ('pitch', pytest.approx(-2 * math.pi))
     roll = MotionPlan(target_rotation=0.5)
     roll.target_axis.x = 1.0
     assert rotation_target(roll, np.eye(3)) == ('roll', 0.5)

@@ -105,23 +105,28 @@ def quaternion_to_matrix(w, x, y, z):
 ROTATION_AXES = ('roll', 'pitch', 'yaw')
 
 
-def accumulated_rotation(rotations, axis):
-    """Unwrapped rotation (rad) about the world 'roll' (x), 'pitch' (y) or 'yaw' (z) axis.
+def axis_angle(rotations, axis):
+    """Angle (rad, in (-pi, pi]) of rotations (N, 3, 3) about the world 'roll' (x), 'pitch'
+    (y) or 'yaw' (z) axis.
 
     Roll: the angle of the body z axis in the world y-z plane, atan2(-z_y, z_z), positive
     about +x. Pitch: the angle of the body z axis in the world x-z plane, atan2(z_x, z_z),
-    positive about +y. Yaw: the angle of the body x axis in the world x-y plane. Unwrapped
-    sample to sample, so a full flip reads 2 pi.
+    positive about +y. Yaw: the angle of the body x axis in the world x-y plane.
     """
     if axis == 'roll':
-        angle = np.arctan2(-rotations[:, 1, 2], rotations[:, 2, 2])
-    elif axis == 'pitch':
-        angle = np.arctan2(rotations[:, 0, 2], rotations[:, 2, 2])
-    elif axis == 'yaw':
-        angle = np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])
-    else:
-        raise ValueError(f'unknown axis {axis!r}')
-    return np.unwrap(angle) - np.unwrap(angle)[0]
+        return np.arctan2(-rotations[:, 1, 2], rotations[:, 2, 2])
+    if axis == 'pitch':
+        return np.arctan2(rotations[:, 0, 2], rotations[:, 2, 2])
+    if axis == 'yaw':
+        return np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])
+    raise ValueError(f'unknown axis {axis!r}')
+
+
+def accumulated_rotation(rotations, axis):
+    """Unwrapped rotation (rad) about a world axis over time (axis_angle, unwrapped sample to
+    sample, so a full flip reads 2 pi)."""
+    angle = np.unwrap(axis_angle(rotations, axis))
+    return angle - angle[0]
 
 
 def joint_matrix(series, value_field, name_field='name'):
@@ -303,12 +308,15 @@ def plan_heading(plan):
 
 
 def rotation_target(plan, to_plan):
-    """(axis name, target rad) the plan asks for, in the plan's frame.
+    """(axis name, target rad) the plan asks for, in the plan's frame: its turn at touchdown
+    and the landing's turn after it.
 
     The plan's target_axis (world, moved with the plan) turned into the plan's frame by
     to_plan; its largest component names the axis, and its sign turns the plan's
-    target_rotation into a right-hand angle about that positive axis. A plan that turns by
-    nothing is judged on pitch 0. Raises ValueError for a turn about no axis."""
+    target_rotation (at touchdown) into a right-hand angle about that positive axis. The
+    landing then turns on from the touchdown knot's orientation to landing_base_orientation
+    (a flip's landing_turn): that angle about the axis is added. A plan that turns by nothing
+    is judged on pitch 0. Raises ValueError for a turn about no axis."""
     rotation = float(plan.target_rotation)
     a = plan.target_axis
     axis = to_plan @ np.array([a.x, a.y, a.z], dtype=float)
@@ -319,7 +327,15 @@ def rotation_target(plan, to_plan):
     if np.linalg.norm(axis) < 0.5:
         raise ValueError(f'the plan turns {rotation:.3f} rad about no axis')
     index = int(np.argmax(np.abs(axis)))
-    return ROTATION_AXES[index], rotation * float(np.sign(axis[index]))
+    name = ROTATION_AXES[index]
+    target = rotation * float(np.sign(axis[index]))
+    if len(plan.knots):
+        ends = [plan.knots[-1].base_pose.orientation, plan.landing_base_orientation]
+        quat = np.array([[q.w, q.x, q.y, q.z] for q in ends], dtype=float)
+        if np.all(np.isfinite(quat)) and np.all(np.linalg.norm(quat, axis=1) > 0.5):
+            angles = axis_angle(to_plan @ quaternion_to_matrix(*quat.T), name)
+            target += float(np.angle(np.exp(1j * (angles[1] - angles[0]))))
+    return name, target
 
 
 def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None,
