@@ -12,15 +12,19 @@ import json
 import os
 import sys
 
-from humanoid_recording.campaign import (campaign_document, format_table, read_campaign,
-                                         summarize)
 
-
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('folder')
     parser.add_argument('--title', default='robustness campaign')
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
+    from humanoid_recording.campaign import (campaign_document, format_table, read_campaign,
+                                             summarize)
     if not os.path.isdir(args.folder):
         print(f'benchmark_table: no folder {args.folder}', file=sys.stderr)
         return 2

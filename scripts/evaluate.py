@@ -12,9 +12,6 @@ import os
 import re
 import sys
 
-from humanoid_actuators import load_default_model
-from humanoid_recording.evaluation import BagError, evaluate_bag, outcome_line
-
 RUN_SUFFIX = re.compile(r'_(seed\d+|\d{8}_\d{6})$')
 
 
@@ -29,7 +26,8 @@ def read_execute_result(run_dir, path=''):
     return result if isinstance(result, dict) else None
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('run_dir')
     parser.add_argument('--window', type=float, default=2.0,
@@ -38,7 +36,13 @@ def main():
                         help='motion of a sequence (0 = the first take-off; default the last)')
     parser.add_argument('--result', default='', help="execute_motion.py's result file")
     parser.add_argument('--report', default='', help='report path (default DIR/report.json)')
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
+    from humanoid_actuators import load_default_model
+    from humanoid_recording.evaluation import BagError, evaluate_bag, outcome_line
     bag = os.path.join(args.run_dir, 'bag')
     result = read_execute_result(args.run_dir, args.result)
     # The motion's name when neither the bag nor the result names it: the run folder's.

@@ -11,15 +11,7 @@ import json
 import sys
 import time
 
-import rclpy
-from rclpy.action import ActionClient
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-
-from humanoid_description import graph
-from humanoid_msgs.action import ExecuteMotion
-from humanoid_msgs.srv import PlanMotion
+from humanoid_description import graph      # the names (its QoS functions import rclpy)
 
 
 def parse_param(text):
@@ -32,7 +24,8 @@ def parse_param(text):
         raise argparse.ArgumentTypeError(f'{name}: {value!r} is not a number') from None
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('motion')
     parser.add_argument('--mode', default='aakd', choices=('aakd', 'kd'))
@@ -41,7 +34,19 @@ def main():
     parser.add_argument('--timeout', type=float, default=900.0, help='wall s for the goal')
     parser.add_argument('--settle', type=float, default=2.5,
                         help='sim s after touchdown to keep running')
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from humanoid_msgs.action import ExecuteMotion
+    from humanoid_msgs.srv import PlanMotion
 
     rclpy.init()
     node = Node('execute_motion_client')

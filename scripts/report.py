@@ -13,9 +13,6 @@ import argparse
 import os
 import sys
 
-from humanoid_recording.bag_reader import BagError
-from humanoid_recording.run_report import write_report
-
 
 def size(text):
     """'WxH' -> (W, H)."""
@@ -28,7 +25,8 @@ def size(text):
     return width, height
 
 
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('run_dir', help='run folder holding bag/ (and report.json)')
     parser.add_argument('--bag', help='bag folder or .mcap file (default DIR/bag)')
@@ -39,11 +37,18 @@ def main(argv=None):
     parser.add_argument('--video-size', type=size, default=(480, 360),
                         help='video frames, WxH (default 480x360)')
     parser.add_argument('--fps', type=float, default=30.0, help='video frame rate (default 30)')
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
     args = parser.parse_args(argv)
     bag = args.bag or os.path.join(args.run_dir, 'bag')
     out = args.out or os.path.join(args.run_dir, 'report')
     if not 1.0 <= args.fps <= 120.0:
         parser.error('--fps must be in 1..120')
+    from humanoid_recording.bag_reader import BagError
+    from humanoid_recording.run_report import write_report
     try:
         report = write_report(bag, out, report_json=os.path.join(args.run_dir, 'report.json'),
                               frame_size=args.frame_size, video_size=args.video_size,

@@ -15,9 +15,6 @@ import argparse
 import subprocess
 import sys
 
-from humanoid_recording.results import (block, caption, format_markdown, read_runs,
-                                        replace_block, summarize)
-
 
 def head_commit(root):
     """The checkout's commit, '-dirty' when it has uncommitted changes ('unknown' without git)."""
@@ -31,13 +28,20 @@ def head_commit(root):
     return commit + ('-dirty' if dirty else '')
 
 
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('folders', nargs='+', metavar='FOLDER')
     parser.add_argument('--write', action='append', default=[], metavar='FILE',
                         help='rewrite the marked results block of FILE (may be repeated)')
     parser.add_argument('--note', default='', help='a sentence added to the caption')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    from humanoid_recording.results import (block, caption, format_markdown, read_runs,
+                                            replace_block, summarize)
     try:
         runs = read_runs(args.folders)
     except ValueError as error:

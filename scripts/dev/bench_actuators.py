@@ -8,20 +8,25 @@ import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if n
 import argparse
 import timeit
 
-import numpy as np
-from humanoid_actuators import load_default_battery, load_default_model
-
 
 def microseconds_per_call(statement, repeat=7, number=20000):
     """Best-of-``repeat`` time of one call of ``statement``, in microseconds."""
     return min(timeit.repeat(statement, repeat=repeat, number=number)) / number * 1e6
 
 
-def main():
-    """Time the hot-path calls with random speeds and commands."""
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=7, help='best of this many timings')
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    """Time the hot-path calls with random speeds and commands."""
+    args = build_parser().parse_args()
+    import numpy as np
+
+    from humanoid_actuators import load_default_battery, load_default_model
     model = load_default_model()
     battery = load_default_battery()
     rng = np.random.default_rng(0)

@@ -20,10 +20,7 @@ import math
 import os
 import sys
 
-import numpy as np
-
-from humanoid_description import graph
-from humanoid_recording.bag_reader import BagError, read_bag
+from humanoid_description import graph      # the names (its QoS functions import rclpy)
 
 
 def solve_windows(plan_series):
@@ -42,6 +39,7 @@ def solve_windows(plan_series):
 
 def tick_figures(receive_ns, control_period_s, inside):
     """Figures of the ticks whose end lies where ``inside`` (bool per gap) is True."""
+    import numpy as np
     gaps_ms = np.diff(receive_ns) / 1e6
     gaps = gaps_ms[inside]
     if gaps.size == 0:
@@ -54,6 +52,9 @@ def tick_figures(receive_ns, control_period_s, inside):
 
 def run_figures(run_dir, control_period_s):
     """{'solving': figures, 'not_solving': figures, 'windows_s': [...]} of one run folder."""
+    import numpy as np
+
+    from humanoid_recording.bag_reader import BagError, read_bag
     bag = os.path.join(run_dir, 'bag')
     series = read_bag(bag, topics=[graph.ROBOT_STATE], decode=False)[graph.ROBOT_STATE]
     try:
@@ -80,12 +81,18 @@ def line(label, fig):
             f'p99 {fig["tick_ms_p99"]:.2f}  max {fig["tick_ms_max"]:.1f}')
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('runs', nargs='+', metavar='RUN_DIR')
     parser.add_argument('--json', metavar='PATH')
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
     from humanoid_description.parameters import yaml_parameters
+    from humanoid_recording.bag_reader import BagError
     period = 1.0 / float(yaml_parameters('sim.yaml', 'sim_node')['control_rate_hz'])
     records = []
     for run in args.runs:

@@ -17,20 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
-from humanoid_description.joints import CONTACT_NAMES
-from humanoid_mpc.config import load_mpc_config
-from humanoid_mpc.landing_qp import LandingMpc
-from humanoid_mpc.lumped_mass import (
-    ANGULAR_VELOCITY,
-    LINEAR_VELOCITY,
-    POSITION,
-    STATE_DIM,
-    LumpedMassModel,
-)
-from humanoid_mpc.reference import LandingReference
-
 # The test geometry: feet 0.2 m apart, toe +0.085 m / heel -0.05 m in x, CoM 0.55 m up.
 CONTACT_POSITIONS = {
     'left_toe': (0.085, 0.1, 0.0),
@@ -54,6 +40,11 @@ PERCENTILES = (50, 99, 100)
 
 def run_scenario(config, model, contacts, down_speed, pitch_rate, yaw_rate, rate_hz):
     """Closed loop of one landing; (wall times s, CPU times s, iterations, failed solves)."""
+    import numpy as np
+
+    from humanoid_mpc.landing_qp import LandingMpc
+    from humanoid_mpc.lumped_mass import ANGULAR_VELOCITY, LINEAR_VELOCITY, POSITION, STATE_DIM
+    from humanoid_mpc.reference import LandingReference
     mpc = LandingMpc(dataclasses.replace(config, rate_hz=rate_hz))
     state = np.zeros(STATE_DIM)
     centre = contacts.mean(axis=0)
@@ -77,12 +68,22 @@ def run_scenario(config, model, contacts, down_speed, pitch_rate, yaw_rate, rate
     return times, cpu_times, iterations, failures
 
 
-def main(argv=None):
-    """Run the scenarios and print the statistics."""
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--config', default=str(Path(_env.ROOT) / 'config' / 'mpc.yaml'))
     parser.add_argument('--repeat', type=int, default=3, help='runs of every scenario')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None):
+    """Run the scenarios and print the statistics."""
+    args = build_parser().parse_args(argv)
+    import numpy as np
+
+    from humanoid_description.joints import CONTACT_NAMES
+    from humanoid_mpc.config import load_mpc_config
+    from humanoid_mpc.lumped_mass import LumpedMassModel
     # The time limit of the node would cut slow solves short; measure them instead.
     config = dataclasses.replace(load_mpc_config(args.config), osqp_time_limit_s=0.0)
     model = LumpedMassModel(config.mass, config.body_inertia_matrix(), config.gravity)

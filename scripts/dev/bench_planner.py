@@ -16,8 +16,6 @@ import json
 import sys
 import time
 
-from humanoid_recording.report.planner_table import PAPER_TABLE_III
-
 ALL = ('backflip', 'frontflip', 'spin180', 'forward_jump', 'lateral_jump', 'platform_backflip',
        'table_jump')
 SHAPE_PARAMETERS = ('flight_duration',)   # these change the knot count: no warm start
@@ -63,6 +61,7 @@ def solve(planner, motion, mode, start, names=(), values=()):
 
 def table(records, motions):
     """The Table III lines of the records (one per motion)."""
+    from humanoid_recording.report.planner_table import PAPER_TABLE_III
     by_key = {(r['motion'], r['mode'], r['start']): r for r in records}
     lines = [f'{"motion":<18} {"KD s":>7} {"AAKD s":>7} {"ovh %":>6} {"warm s":>7} '
              f'{"KD it":>6} {"AAKD it":>7} {"warm it":>7} {"KD tau":>7} {"AAKD tau":>8} '
@@ -96,7 +95,8 @@ def table(records, motions):
     return lines
 
 
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0],
         epilog='Prints one JSON record per solve, then the table.')
@@ -105,6 +105,11 @@ def main(argv=None):
     parser.add_argument('--no-warm', action='store_true', help='skip the warm solves')
     parser.add_argument('--json', default=None, metavar='PATH',
                         help='write the records to this file')
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
     args = parser.parse_args(argv)
     from humanoid_planner.planner import Planner, PlannerSettings
     settings = PlannerSettings()     # config/planner.yaml's

@@ -14,16 +14,15 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
-from humanoid_actuators import load_default_battery, load_default_model
-from humanoid_description.poses import pose_joint_positions
-from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
-
 ROOT = _env.ROOT
 
 
 def steps_per_second(plugin, steps):
+    import numpy as np
+
+    from humanoid_actuators import load_default_battery, load_default_model
+    from humanoid_description.poses import pose_joint_positions
+    from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
     sim = HumanoidSimulator(load_default_model(), load_default_battery(), 'flat',
                             actuator_plugin=plugin)
     zeros = np.zeros(16)
@@ -77,11 +76,16 @@ def graph_real_time_factor(seconds):
     return (s1 - s0) / (w1 - w0)
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=20000)
     parser.add_argument('--seconds', type=float, default=10.0)
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
     off = steps_per_second(False, args.steps)
     on = steps_per_second(True, args.steps)
     print(f'physics steps/s, plugin off: {off:9.0f}')

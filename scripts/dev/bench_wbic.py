@@ -13,16 +13,6 @@ import os
 import argparse
 import time
 
-import numpy as np
-import pinocchio as pin
-
-from humanoid_description.model import GRAVITY, load_pinocchio_model
-from humanoid_description.poses import base_height_on_surface, pose_joint_positions  # noqa
-from humanoid_description import phases as pm
-from humanoid_wbic.config import load_config_file
-from humanoid_wbic.controller import StateData, WbicController
-from humanoid_wbic.references import MpcData
-
 ROOT = _env.ROOT
 
 
@@ -35,6 +25,11 @@ def actuator_model():
 
 def synthetic_states(model, n, rng):
     """Stand-like states: joint noise 0.05 rad, tilt 0.05 rad, velocities 0.2 (rad)/s."""
+    import numpy as np
+    import pinocchio as pin
+
+    from humanoid_description.poses import base_height_on_surface, pose_joint_positions
+    from humanoid_wbic.controller import StateData
     states = []
     for _ in range(n):
         qj = pose_joint_positions('stand') + rng.normal(scale=0.05, size=16)
@@ -48,8 +43,13 @@ def synthetic_states(model, n, rng):
 
 
 def sim_states(n):
+    import numpy as np
+
     from humanoid_actuators import load_default_battery, load_default_model
+    from humanoid_description.model import load_pinocchio_model
     from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
+    from humanoid_wbic.config import load_config_file
+    from humanoid_wbic.controller import StateData, WbicController
     actuators = load_default_model()
     sim = HumanoidSimulator(actuators, load_default_battery())
     model = load_pinocchio_model(armature=actuators.reflected_inertia)
@@ -71,6 +71,10 @@ def sim_states(n):
 
 
 def fake_mpc(controller, stamp):
+    import numpy as np
+
+    from humanoid_description.model import GRAVITY
+    from humanoid_wbic.references import MpcData
     dyn = controller.dyn
     x = np.zeros(12)
     x[3:6] = dyn.com
@@ -80,6 +84,9 @@ def fake_mpc(controller, stamp):
 
 
 def bench(controller, states, phase):
+    import numpy as np
+
+    from humanoid_description import phases as pm
     controller.set_phase(phase, 0.0)
     ticks = []
     for k, state in enumerate(states):
@@ -102,12 +109,23 @@ def _qv(state):
                                   state.joint_position, state.joint_velocity)
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--ticks', type=int, default=2000)
     parser.add_argument('--sim', action='store_true')
     parser.add_argument('--seed', type=int, default=0)
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
+    import numpy as np
+
+    from humanoid_description import phases as pm
+    from humanoid_description.model import load_pinocchio_model
+    from humanoid_wbic.config import load_config_file
+    from humanoid_wbic.controller import WbicController
     actuators = actuator_model()
     model = load_pinocchio_model(armature=np.asarray(actuators.reflected_inertia))
     config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))

@@ -25,33 +25,7 @@ import os
 import sys
 import time
 
-import numpy as np
-import yaml
-from rclpy.serialization import serialize_message
-
-from humanoid_actuators import load_default_battery, load_default_model
-from humanoid_description import graph
-from humanoid_description.model import load_pinocchio_model, scene_surface_height
-from humanoid_description.parameters import config_path, yaml_parameters
-from humanoid_executive import phase_machine as pm
-from humanoid_executive import takeoff_sequence as ts
-from humanoid_executive.plan_frame import ContactKinematics
-from humanoid_executive.messages import phase_inputs_from_msg
-from humanoid_mpc.config import load_mpc_config
-from humanoid_mpc.landing_controller import LandingController
-from humanoid_mpc.mpc_node import solution_message
-from humanoid_msgs.msg import ControlPhase
-from humanoid_planner.conversion import plan_to_msg
-from humanoid_planner.motions import MotionLibrary
-from humanoid_planner.plan_cache import PlanCache
-from humanoid_planner.planner import DEFAULT_WEIGHTS, Planner, PlannerSettings
-from humanoid_recording.bag_writer import BagWriter
-from humanoid_recording.evaluation import evaluate_bag
-from humanoid_sim.sim_node import actuator_state_message, robot_state_message, stamp_of
-from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays, Perturbation
-from humanoid_wbic.config import controller_config, flatten_ros_parameters
-from humanoid_wbic.controller import WbicController
-from humanoid_wbic.messages import command_to_msg, mpc_from_msg, plan_from_msg, state_from_msg
+from humanoid_description import graph      # the names (its QoS functions import rclpy)
 
 AFTER_TOUCHDOWN_S = 2.2  # s run after the touchdown (the evaluation's window is 2 s)
 AFTER_FALL_S = 0.3
@@ -67,12 +41,16 @@ TOPICS = {graph.ROBOT_STATE: 'humanoid_msgs/msg/RobotState',
 
 def ros_parameters(file_name):
     """The flat parameters of a file's first node section (its node's)."""
+    import yaml
+
+    from humanoid_description.parameters import config_path, yaml_parameters
     with open(config_path(file_name)) as stream:
         document = yaml.safe_load(stream)
     return yaml_parameters(file_name, next(iter(document)))
 
 
 def parse_pairs(pairs):
+    import yaml
     values = {}
     for pair in pairs:
         name, sep, text = pair.partition('=')
@@ -85,6 +63,7 @@ def parse_pairs(pairs):
 def planner_settings():
     """The planner node's settings from config/planner.yaml, made as the node makes them (so a
     plan in the plan cache is the graph's plan for the same request)."""
+    from humanoid_planner.planner import DEFAULT_WEIGHTS, PlannerSettings
     from humanoid_planner.planner_node import PlannerNode
     params = ros_parameters('planner.yaml')
     defaults = PlannerSettings()
@@ -97,6 +76,8 @@ def planner_settings():
 def make_plan(motion, mode, names, values, cache_dir):
     """The plan of a request; cache_dir: the planner node's plan cache folder (plan_cache.py:
     keyed by the request, the settings, the models and the planner's code), '' for none."""
+    from humanoid_planner.plan_cache import PlanCache
+    from humanoid_planner.planner import Planner
     cache = PlanCache(cache_dir) if cache_dir else None
     plan = Planner(planner_settings(), plan_cache=cache).plan(motion, mode, names, values)
     if not plan.stats.success:
@@ -105,6 +86,8 @@ def make_plan(motion, mode, names, values, cache_dir):
 
 
 def phase_message(transition, machine, stamp):
+    from humanoid_executive import phase_machine as pm
+    from humanoid_msgs.msg import ControlPhase
     msg = ControlPhase()
     msg.header.stamp = stamp
     msg.phase, msg.previous_phase = transition.phase, transition.previous
@@ -119,18 +102,23 @@ class Recorder:
     """The run's messages into DIR/bag (log time = wall time, as the recorder node does)."""
 
     def __init__(self, bag_dir):
+        from rclpy.serialization import serialize_message
+
+        from humanoid_recording.bag_writer import BagWriter
+        self.serialize = serialize_message
         self.writer = BagWriter(bag_dir)
         for topic, type_name in TOPICS.items():
             self.writer.add_topic(topic, type_name)
 
     def write(self, topic, msg):
-        self.writer.write(topic, time.time_ns(), serialize_message(msg))
+        self.writer.write(topic, time.time_ns(), self.serialize(msg))
 
     def close(self):
         self.writer.close()
 
 
-def main():
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('motion')
     parser.add_argument('--out', required=True, help='run folder (DIR/bag, DIR/report.json)')
@@ -146,7 +134,32 @@ def main():
     parser.add_argument('--perturb', action='store_true')
     parser.add_argument('--plan-cache', default='',
                         help="the planner node's plan cache folder (e.g. build/plan_cache)")
-    args = parser.parse_args()
+    return parser
+
+
+def main():
+    args = build_parser().parse_args()
+    import numpy as np
+    import yaml
+
+    from humanoid_actuators import load_default_battery, load_default_model
+    from humanoid_description.model import load_pinocchio_model, scene_surface_height
+    from humanoid_description.parameters import config_path, yaml_parameters
+    from humanoid_executive import phase_machine as pm
+    from humanoid_executive import takeoff_sequence as ts
+    from humanoid_executive.plan_frame import ContactKinematics
+    from humanoid_executive.messages import phase_inputs_from_msg
+    from humanoid_mpc.config import load_mpc_config
+    from humanoid_mpc.landing_controller import LandingController
+    from humanoid_mpc.mpc_node import solution_message
+    from humanoid_planner.conversion import plan_to_msg
+    from humanoid_planner.motions import MotionLibrary
+    from humanoid_recording.evaluation import evaluate_bag
+    from humanoid_sim.sim_node import actuator_state_message, robot_state_message, stamp_of
+    from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays, Perturbation
+    from humanoid_wbic.config import controller_config, flatten_ros_parameters
+    from humanoid_wbic.controller import WbicController
+    from humanoid_wbic.messages import command_to_msg, mpc_from_msg, plan_from_msg, state_from_msg
     if os.path.exists(os.path.join(args.out, 'bag')):
         sys.exit(f'closed_loop: {args.out}/bag exists')
     os.makedirs(args.out, exist_ok=True)

@@ -16,14 +16,7 @@ import json
 import os
 import sys
 
-import numpy as np
-
-from humanoid_description import graph
-from humanoid_description.model import load_pinocchio_model
-from humanoid_recording.bag_reader import BagError
-from humanoid_recording.report.physics import (liftoff_momentum, state_arrays,
-                                               touchdown_momentum)
-from humanoid_recording.report.run_data import load_run
+from humanoid_description import graph      # the names (its QoS functions import rclpy)
 
 HEADER = (f'{"run":34s} {"outcome":8s} {"flight s":>15s} {"lift-off v_z m/s":>17s} '
           f'{"L kg m^2/s":>17s} {"capture x m":>17s}')
@@ -50,6 +43,7 @@ def outcome(run_dir):
 
 
 def pair(measured, planned, digits):
+    import numpy as np
     if measured is None or not np.isfinite(measured):
         return f'{"-":>8s} {planned:+.{digits}f}'.rjust(17)
     return f'{measured:+8.{digits}f} {planned:+.{digits}f}'.rjust(17)
@@ -57,6 +51,11 @@ def pair(measured, planned, digits):
 
 def row(run_dir, pin_model):
     """One table row of a run folder."""
+    import numpy as np
+
+    from humanoid_recording.report.physics import (liftoff_momentum, state_arrays,
+                                                   touchdown_momentum)
+    from humanoid_recording.report.run_data import load_run
     run = load_run(os.path.join(run_dir, 'bag'))
     if not run.has(graph.ROBOT_STATE) or run.plan is None:
         return f'{os.path.basename(run_dir):34s} no /robot_state or /motion_plan'
@@ -78,15 +77,22 @@ def row(run_dir, pin_model):
     return ' '.join(cells)
 
 
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('dirs', nargs='+', help='run folders or campaign folders')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     runs = run_folders(args.dirs)
     if not runs:
         print('flight_table: no run folder (holding bag/) in ' + ', '.join(args.dirs),
               file=sys.stderr)
         return 2
+    from humanoid_description.model import load_pinocchio_model
+    from humanoid_recording.bag_reader import BagError
     pin_model = load_pinocchio_model()
     print(HEADER + '   (each: measured, plan)')
     for run_dir in runs:

@@ -9,14 +9,18 @@ import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if n
 import argparse
 import sys
 
-from humanoid_recording.report.planner_table import write_planner_table
 
-
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('json', help='records of scripts/dev/bench_planner.py --json')
     parser.add_argument('out_dir', help='folder for table.md and table.html')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    from humanoid_recording.report.planner_table import write_planner_table
     try:
         files = write_planner_table(args.json, args.out_dir)
     except ValueError as error:

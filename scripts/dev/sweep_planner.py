@@ -16,11 +16,10 @@ import json
 import sys
 import time
 
-import numpy as np
-
 
 def sweep_requests(library, motion, points):
     """[(names, values)] of one motion: the default, then each parameter over its range."""
+    import numpy as np
     spec = library.spec(motion)
     requests = [((), ())]
     for name, pspec in spec.parameters.items():
@@ -30,13 +29,19 @@ def sweep_requests(library, motion, points):
     return requests
 
 
-def main(argv=None):
+def build_parser():
+    """The command line, standard library only: --help answers before the heavy imports."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      epilog='Exit status 1 if a request failed to plan.')
     parser.add_argument('--motions', default='', help='comma-separated (default: all)')
     parser.add_argument('--mode', default='aakd', choices=('aakd', 'kd'))
     parser.add_argument('--points', type=int, default=3, help='values per range (>= 2)')
     parser.add_argument('--json', default=None, metavar='PATH', help='write the records here')
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.points < 2:
         parser.error('--points must be at least 2 (both ends)')
