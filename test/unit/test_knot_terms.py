@@ -3,7 +3,7 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from humanoid_planner.knot_terms import KnotTerm, structured_derivatives
+from humanoid_planner.knot_terms import KnotFunctionCache, KnotTerm, structured_derivatives
 
 NX, M = 4, 5
 
@@ -23,8 +23,8 @@ def _terms():
     return single, pair, cost, smooth
 
 
-def _problem():
-    single, pair, cost, smooth = _terms()
+def _problem(cache=None, terms=None):
+    single, pair, cost, smooth = terms or _terms()
     v = cs.MX.sym('v', NX * M)
     p_x0 = cs.MX.sym('x0', NX)
     p_a = cs.MX.sym('a')
@@ -40,12 +40,18 @@ def _problem():
              KnotTerm('smooth', smooth, 0, M, True)]
     g = cs.vertcat(*[cs.vec(t.evaluate(x, prev)) for t in constraints])
     f = sum(cs.sum2(t.evaluate(x, prev)) for t in costs)
-    jac_g, hess_lag = structured_derivatives(constraints, costs, v, params, x, prev)
+    jac_g, hess_lag = structured_derivatives(constraints, costs, v, params, x, prev,
+                                             cache=cache)
     return v, params, f, g, jac_g, hess_lag
 
 
-def test_jacobian_and_hessian_match_casadis_own():
-    v, params, f, g, jac_g, hess_lag = _problem()
+@pytest.mark.parametrize('shared', [False, True])
+def test_jacobian_and_hessian_match_casadis_own(shared):
+    # shared: the blocks come from a KnotFunctionCache that an earlier problem filled.
+    cache, terms = (KnotFunctionCache(), _terms()) if shared else (None, None)
+    if shared:
+        _problem(cache, terms)
+    v, params, f, g, jac_g, hess_lag = _problem(cache, terms)
     lam_f = cs.MX.sym('lam_f')
     lam_g = cs.MX.sym('lam_g', g.numel())
     reference = cs.Function('reference', [v, params, lam_f, lam_g],
@@ -70,3 +76,21 @@ def test_hessian_is_upper_triangular_and_skips_the_start():
     assert hess_lag.size_out(0) == (v.numel(), v.numel())
     # The first knot's predecessor is the start (a parameter): no column for it.
     assert jac_g.size_out(1) == (jac_g.size1_out(0), v.numel())
+
+
+def test_a_function_cache_builds_each_function_and_block_once():
+    cache = KnotFunctionCache()
+    built = []
+
+    def build():
+        built.append(1)
+        return _terms()[0]
+    single = cache.function('single', build)
+    assert cache.function('single', build) is single and len(built) == 1
+    term = KnotTerm('single', single, 0, M, False)
+    blocks = cache.derivatives(term, NX, None)
+    assert cache.derivatives(KnotTerm('single', single, 2, 3, False), NX, None) is blocks
+    # Another name (the kernels' file names follow it) or another Function: its own blocks.
+    assert cache.derivatives(KnotTerm('other', single, 0, M, False), NX, None) is not blocks
+    assert cache.derivatives(KnotTerm('single', _terms()[0], 0, M, False), NX,
+                             None) is not blocks

@@ -46,6 +46,31 @@ class KnotTerm:
         return self.fn.map(self.count)(*self.inputs(x, prev), *self.args)
 
 
+class KnotFunctionCache:
+    """The per-knot Functions of one robot model and their derivative blocks, built once and
+    shared by every problem built on that model (one orientation sequence: every motion and
+    shape that uses it). Building them is most of a problem's build: adam's symbolic model,
+    the expansion, the Jacobians and Hessians, the kernels' keys."""
+
+    def __init__(self):
+        self._functions = {}
+        self._derivatives = {}
+
+    def function(self, name, build):
+        """The Function called name, from build() on first use."""
+        if name not in self._functions:
+            self._functions[name] = build()
+        return self._functions[name]
+
+    def derivatives(self, term, nx, kernels):
+        """_local_derivatives of a term, by its Function's identity (the cache holds the
+        Function, so its id is not reused), name and inputs."""
+        key = (id(term.fn), term.name, term.uses_prev, nx, id(kernels))
+        if key not in self._derivatives:
+            self._derivatives[key] = (term.fn, kernels, _local_derivatives(term, nx, kernels))
+        return self._derivatives[key][2]
+
+
 def _local_derivatives(term, nx, kernels=None):
     """Functions of one knot: (J nonzeros, their (row, z) pattern), (triu H nonzeros,
     their (z, z) pattern), with z = [x; x_prev] (x_prev only if the term uses it); SX, or
@@ -101,14 +126,15 @@ def _assembly(rows, cols, n_rows, n_cols):
     return sparsity, assembly
 
 
-def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None):
+def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None, cache=None):
     """Jacobian of g and upper-triangular Hessian of the Lagrangian, from the terms.
 
     constraints: KnotTerms in the order of g (each contributes vec of its (n_out, count)
     output); costs: KnotTerms of scalar cost parts (f is their sum). v, params: the NLP's MX
     symbols; x: the decision matrix reshape(v, NX, m), prev: its predecessors (column 0's
     the standing start, from params); kernels: a kernels.KernelCache for the blocks, or None
-    (casadi's virtual machine). Returns casadi Functions
+    (casadi's virtual machine); cache: a KnotFunctionCache that keeps the blocks for the next
+    problem (None: built for this one). Returns casadi Functions
     ``jac_g(x, p) -> (g, jac_g_x)`` and ``hess_lag(x, p, lam_f, lam_g) -> triu(hess)`` in the
     names nlpsol expects.
     """
@@ -121,7 +147,9 @@ def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None)
     g_parts = []
     offset = 0
     for is_cost, term in [(False, t) for t in constraints] + [(True, t) for t in costs]:
-        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _local_derivatives(term, nx, kernels)
+        jac_fn, jr, jc, hess_fn, hr, hc, n_out = (
+            cache.derivatives(term, nx, kernels) if cache is not None
+            else _local_derivatives(term, nx, kernels))
         inputs = term.inputs(x, prev)
         if not is_cost:
             g_parts.append(cs.vec(term.evaluate(x, prev)))

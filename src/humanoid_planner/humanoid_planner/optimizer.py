@@ -60,7 +60,7 @@ from humanoid_description.joints import CONTACT_NAMES, JOINT_NAMES
 from humanoid_description.model import link_collision_cylinder
 
 from humanoid_planner.kinematics import NC, NJ, NQ, leg_joint_order
-from humanoid_planner.knot_terms import KnotTerm, structured_derivatives
+from humanoid_planner.knot_terms import KnotFunctionCache, KnotTerm, structured_derivatives
 
 FORCE_SCALE_FRACTION = 0.25  # force variables in units of a quarter of the body weight
 CLEARANCE_WIDTH = 0.01       # m, width of the smooth box edge of gamma (eq. 12)
@@ -199,7 +199,7 @@ class KinoDynamicProblem:
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
                  jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
-                 structured=True, flight_torque_cuts=False, kernels=None):
+                 structured=True, flight_torque_cuts=False, kernels=None, functions=None):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -216,6 +216,9 @@ class KinoDynamicProblem:
         self._jit = bool(jit)
         self._structured = bool(structured)
         self._kernels = kernels     # kernels.KernelCache of the derivative blocks, or None
+        # knot_terms.KnotFunctionCache of this robot model's per-knot Functions and their
+        # derivative blocks, shared with the other problems built on it (None: this one's).
+        self._knot_functions = functions if functions is not None else KnotFunctionCache()
         start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - start
@@ -424,30 +427,34 @@ class KinoDynamicProblem:
     def _build(self):
         n = self.n_knots
         m = n - 1  # decision knots 1..N
-        self.functions = {
-            'dynamics': self._dynamics_function().expand(),
-            'kinematics': self._kinematics_function().expand(),
-            'continuity': self._continuity_function(),
-            'ballistic_continuity': self._continuity_function(ballistic=True),
-            'friction': self._friction_function(),
-            'joint_acceleration': self._joint_acceleration_function(),
-            'clearance': self._clearance_function(),
-            'foot_separation': self._foot_separation_function(),
-            'symmetry': self._symmetry_function(),
-            'knee_height': self._knee_height_function(),
-            'cost': self._cost_function(),
-            'smoothing': self._smoothing_function(),
+        builders = {
+            'dynamics': lambda: self._dynamics_function().expand(),
+            'kinematics': lambda: self._kinematics_function().expand(),
+            'continuity': self._continuity_function,
+            'ballistic_continuity': lambda: self._continuity_function(ballistic=True),
+            'friction': self._friction_function,
+            'joint_acceleration': self._joint_acceleration_function,
+            'clearance': self._clearance_function,
+            'foot_separation': self._foot_separation_function,
+            'symmetry': self._symmetry_function,
+            'knee_height': self._knee_height_function,
+            'capture_point': self._capture_point_function,
+            'landing_spot': self._landing_spot_function,
+            'cost': self._cost_function,
+            'smoothing': self._smoothing_function,
         }
         if self.aakd:
-            self.functions['torque'] = self._torque_function().expand()
+            builders['torque'] = lambda: self._torque_function().expand()
         if self.foot_approach:
-            self.functions['foot_approach'] = self._foot_approach_function()
+            builders['foot_approach'] = self._foot_approach_function
         if self.knee_separation:
-            self.functions['knee_separation'] = self._knee_separation_function()
+            builders['knee_separation'] = self._knee_separation_function
         if self.arm_clearance:
-            self.functions['arm_clearance'] = forearm_clearance_function(self.kin).expand()
+            builders['arm_clearance'] = lambda: forearm_clearance_function(self.kin).expand()
         if self.flight_torque_cuts:
-            self.functions['flight_torque'] = self.flight_torque_function()
+            builders['flight_torque'] = self.flight_torque_function
+        self.functions = {name: self._knot_functions.function(name, build)
+                          for name, build in builders.items()}
         fn = self.functions
         v = cs.MX.sym('V', lay.NX * m)
         p_x0 = cs.MX.sym('x0', lay.NX)
@@ -492,10 +499,10 @@ class KinoDynamicProblem:
         if self.aakd:
             terms.append(KnotTerm('torque', fn['torque'], 0, ns, False,
                                   (p_ref[:, 1:ns + 1], p_slope)))
-        terms.append(KnotTerm('capture_point_over_feet', self._capture_point_function(),
+        terms.append(KnotTerm('capture_point_over_feet', fn['capture_point'],
                               m - 1, 1, False, (capture_time, landing_height)))
         # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
-        terms.append(KnotTerm('landing_spot', self._landing_spot_function(), m - 1, 1, False))
+        terms.append(KnotTerm('landing_spot', fn['landing_spot'], m - 1, 1, False))
         p_cut = cs.MX.sym('flight_torque_cut', FLIGHT_TORQUE_CUT_SIZE, nf)
         if self.flight_torque_cuts:
             # Last, so a solution of the problem without it warm starts this one (its g is a
@@ -554,7 +561,7 @@ class KinoDynamicProblem:
         options['iteration_callback'] = self.deadline
         if self._structured:
             options['jac_g'], options['hess_lag'] = structured_derivatives(
-                terms, costs, v, params, x, prev, self._kernels)
+                terms, costs, v, params, x, prev, self._kernels, self._knot_functions)
         self.solver = cs.nlpsol('kinodynamic', 'ipopt', nlp, options)
         self._nlp, self._options, self._warm_solver = nlp, options, None
         self._cost_terms_fn = cs.Function('cost_parts', [v, params], [tracking, smoothing])

@@ -20,6 +20,7 @@ from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
 from humanoid_planner.kernels import KernelCache
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
                                          rotation_to_quaternion_xyzw)
+from humanoid_planner.knot_terms import KnotFunctionCache
 from humanoid_planner.motions import MotionLibrary
 from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT_SIZE,
                                         SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
@@ -205,6 +206,7 @@ class Planner:
         self._shoulder_pitch_joints = [joint_index(f'{side}_shoulder_pitch') for side in SIDES]
         self._shoulder_abad_joints = [joint_index(f'{side}_shoulder_abad') for side in SIDES]
         self._kinematics = {}
+        self._knot_functions = {}    # per sequence: knot_terms.KnotFunctionCache
         self._problems = {}
         self._plans = {}
         self._neighbours = {}   # problem key -> [Solution] of converged requests
@@ -288,7 +290,25 @@ class Planner:
             kin.numeric = {'com': kin.com_function(), 'contacts': kin.contact_function(),
                            'cam': kin.cam_function()}
             self._kinematics[sequence] = kin
+            self._knot_functions[sequence] = KnotFunctionCache()
         return self._kinematics[sequence]
+
+    def warm_up(self):
+        """Build every orientation sequence's robot model, its per-knot Functions and their
+        derivative blocks (kernels loaded) now, so that a request's first build is only its
+        NLP's assembly and IPOPT's set-up. Returns the seconds it took.
+
+        A two-knot stance and flight with every optional term: the blocks are per knot, the
+        same for every shape and motion of the sequence (knot_terms.KnotFunctionCache)."""
+        start = time.perf_counter()
+        sequences = sorted({self.library.task(name, [], []).sequence
+                            for name in self.library.names()})
+        for sequence in sequences:
+            KinoDynamicProblem(self.kinematics(sequence), 2, 2, True, foot_approach=True,
+                               knee_separation=True, arm_clearance=True,
+                               flight_torque_cuts=True, kernels=self.kernel_cache,
+                               functions=self._knot_functions[sequence])
+        return time.perf_counter() - start
 
     def problem_key(self, task, mode):
         """What a compiled NLP depends on: its shape, mode and solver options."""
@@ -317,7 +337,8 @@ class Planner:
                                      knee_separation=knee_separation,
                                      arm_clearance=arm_clearance,
                                      flight_torque_cuts=flight_torque_cuts,
-                                     kernels=self.kernel_cache)
+                                     kernels=self.kernel_cache,
+                                     functions=self._knot_functions[task.sequence])
         self._problems[key] = problem
         return problem, problem.build_time_s
 

@@ -82,6 +82,9 @@ def parameter_specs():
         'motions_file': Spec("motion library file ('' = config/motions.yaml)", read_only=True),
         'queue_size': Spec('requests waiting for the solver; more are refused', 1,
                            QUEUE_SIZE_MAX, read_only=True),
+        'warm_up': Spec('build the robot model and the per-knot derivative blocks of every '
+                        'orientation sequence at start, in the background', kind='bool',
+                        read_only=True),
         'prebuild': Spec("motions whose NLPs are compiled at start ('' = none)", kind='str[]',
                          read_only=True),
         'plan_cache_dir': Spec("folder of plans kept between runs ('' = none)", read_only=True),
@@ -113,8 +116,9 @@ class PlannerNode(Node):
         self._worker = threading.Thread(target=self._work, name='planner_solver', daemon=True)
         self._worker.start()
         prebuild = [m for m in self.params['prebuild'] if m]
-        if prebuild:
-            threading.Thread(target=self._prebuild, args=(prebuild,), daemon=True).start()
+        if self.params['warm_up'] or prebuild:
+            threading.Thread(target=self._start_up, args=(bool(self.params['warm_up']), prebuild),
+                             name='planner_start_up', daemon=True).start()
         self.get_logger().info(f'planner ready: motions {", ".join(self._planner.library.names())}')
 
     # ---- parameters ------------------------------------------------------------------------
@@ -197,7 +201,18 @@ class PlannerNode(Node):
             finally:
                 job.done.set()
 
-    def _prebuild(self, motions):
+    def _start_up(self, warm_up, motions):
+        # Under the planner's lock: a request that needs a solve waits for it (a cached plan
+        # is answered at once), and its own build is then only its NLP's.
+        if warm_up:
+            try:
+                with self._planner._lock:
+                    seconds = self._planner.warm_up()
+                self.get_logger().info(f'warmed up the model and derivative blocks in '
+                                       f'{seconds:.1f} s')
+            except Exception as error:  # noqa: BLE001 - a request builds what it needs
+                self.get_logger().error(f'warm-up failed ({type(error).__name__}: {error}); '
+                                        'each request builds what it needs')
         for motion in motions:
             for mode in ('aakd', 'kd'):
                 try:
