@@ -42,16 +42,45 @@ def test_kernel_matches_the_virtual_machine_bit_for_bit_and_is_read_back(tmp_pat
     again = KernelCache(str(tmp_path), min_instructions=0)
     again.kernel(_block())
     assert again.compiled == 0 and again.loaded == 1
-    assert os.listdir(tmp_path) == [os.path.basename(cache.path(fn))]
+    library = os.path.basename(cache.path(fn.name(), fn))
+    assert sorted(os.listdir(tmp_path)) == [library[:-3] + '.npz', library]
 
 
 def test_key_follows_the_algorithm_not_the_name(tmp_path):
     cache = KernelCache(str(tmp_path), min_instructions=0)
-    assert cache.path(_block(0.3)) == cache.path(_block(0.3))
-    assert cache.path(_block(0.3)) != cache.path(_block(0.4))
+    assert cache.path('block', _block(0.3)) == cache.path('block', _block(0.3))
+    assert cache.path('block', _block(0.3)) != cache.path('block', _block(0.4))
+    assert cache.path('block', _block(0.3)) != cache.path('block', _block(0.3), 'recipe 2')
     cache.kernel(_block(0.3))
     cache.kernel(_block(0.4))
     assert cache.compiled == 2
+
+
+def test_derived_functions_and_their_arrays_are_read_back_without_deriving_again(tmp_path):
+    source = _block()
+    calls = []
+
+    def build():
+        calls.append(1)
+        x, lam = source.sx_in(0), source.sx_in(1)
+        out = source(x, lam)
+        return ([cs.Function('first', [x, lam], [out * 2.0]),
+                 cs.Function('second', [x, lam], [cs.jacobian(out, x)])],
+                {'rows': np.array([3, 1, 2]), 'count': np.array(5)})
+    functions, data = KernelCache(str(tmp_path), min_instructions=0).derived(
+        'pair', source, 'recipe', build)
+    again = KernelCache(str(tmp_path), min_instructions=0)
+    read, read_data = again.derived('pair', _block(), 'recipe', build)
+    assert len(calls) == 1 and again.loaded == 1 and again.compiled == 0
+    assert [f.name() for f in read] == ['first', 'second'] and all(
+        f.is_a('External') for f in read)
+    assert np.array_equal(read_data['rows'], [3, 1, 2]) and int(read_data['count']) == 5
+    args = _inputs(source, 1)
+    for fresh, loaded in zip(build()[0], read):
+        assert np.array_equal(np.array(loaded(*args)), np.array(fresh(*args)))
+    # Another recipe is another kernel.
+    KernelCache(str(tmp_path), min_instructions=0).derived('pair', source, 'recipe 2', build)
+    assert len(calls) == 3
 
 
 def test_small_blocks_and_a_missing_compiler_stay_in_the_virtual_machine(tmp_path):

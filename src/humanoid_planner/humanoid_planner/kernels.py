@@ -28,6 +28,7 @@ import sys
 import tempfile
 
 import casadi as cs
+import numpy as np
 
 COMPILER = 'gcc'
 # -O0: the dynamics Hessian 5.8x the VM at 20 s of compile; -O1 is 14x but its register
@@ -36,6 +37,8 @@ COMPILE_FLAGS = ('-O0', '-shared', '-fPIC')
 # Blocks below this many instructions stay in the VM: a call into a library costs as much.
 MIN_INSTRUCTIONS = 2000
 ENVIRONMENT_VARIABLE = 'HUMANOID_KERNEL_CACHE'
+# The .npz entry that lists a library's functions, in the order derived() returns them.
+_FUNCTION_NAMES = '__functions__'
 
 
 class KernelCache:
@@ -61,38 +64,67 @@ class KernelCache:
         directory = os.environ.get(ENVIRONMENT_VARIABLE, '')
         return cls(directory, log=log) if directory else None
 
-    def key(self, fn):
-        """SHA-256 hex of the function's algorithm, casadi's version and the compile command."""
+    def key(self, source, recipe=''):
+        """SHA-256 hex of a Function's algorithm, how the kernel's functions are derived from
+        it (recipe), casadi's version and the compile command."""
         digest = hashlib.sha256()
-        digest.update(fn.serialize().encode())
+        digest.update(source.serialize().encode())
+        digest.update(recipe.encode())
         digest.update(cs.__version__.encode())
         digest.update(' '.join((COMPILER,) + COMPILE_FLAGS).encode())
         return digest.hexdigest()
 
-    def path(self, fn):
-        return os.path.join(self.directory, f'{fn.name()}_{self.key(fn)[:24]}.so')
+    def path(self, name, source, recipe=''):
+        """The library of the kernel called name, derived from source by recipe."""
+        return os.path.join(self.directory, f'{name}_{self.key(source, recipe)[:24]}.so')
 
     def kernel(self, fn):
         """fn compiled (read from the folder, or built into it now); fn itself if it is small
         or there is no compiler."""
-        if self.compiler is None or fn.n_instructions() < self.min_instructions:
-            return fn
-        path = self.path(fn)
-        self.used.add(path)
-        if os.path.exists(path):
-            self.loaded += 1
-        else:
-            self._build(fn, path)
-            self.compiled += 1
-        return cs.external(fn.name(), path)
+        return self.derived(fn.name(), fn, '', lambda: ([fn], {}))[0][0]
 
-    def _build(self, fn, path):
+    def derived(self, name, source, recipe, build):
+        """([Functions], {name: int array}) that build() derives from the Function source:
+        compiled into one library, with the arrays beside it (name.npz), read back when both
+        are in the folder, so a reader never runs build(); build()'s own Functions when they
+        are all small or there is no compiler. recipe: what else (besides source) the result
+        depends on, e.g. the deriving code."""
+        if self.compiler is None:
+            return build()
+        library = self.path(name, source, recipe)
+        arrays = library[:-len('.so')] + '.npz'
+        if os.path.exists(library) and os.path.exists(arrays):
+            self.used.update((library, arrays))
+            self.loaded += 1
+            with np.load(arrays) as stored:
+                data = {key: stored[key] for key in stored.files}
+            names = [str(n) for n in data.pop(_FUNCTION_NAMES)]
+            return [cs.external(n, library) for n in names], data
+        functions, data = build()
+        if max(f.n_instructions() for f in functions) < self.min_instructions:
+            return functions, data
+        self._write_arrays(arrays, data, [f.name() for f in functions])
+        self._build(functions, library)
+        self.used.update((library, arrays))
+        self.compiled += 1
+        return [cs.external(f.name(), library) for f in functions], data
+
+    def _write_arrays(self, path, data, names):
+        os.makedirs(self.directory, exist_ok=True)
+        descriptor, temporary = tempfile.mkstemp(dir=self.directory, prefix='.arrays-',
+                                                 suffix='.npz')
+        with os.fdopen(descriptor, 'wb') as stream:
+            np.savez(stream, **{_FUNCTION_NAMES: np.array(names)}, **data)
+        os.replace(temporary, path)
+
+    def _build(self, functions, path):
         os.makedirs(self.directory, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=self.directory, prefix='.build-') as work:
-            source = f'{fn.name()}.c'
+            source = f'{functions[0].name()}.c'
             # casadi writes the file into the working directory.
             generator = cs.CodeGenerator(source, {'with_header': False})
-            generator.add(fn)
+            for fn in functions:
+                generator.add(fn)
             generator.generate(work + os.sep)
             library = os.path.join(work, os.path.basename(path))
             command = [self.compiler, *COMPILE_FLAGS, '-o', library, os.path.join(work, source)]
@@ -181,7 +213,7 @@ def main(argv=None):
         # A complete build: libraries and stamps of other sources are stale; remove them.
         for name in os.listdir(cache.directory):
             path = os.path.join(cache.directory, name)
-            if (name.endswith('.so') and path not in used
+            if (name.endswith(('.so', '.npz')) and path not in used
                     or name.startswith('.complete-') and path != stamp):
                 os.remove(path)
         with open(stamp, 'w', encoding='utf-8') as stream:

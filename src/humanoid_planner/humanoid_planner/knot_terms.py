@@ -17,6 +17,8 @@ is taken with respect to it). ``args`` are MX expressions of the NLP parameters:
 (broadcast to every knot) or ``count`` columns (one per knot).
 """
 
+import functools
+import inspect
 from dataclasses import dataclass
 
 import casadi as cs
@@ -74,10 +76,33 @@ class KnotFunctionCache:
 def _local_derivatives(term, nx, kernels=None):
     """Functions of one knot: (J nonzeros, their (row, z) pattern), (triu H nonzeros,
     their (z, z) pattern), with z = [x; x_prev] (x_prev only if the term uses it); SX, or
-    their compiled twins from ``kernels`` (a kernels.KernelCache)."""
+    their compiled twins from ``kernels`` (a kernels.KernelCache), read with their patterns
+    from its folder without deriving them again."""
     fn = term.fn if term.fn.is_a('SXFunction') else term.fn.expand()
+    if kernels is None:
+        return _symbolic_derivatives(term.name, fn, term.uses_prev, nx)
+
+    def build():
+        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _symbolic_derivatives(term.name, fn,
+                                                                       term.uses_prev, nx)
+        return [jac_fn, hess_fn], {'jac_rows': jr, 'jac_cols': jc, 'hess_rows': hr,
+                                   'hess_cols': hc, 'outputs': np.array(n_out)}
+    recipe = f'{term.uses_prev} {nx} {_derivation_code()}'
+    (jac_fn, hess_fn), data = kernels.derived(f'{term.name}_derivatives', fn, recipe, build)
+    return (jac_fn, data['jac_rows'], data['jac_cols'], hess_fn, data['hess_rows'],
+            data['hess_cols'], int(data['outputs']))
+
+
+@functools.lru_cache(maxsize=1)
+def _derivation_code():
+    """The code that derives the blocks (part of a compiled block's key)."""
+    return inspect.getsource(_symbolic_derivatives)
+
+
+def _symbolic_derivatives(name, fn, uses_prev, nx):
+    """_local_derivatives of an SX Function, derived by casadi."""
     inputs = [fn.sx_in(i) for i in range(fn.n_in())]
-    n_dec = 2 if term.uses_prev else 1
+    n_dec = 2 if uses_prev else 1
     z = cs.vertcat(*inputs[:n_dec])
     out = cs.vec(fn(*inputs))
     lam = cs.SX.sym('lam', out.numel())
@@ -92,10 +117,8 @@ def _local_derivatives(term, nx, kernels=None):
     jac_nz = cs.vertcat(*[jac[r, c] for r, c in zip(j_rows, j_cols)]) if j_rows else cs.SX(0, 1)
     hess_nz = (cs.vertcat(*[hess[h_rows[k], h_cols[k]] for k in keep]) if keep
                else cs.SX(0, 1))
-    jac_fn = cs.Function(f'{term.name}_jac', inputs, [jac_nz])
-    hess_fn = cs.Function(f'{term.name}_hess', inputs + [lam], [hess_nz])
-    if kernels is not None:
-        jac_fn, hess_fn = kernels.kernel(jac_fn), kernels.kernel(hess_fn)
+    jac_fn = cs.Function(f'{name}_jac', inputs, [jac_nz])
+    hess_fn = cs.Function(f'{name}_hess', inputs + [lam], [hess_nz])
     return (jac_fn, np.array(j_rows, dtype=int), np.array(j_cols, dtype=int),
             hess_fn, np.array([h_rows[k] for k in keep], dtype=int),
             np.array([h_cols[k] for k in keep], dtype=int), out.numel())
