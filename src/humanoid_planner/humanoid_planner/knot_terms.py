@@ -17,6 +17,8 @@ is taken with respect to it). ``args`` are MX expressions of the NLP parameters:
 (broadcast to every knot) or ``count`` columns (one per knot).
 """
 
+import functools
+import inspect
 from dataclasses import dataclass
 
 import casadi as cs
@@ -46,13 +48,61 @@ class KnotTerm:
         return self.fn.map(self.count)(*self.inputs(x, prev), *self.args)
 
 
+class KnotFunctionCache:
+    """The per-knot Functions of one robot model and their derivative blocks, built once and
+    shared by every problem built on that model (one orientation sequence: every motion and
+    shape that uses it). Building them is most of a problem's build: adam's symbolic model,
+    the expansion, the Jacobians and Hessians, the kernels' keys."""
+
+    def __init__(self):
+        self._functions = {}
+        self._derivatives = {}
+
+    def function(self, name, build):
+        """The Function called name, from build() on first use."""
+        if name not in self._functions:
+            self._functions[name] = build()
+        return self._functions[name]
+
+    def derivatives(self, term, nx, kernels):
+        """_local_derivatives of a term, by its Function's identity (the cache holds the
+        Function, so its id is not reused), name and inputs."""
+        key = (id(term.fn), term.name, term.uses_prev, nx, id(kernels))
+        if key not in self._derivatives:
+            self._derivatives[key] = (term.fn, kernels, _local_derivatives(term, nx, kernels))
+        return self._derivatives[key][2]
+
+
 def _local_derivatives(term, nx, kernels=None):
     """Functions of one knot: (J nonzeros, their (row, z) pattern), (triu H nonzeros,
     their (z, z) pattern), with z = [x; x_prev] (x_prev only if the term uses it); SX, or
-    their compiled twins from ``kernels`` (a kernels.KernelCache)."""
+    their compiled twins from ``kernels`` (a kernels.KernelCache), read with their patterns
+    from its folder without deriving them again."""
     fn = term.fn if term.fn.is_a('SXFunction') else term.fn.expand()
+    if kernels is None:
+        return _symbolic_derivatives(term.name, fn, term.uses_prev, nx)
+
+    def build():
+        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _symbolic_derivatives(term.name, fn,
+                                                                       term.uses_prev, nx)
+        return [jac_fn, hess_fn], {'jac_rows': jr, 'jac_cols': jc, 'hess_rows': hr,
+                                   'hess_cols': hc, 'outputs': np.array(n_out)}
+    recipe = f'{term.uses_prev} {nx} {_derivation_code()}'
+    (jac_fn, hess_fn), data = kernels.derived(f'{term.name}_derivatives', fn, recipe, build)
+    return (jac_fn, data['jac_rows'], data['jac_cols'], hess_fn, data['hess_rows'],
+            data['hess_cols'], int(data['outputs']))
+
+
+@functools.lru_cache(maxsize=1)
+def _derivation_code():
+    """The code that derives the blocks (part of a compiled block's key)."""
+    return inspect.getsource(_symbolic_derivatives)
+
+
+def _symbolic_derivatives(name, fn, uses_prev, nx):
+    """_local_derivatives of an SX Function, derived by casadi."""
     inputs = [fn.sx_in(i) for i in range(fn.n_in())]
-    n_dec = 2 if term.uses_prev else 1
+    n_dec = 2 if uses_prev else 1
     z = cs.vertcat(*inputs[:n_dec])
     out = cs.vec(fn(*inputs))
     lam = cs.SX.sym('lam', out.numel())
@@ -67,10 +117,8 @@ def _local_derivatives(term, nx, kernels=None):
     jac_nz = cs.vertcat(*[jac[r, c] for r, c in zip(j_rows, j_cols)]) if j_rows else cs.SX(0, 1)
     hess_nz = (cs.vertcat(*[hess[h_rows[k], h_cols[k]] for k in keep]) if keep
                else cs.SX(0, 1))
-    jac_fn = cs.Function(f'{term.name}_jac', inputs, [jac_nz])
-    hess_fn = cs.Function(f'{term.name}_hess', inputs + [lam], [hess_nz])
-    if kernels is not None:
-        jac_fn, hess_fn = kernels.kernel(jac_fn), kernels.kernel(hess_fn)
+    jac_fn = cs.Function(f'{name}_jac', inputs, [jac_nz])
+    hess_fn = cs.Function(f'{name}_hess', inputs + [lam], [hess_nz])
     return (jac_fn, np.array(j_rows, dtype=int), np.array(j_cols, dtype=int),
             hess_fn, np.array([h_rows[k] for k in keep], dtype=int),
             np.array([h_cols[k] for k in keep], dtype=int), out.numel())
@@ -101,14 +149,15 @@ def _assembly(rows, cols, n_rows, n_cols):
     return sparsity, assembly
 
 
-def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None):
+def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None, cache=None):
     """Jacobian of g and upper-triangular Hessian of the Lagrangian, from the terms.
 
     constraints: KnotTerms in the order of g (each contributes vec of its (n_out, count)
     output); costs: KnotTerms of scalar cost parts (f is their sum). v, params: the NLP's MX
     symbols; x: the decision matrix reshape(v, NX, m), prev: its predecessors (column 0's
     the standing start, from params); kernels: a kernels.KernelCache for the blocks, or None
-    (casadi's virtual machine). Returns casadi Functions
+    (casadi's virtual machine); cache: a KnotFunctionCache that keeps the blocks for the next
+    problem (None: built for this one). Returns casadi Functions
     ``jac_g(x, p) -> (g, jac_g_x)`` and ``hess_lag(x, p, lam_f, lam_g) -> triu(hess)`` in the
     names nlpsol expects.
     """
@@ -121,7 +170,9 @@ def structured_derivatives(constraints, costs, v, params, x, prev, kernels=None)
     g_parts = []
     offset = 0
     for is_cost, term in [(False, t) for t in constraints] + [(True, t) for t in costs]:
-        jac_fn, jr, jc, hess_fn, hr, hc, n_out = _local_derivatives(term, nx, kernels)
+        jac_fn, jr, jc, hess_fn, hr, hc, n_out = (
+            cache.derivatives(term, nx, kernels) if cache is not None
+            else _local_derivatives(term, nx, kernels))
         inputs = term.inputs(x, prev)
         if not is_cost:
             g_parts.append(cs.vec(term.evaluate(x, prev)))
