@@ -16,6 +16,7 @@
 """
 
 import math
+import os
 import queue
 import threading
 from dataclasses import dataclass, field
@@ -68,6 +69,8 @@ _TEXT = {
     'residual_tolerance': 'largest dynamics / continuity gap of an accepted plan',
     'cache_size': 'plans kept for identical requests',
 }
+# Nice value of the start-up thread (warm-up, prebuild): 10 of 19, below the graph's nodes (0).
+START_UP_NICENESS = 10
 # 100 waiting requests: each is one solve of up to time_limit_s; more is a client's bug.
 QUEUE_SIZE_MAX = 100
 
@@ -203,7 +206,12 @@ class PlannerNode(Node):
 
     def _start_up(self, warm_up, motions):
         # Under the planner's lock: a request that needs a solve waits for it (a cached plan
-        # is answered at once), and its own build is then only its NLP's.
+        # is answered at once), and its own build is then only its NLP's. At a lower CPU
+        # priority (this thread only, Linux): the 500 Hz loop starting beside it goes first.
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), START_UP_NICENESS)
+        except (AttributeError, OSError) as error:
+            self.get_logger().warning(f'start-up at normal priority ({error})')
         if warm_up:
             try:
                 with self._planner._lock:
