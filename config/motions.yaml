@@ -64,9 +64,10 @@
 #                       distance_x, distance_y, scene_height)
 #
 # Documented parameter ranges (also enforced by the service):
-#   forward_jump distance 0.2-0.6 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
-#   platform_backflip height 0.4-0.5 m, table_jump height 0.1-0.35 m,
-#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45 s, frontflip 0.45-0.6 s.
+#   forward_jump distance 0.2-0.55 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
+#   platform_backflip height 0.4-0.45 m, table_jump height 0.25-0.35 m,
+#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45 s, frontflip 0.45-0.5 s,
+#   vertical_jump 0.2-0.45 s.
 
 dt: 0.025
 terminal:
@@ -168,7 +169,9 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      flight_duration: {default: 0.45, min: 0.45, max: 0.6, unit: s, sets: flight_duration,
+      # To 0.5 s: from 0.55 s the flip leaves short of its turn and falls at 270-315 deg
+      # (docs/results.md, parameter grid).
+      flight_duration: {default: 0.45, min: 0.45, max: 0.5, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   spin180:
     scene: flat
@@ -200,7 +203,9 @@ motions:
     tuck_flexion: 0.7
     landing_flexion: 0.45
     parameters:
-      distance: {default: 0.4, min: 0.2, max: 0.6, unit: m, sets: distance_x,
+      # To 0.55 m: at 0.6 m the take-off leaves with 0.5 kg m^2/s more backward turn than
+      # planned, the CoM lands 10 cm behind the feet and the robot falls back (docs/results.md).
+      distance: {default: 0.4, min: 0.2, max: 0.55, unit: m, sets: distance_x,
                  doc: forward displacement of the landing spot (feet)}
   lateral_jump:
     scene: flat
@@ -276,7 +281,9 @@ motions:
       # From 0.4 m: a lower box leaves the same flight less fall to turn in, so it needs a
       # faster take-off (AAKD at 0.3 and 0.35 m: Infeasible_Problem_Detected after 258 and 686
       # iterations; 0.2 m: no plan in 120 s of CPU, 401 iterations; 0.4 and 0.5 m plan).
-      height: {default: 0.4, min: 0.4, max: 0.5, unit: m, sets: scene_height,
+      # To 0.45 m: from 0.475 m the longer fall over-turns the flip (-410..-450 deg) and it
+      # falls (docs/results.md, parameter grid).
+      height: {default: 0.4, min: 0.4, max: 0.45, unit: m, sets: scene_height,
                doc: platform height; lands on the ground behind it}
   table_jump:
     scene: table
@@ -292,7 +299,9 @@ motions:
     tuck_flexion: 0.9
     landing_flexion: 0.45
     parameters:
-      height: {default: 0.25, min: 0.1, max: 0.35, unit: m, sets: scene_height,
+      # From 0.25 m: below it the shorter climb leaves with 0.6-0.8 kg m^2/s more backward
+      # turn than planned and the robot lands leaning back and falls off (docs/results.md).
+      height: {default: 0.25, min: 0.25, max: 0.35, unit: m, sets: scene_height,
                doc: table height; lands on top of it, front edge 0.25 m ahead}
   vertical_jump:
     scene: flat

@@ -8,10 +8,8 @@
 #                              [--NAME VALUE]...        (motion parameters, e.g. --distance 0.5)
 #   MOTION: backflip frontflip spin180 forward_jump lateral_jump vertical_jump platform_backflip
 #           table_jump
-#   motion parameters and ranges: config/motions.yaml (forward_jump --distance 0.2..0.6,
-#   lateral_jump --distance 0.1..0.4, platform_backflip --height 0.4..0.5, table_jump
-#   --height 0.1..0.35, spin180 --rotation 1.5..3.1416, --flight_duration: backflip
-#   0.45, frontflip 0.45..0.6)
+#   motion parameters (--distance, --height, --rotation, --flight_duration) and their ranges:
+#   config/motions.yaml, listed in docs/interfaces.md; a value outside its range is refused
 # Writes DIR/bag/ (rosbag2 MCAP), DIR/report.json, DIR/logs/; prints one line; exit 0 only if
 # the motion succeeded by scripts/evaluate.py's criteria.
 #   HUMANOID_PLAN_CACHE=DIR: the planner's plan cache ('' = plan afresh; default build/plan_cache)

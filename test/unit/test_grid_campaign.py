@@ -51,7 +51,7 @@ def test_ends_mid_grid_covers_every_range_and_its_default(campaign, library):
             assert len(values) == len(set(values))
     # The flips' flight duration is one of their parameters, so on the grid.
     flips = sorted(dict(p)['flight_duration'] for p in by_motion['frontflip'])
-    assert flips == pytest.approx([0.45, 0.525, 0.6])
+    assert flips == pytest.approx([0.45, 0.475, 0.5])
     assert 'flight_duration' in dict(by_motion['backflip'][0])
 
 
@@ -59,7 +59,7 @@ def test_default_grid_is_the_plain_run_and_overrides_are_checked(campaign, libra
     assert campaign.grid_points(library, ['backflip', 'spin180'], 'default') == [
         ('backflip', ()), ('spin180', ())]
     points = campaign.grid_points(library, ['forward_jump'], '3')
-    assert [dict(p)['distance'] for _, p in points] == pytest.approx([0.2, 0.4, 0.6])
+    assert [dict(p)['distance'] for _, p in points] == pytest.approx([0.2, 0.375, 0.55])
     overrides = campaign.parse_overrides(['forward_jump.distance=0.3,0.5'])
     points = campaign.grid_points(library, ['forward_jump'], 'ends-mid', overrides)
     assert points == [('forward_jump', (('distance', 0.3),)),
