@@ -45,13 +45,18 @@ def fresh_shell_environment():
 def checkout_files():
     """(path, size, mtime) of every file of the checkout but .git's, the test run's plan
     cache and the planner's kernel cache (which the run's other tests, on other pytest-xdist
-    workers, write at any time)."""
+    workers, write at any time), and the virtual environment's: only that it is there (its
+    60 k files took 4 s per walk; a set-up run shows in build/, install/ and log/)."""
     found = set()
     written = {os.path.realpath(os.environ.get(name) or os.devnull)
                for name in ('HUMANOID_PLAN_CACHE', 'HUMANOID_KERNEL_CACHE')}
+    venvs = {os.path.realpath(path) for path in (os.path.join(ROOT, '.venv'),
+                                                 os.environ.get('HUMANOID_VENV') or os.devnull)}
     for top, dirs, files in os.walk(ROOT):
+        found.update((os.path.relpath(os.path.join(top, d), ROOT), 0, 0) for d in dirs
+                     if os.path.realpath(os.path.join(top, d)) in venvs)
         dirs[:] = [d for d in dirs if not (top == ROOT and d == '.git')
-                   and os.path.realpath(os.path.join(top, d)) not in written]
+                   and os.path.realpath(os.path.join(top, d)) not in written | venvs]
         for name in files + [d for d in dirs]:
             path = os.path.join(top, name)
             try:
