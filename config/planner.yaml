@@ -51,10 +51,12 @@ planner_node:
     residual_tolerance: 1.0e-5       # max dynamics / continuity gap of an accepted plan
     cache_size: 32                   # plans kept for identical requests
     queue_size: 4                    # requests waiting for the solver; more are refused
-    # At start, in the background: every orientation sequence's model (adam) and per-knot
-    # derivative blocks (kernels loaded), 5-10 s of CPU; a request that needs a solve then
-    # builds only its NLP (1-2 s, not 5-10 s). A cached plan is answered at once either way.
-    warm_up: true
+    # At start, in the background (idle CPU only): every orientation sequence's model (adam)
+    # and per-knot derivative blocks (kernels loaded), 5-10 s of CPU; a request that needs a
+    # solve then builds only its NLP (1-2 s, not 5-10 s). A cached plan is answered at once
+    # either way. Off: a graph start (every test, every run_motion.sh) does not pay for it;
+    # start.sh --param planner:warm_up:=true for a session of new requests.
+    warm_up: false
     prebuild: [""]                   # motions whose NLPs are compiled at start ("" = none)
     # Folder of successful plans kept between planner processes (humanoid_planner.plan_cache:
     # keyed by the request, these settings, the actuator model and the planner's sources), ""

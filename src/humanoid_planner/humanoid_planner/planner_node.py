@@ -69,8 +69,6 @@ _TEXT = {
     'residual_tolerance': 'largest dynamics / continuity gap of an accepted plan',
     'cache_size': 'plans kept for identical requests',
 }
-# Nice value of the start-up thread (warm-up, prebuild): 10 of 19, below the graph's nodes (0).
-START_UP_NICENESS = 10
 # 100 waiting requests: each is one solve of up to time_limit_s; more is a client's bug.
 QUEUE_SIZE_MAX = 100
 
@@ -206,10 +204,10 @@ class PlannerNode(Node):
 
     def _start_up(self, warm_up, motions):
         # Under the planner's lock: a request that needs a solve waits for it (a cached plan
-        # is answered at once), and its own build is then only its NLP's. At a lower CPU
-        # priority (this thread only, Linux): the 500 Hz loop starting beside it goes first.
+        # is answered at once), and its own build is then only its NLP's. In the idle
+        # scheduling class (this thread only, Linux): it runs on CPU time the graph leaves.
         try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), START_UP_NICENESS)
+            os.sched_setscheduler(threading.get_native_id(), os.SCHED_IDLE, os.sched_param(0))
         except (AttributeError, OSError) as error:
             self.get_logger().warning(f'start-up at normal priority ({error})')
         if warm_up:
