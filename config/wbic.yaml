@@ -178,6 +178,9 @@ wbic_node:
       # at this rate. After a landing (knees at 0.6, stand 1.1) a step change made the robot
       # drop 4 cm at 0.3 m/s onto its heels.
       posture_rate: 0.5
+      # rad/s: the heading reference turns to the feet's at this rate (both feet down), under
+      # the phase manager's settle_angular_speed (0.3 rad/s), so the turn is not read as moving.
+      yaw_rate: 0.2
       com_offset_x: 0.0
 
     takeoff:

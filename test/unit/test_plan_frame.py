@@ -127,11 +127,16 @@ def test_the_round_trip_gives_the_plan_back():
             [getattr(before.base_pose.orientation, a) for a in 'xyzw'], abs=1e-12)
 
 
-def test_the_measured_pose_is_the_contact_centre_and_the_base_heading():
+def test_the_measured_pose_is_the_contact_centre_and_the_feet_heading():
     points = np.array([[1.07, 0.6, 0.001], [0.93, 0.6, 0.0], [1.07, 0.4, 0.0],
                        [0.93, 0.4, -0.001]])
-    pose = plan_frame.measured_pose(points, quat_of_yaw_pitch(1.2, 0.01))
-    assert (pose.x, pose.y, pose.z, pose.yaw) == pytest.approx((1.0, 0.5, 0.0, 1.2))
+    pose = plan_frame.measured_pose(points)
+    assert (pose.x, pose.y, pose.z, pose.yaw) == pytest.approx((1.0, 0.5, 0.0, 0.0))
+    # Feet turned by 1.2 rad about their centre: the heading is theirs, the base's is not read.
+    c, s = np.cos(1.2), np.sin(1.2)
+    turned = (points - [1.0, 0.5, 0.0]) @ np.array([[c, s, 0.0], [-s, c, 0.0], [0, 0, 1.0]])
+    pose = plan_frame.measured_pose(turned + [1.0, 0.5, 0.0])
+    assert (pose.x, pose.y, pose.yaw) == pytest.approx((1.0, 0.5, 1.2))
 
 
 def test_the_stand_pose_kinematics_put_the_feet_where_the_planner_starts():
@@ -139,7 +144,7 @@ def test_the_stand_pose_kinematics_put_the_feet_where_the_planner_starts():
     from humanoid_description.poses import pose_joint_positions
     points = plan_frame.ContactKinematics().contact_points(
         [0.0, 0.0, 0.6079], [0.0, 0.0, 0.0, 1.0], pose_joint_positions('stand'))
-    pose = plan_frame.measured_pose(points, [0.0, 0.0, 0.0, 1.0])
+    pose = plan_frame.measured_pose(points)
     assert (pose.x, pose.y) == pytest.approx((0.0225, 0.0), abs=2e-3)
     assert abs(pose.z) < 0.01
 

@@ -346,6 +346,49 @@ def test_stand_crouch_reference_is_rate_limited(model):
     assert np.allclose(np.diff(heights), -0.05 * 0.002, atol=1e-9)
 
 
+def twisted_stand_state(model, twist, stamp=1.0):
+    """The stand pose with the base turned by twist (rad) about z over feet that stay put
+    (the hip yaws turn them back; the right yaw axis is the left's mirrored), as a landing that
+    kept turning the body leaves it."""
+    state = stand_state(model, stamp)
+    qj = state.joint_position.copy()
+    qj[JOINT_NAMES.index('left_hip_yaw')] = twist
+    qj[JOINT_NAMES.index('right_hip_yaw')] = -twist
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, twist)).coeffs()   # x, y, z, w
+    return dataclasses.replace(state, base_quat=np.asarray(quat), joint_position=qj)
+
+
+def test_stand_turns_the_body_square_over_the_feet_at_its_rate(model):
+    config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
+    controller = WbicController(model, config)
+    twist, dt = 0.25, 0.002
+    rate = config.stand_yaw_rate
+    assert rate > 0.0
+    yaws = []
+    for k in range(6):
+        command = controller.compute(twisted_stand_state(model, twist, 1.0 + dt * k), 1.0 + dt * k)
+        assert command.mode == MODE_TRACK, command.reason
+        desired = controller.tasks['body_orientation'].rotation_desired
+        yaws.append(np.arctan2(desired[1, 0], desired[0, 0]))
+    # From the body's heading at the entry toward the feet's (0), rate-limited.
+    assert yaws[0] == pytest.approx(twist, abs=1e-9)
+    assert np.allclose(np.diff(yaws), -rate * dt, atol=1e-9)
+    assert controller.tasks['body_orientation'].angular_velocity_desired[2] == pytest.approx(
+        -rate)
+
+
+def test_stand_holds_its_heading_with_a_foot_lifted(model):
+    config = load_config_file(os.path.join(ROOT, 'config', 'wbic.yaml'))
+    controller = WbicController(model, config)
+    twist, dt = 0.25, 0.002
+    for k in range(4):
+        state = dataclasses.replace(twisted_stand_state(model, twist, 1.0 + dt * k),
+                                    foot_contact=(True, True, False, False))
+        controller.compute(state, 1.0 + dt * k)
+        desired = controller.tasks['body_orientation'].rotation_desired
+        assert np.arctan2(desired[1, 0], desired[0, 0]) == pytest.approx(twist, abs=1e-9)
+
+
 def test_quaternion_state_rotation_consistent(model):
     rot = pin.rpy.rpyToMatrix(0.0, 0.1, 0.3)
     assert np.allclose(pin.Quaternion(rot).toRotationMatrix(), rot)

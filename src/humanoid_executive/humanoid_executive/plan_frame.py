@@ -2,7 +2,8 @@
 
 The planner plans every motion in one canonical frame (standing at the origin, facing +x, on
 the scene's start surface). The phase manager measures where the robot stands before a
-take-off (the centre of its four contact points, the base's heading) and moves the plan there
+take-off (the centre of its four contact points, the feet's heading: a plan's stance is its
+feet, and a body turned over planted feet is the WBIC's to square) and moves the plan there
 by a rotation about z and a horizontal translation, so the WBIC and the MPC track a plan that
 starts where the robot is. Every world-frame quantity of the plan moves: positions (base, CoM,
 contact points, landing CoM) rotate about the plan's start point and translate; vectors
@@ -19,21 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from humanoid_description.stance import feet_heading
+
 
 @dataclass(frozen=True)
 class PlanarPose:
     """Where a robot stands: x, y (m) of the centre of its contact points, heading yaw (rad)
-    of its base, and the contact points' mean height z (m)."""
+    of its feet (stance.feet_heading), and the contact points' mean height z (m)."""
 
     x: float
     y: float
     yaw: float
     z: float = 0.0
-
-
-def quat_yaw(x, y, z, w):
-    """Heading (rad) of a quaternion: the angle of its x axis in the world x-y plane."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def quat_tilt(x, y, z, w):
@@ -47,21 +45,16 @@ def wrap_angle(angle):
 
 
 def plan_start_pose(plan):
-    """PlanarPose of a MotionPlan message's first knot (its contact points and base)."""
-    knot = plan.knots[0]
-    points = np.array([[p.x, p.y, p.z] for p in knot.contact_position], dtype=float)
-    o = knot.base_pose.orientation
-    centre = points.mean(axis=0)
-    return PlanarPose(float(centre[0]), float(centre[1]), quat_yaw(o.x, o.y, o.z, o.w),
-                      float(centre[2]))
+    """PlanarPose of a MotionPlan message's first knot (its contact points)."""
+    return measured_pose([[p.x, p.y, p.z] for p in plan.knots[0].contact_position])
 
 
-def measured_pose(contact_points, base_quat_xyzw):
-    """PlanarPose of a standing robot: its contact points (4, 3) (world, by the kinematics)
-    and its base quaternion (x, y, z, w)."""
+def measured_pose(contact_points):
+    """PlanarPose of a standing robot from its contact points (4, 3) (world, by the
+    kinematics, in CONTACT_NAMES order)."""
     points = np.asarray(contact_points, dtype=float).reshape(-1, 3)
     centre = points.mean(axis=0)
-    return PlanarPose(float(centre[0]), float(centre[1]), quat_yaw(*base_quat_xyzw),
+    return PlanarPose(float(centre[0]), float(centre[1]), feet_heading(points),
                       float(centre[2]))
 
 

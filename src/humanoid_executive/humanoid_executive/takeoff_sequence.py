@@ -100,7 +100,7 @@ def box_scene(plan):
 def place_plan(plan, state, kinematics, limits):
     """(the plan moved to the robot's measured start pose, '') or (None, why not).
 
-    The pose: the centre of the contact points and the base heading of RobotState ``state``
+    The pose: the centre of the contact points and the feet's heading of RobotState ``state``
     (plan_frame.measured_pose). A scene with a box keeps the plan's frame (the box is the
     world's): the robot must stand at its start. The moved plan keeps the plan's stamp.
     """
@@ -108,7 +108,7 @@ def place_plan(plan, state, kinematics, limits):
     quat = (o.x, o.y, o.z, o.w)
     points = kinematics.contact_points((position.x, position.y, position.z), quat,
                                        state.joint_position)
-    robot = plan_frame.measured_pose(points, quat)
+    robot = plan_frame.measured_pose(points)
     start = plan_frame.plan_start_pose(plan)
     fixed = box_scene(plan)
     problem = plan_frame.start_problem(start, robot, fixed, limits)

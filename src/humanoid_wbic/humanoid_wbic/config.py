@@ -127,6 +127,8 @@ def parameter_specs():
                                       open_low=True),
         'stand.posture_rate': Spec('rate of the stand posture reference, rad/s', 0.0, 5.0,
                                    open_low=True),
+        'stand.yaw_rate': Spec('rate of the stand heading reference toward the feet\'s, rad/s',
+                               0.0, 1.0),
         # +-0.05 m: the foot is 0.14 m long, so the CoM stays 2 cm inside its edges.
         'stand.com_offset_x': Spec('CoM target forward of the feet\' centre, m', -0.05, 0.05),
     }
@@ -183,6 +185,7 @@ class ControllerConfig:
     stand_com_height: float
     stand_com_height_rate: float
     stand_posture_rate: float
+    stand_yaw_rate: float
     stand_com_offset_x: float
 
 
@@ -305,6 +308,7 @@ def controller_config(params):
         stand_com_height=_finite(merged, 'stand.com_height'),
         stand_com_height_rate=_scalar(merged, 'stand.com_height_rate', 0, True),
         stand_posture_rate=_scalar(merged, 'stand.posture_rate', 0, True),
+        stand_yaw_rate=_scalar(merged, 'stand.yaw_rate', 0, False),
         stand_com_offset_x=_finite(merged, 'stand.com_offset_x'))
 
 

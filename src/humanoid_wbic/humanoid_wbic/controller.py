@@ -1,8 +1,10 @@
 """The per-phase WBIC controller, ROS-free: one RobotState in, one joint command out.
 
-* STAND: body upright (yaw held from the phase entry), CoM over the centre of the contacts in
-  stance at the nominal stand height (+ stand.com_height, rate-limited), joint posture 'stand';
-  f_ref = the weight split evenly over the stance contacts.
+* STAND: body upright, its yaw from the phase entry's turned (at stand.yaw_rate) to the feet's
+  heading while both feet are down, so the robot stands square over its feet (a landing that
+  twisted the body over planted feet leaves the hip yaws at zero again); CoM over the centre of
+  the contacts in stance at the nominal stand height (+ stand.com_height, rate-limited), joint
+  posture 'stand'; f_ref = the weight split evenly over the stance contacts.
 * TAKEOFF: the plan at the phase time: body orientation and angular velocity, centroidal
   angular momentum, CoM position / velocity / acceleration, joints, f_ref = planned forces.
   Stance contacts = sensor closed and planned in contact.
@@ -32,6 +34,7 @@ from humanoid_description.joints import (CONTACT_NAMES, NUM_CONTACTS, NUM_JOINTS
                                          joint_index)
 from humanoid_description.model import GRAVITY
 from humanoid_description.poses import pose_joint_positions, stand_com_height
+from humanoid_description.stance import feet_heading
 from humanoid_wbic.force_qp import QpError
 from humanoid_wbic.references import (LANDING_HIP_OFFSET, TOUCHDOWN_TIMING, TURN_SYNC,
                                       euler_zyx_to_matrix, flight_turn, quat_xyzw_to_matrix)
@@ -90,8 +93,15 @@ class Command:
 
 
 def _yaw_only(rotation):
-    yaw = np.arctan2(rotation[1, 0], rotation[0, 0])
-    return pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
+    return pin.rpy.rpyToMatrix(0.0, 0.0, _yaw_of(rotation))
+
+
+def _yaw_of(rotation):
+    return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+
+
+def _wrap(angle):
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 class WbicController:
@@ -134,6 +144,7 @@ class WbicController:
         self._phase_entry = None       # (yaw rotation, support centre) at the phase entry
         self._com_height_ref = None
         self._posture_ref = None
+        self._stand_yaw_ref = None     # rad, the stand's heading reference (rate-limited)
         self._last_time = None
         self._last_closed = {}         # contact -> last sim time its sensor was closed
         self._pending_phase = None     # (phase, start, motion) announced ahead of its start
@@ -144,7 +155,7 @@ class WbicController:
         """New parameters (already checked by config.controller_config)."""
         self.config = config
         if not all(ref is None or np.isfinite(ref).all()
-                   for ref in (self._com_height_ref, self._posture_ref)):
+                   for ref in (self._com_height_ref, self._posture_ref, self._stand_yaw_ref)):
             self.restart_references()
         self.solver = WbicSolver(config.settings)
         dyn = self.dyn
@@ -161,6 +172,7 @@ class WbicController:
         reference made non-finite): the next tick starts them again from the state."""
         self._com_height_ref = None
         self._posture_ref = None
+        self._stand_yaw_ref = None
         self._phase_entry = None
         self._last_time = None
         self._last_closed = {}
@@ -189,6 +201,7 @@ class WbicController:
             self._phase_entry = None
             self._last_closed = {}
             self._posture_ref = None
+            self._stand_yaw_ref = None
             self._last_time = None     # the rate limits' dt restarts with the phase
             self._flight_sync = None
             self._touchdown_timing = None
@@ -467,15 +480,26 @@ class WbicController:
         self._com_height_ref += float(delta)
         velocity = np.array([0.0, 0.0, delta / dt if dt > 0.0 else 0.0])
         com = np.array([centre[0] + cfg.stand_com_offset_x, centre[1], self._com_height_ref])
+        # Square over the feet: with both feet down the heading goes to theirs; with a foot
+        # lifted (a push) it is held.
+        if self._stand_yaw_ref is None or not np.isfinite(self._stand_yaw_ref):
+            self._stand_yaw_ref = _yaw_of(yaw_rotation)
+        yaw_step = 0.0
+        if len(contacts) == NUM_CONTACTS:
+            heading = feet_heading(points)
+            yaw_step = float(np.clip(_wrap(heading - self._stand_yaw_ref),
+                                     -cfg.stand_yaw_rate * dt, cfg.stand_yaw_rate * dt))
+            self._stand_yaw_ref = _wrap(self._stand_yaw_ref + yaw_step)
         if self._posture_ref is None:
             self._posture_ref = np.clip(dyn.joint_positions, self.lower, self.upper)
         posture_step = np.clip(self.stand_joints - self._posture_ref,
                                -cfg.stand_posture_rate * dt, cfg.stand_posture_rate * dt)
         self._posture_ref = self._posture_ref + posture_step
         posture_velocity = posture_step / dt if dt > 0.0 else np.zeros(NUM_JOINTS)
-        refs = dict(rotation=yaw_rotation, omega=np.zeros(3), h=np.zeros(3), com=com,
-                    com_vel=velocity, com_acc=np.zeros(3), joints=self._posture_ref,
-                    joint_vel=posture_velocity)
+        omega = np.array([0.0, 0.0, yaw_step / dt if dt > 0.0 else 0.0])
+        refs = dict(rotation=pin.rpy.rpyToMatrix(0.0, 0.0, self._stand_yaw_ref), omega=omega,
+                    h=np.zeros(3), com=com, com_vel=velocity, com_acc=np.zeros(3),
+                    joints=self._posture_ref, joint_vel=posture_velocity)
         return self._wbic('stand', state, contacts, refs, self._weight_split(contacts), now)
 
     def _takeoff(self, state, contacts, now):
