@@ -83,7 +83,7 @@ phase_manager_node:
     # start or a reset the robot drops onto its feet: until it has first stood still for
     # stand_still_s a goal waits for that instead). The plan is moved
     # to where the robot stands (humanoid_executive.plan_frame): the centre of its contact points,
-    # its base heading. Tilt: a landing settles (STOOD) with the torso leaning up to 0.09 rad
+    # its feet's heading. Tilt: a landing settles (STOOD) with the torso leaning up to 0.09 rad
     # (measured after two spins; upright within 0.01 rad 0.5 s later, and the take-off waits
     # stand_still_s), so a goal right after STOOD is not refused; 0.15 rad is the planner's
     # tolerance of a landing's secondary angles (config/motions.yaml), no longer near upright.
@@ -96,3 +96,7 @@ phase_manager_node:
     # of a robot settling after the sim's reset, far under the > 0.1 m a motion moves it.
     fixed_scene_distance_m: 0.02
     fixed_scene_yaw_rad: 0.05
+    # m: a placed plan whose knot-0 contact points are further than this from the measured
+    # ones (flat scenes) is planned again from the measured stance (PlanMotion start_*): a
+    # sim's start or reset stands on the plan's (0.000 m), a landing measured 0.018-0.26 m off.
+    replan_stance_offset_m: 0.01

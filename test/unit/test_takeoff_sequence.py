@@ -175,3 +175,45 @@ def test_the_times_and_limits_come_from_the_phase_managers_yaml():
     limits = ts.start_limits(values)
     assert limits.tilt == values['start_tilt_limit_rad']
     assert limits.linear_speed == values['settle_linear_speed']
+
+
+def test_a_stance_off_the_plans_is_planned_again_once_from_the_measured_state():
+    replanned_plan = types.SimpleNamespace(liftoff_time=0.4, touchdown_time=0.8)
+    asked = []
+
+    def needs_replan(plan, state):
+        asked.append(plan)
+        return 'the feet stand 0.050 m off the plan\'s stance' if plan is PLAN else ''
+    run = Run()
+    run.sequence._needs_replan = needs_replan
+    step = run.until(ts.REPLAN)
+    assert step.reason.startswith('the feet stand 0.050 m') and step.state is not None
+    assert run.sequence.stage == ts.REPLANNING
+    for _ in range(50):      # the plan is being made: nothing is published meanwhile
+        assert run.tick().action == ts.WAIT
+    placed = []
+    run.sequence.replanned(lambda state: (placed.append(state) or replanned_plan, ''))
+    publish = run.tick()
+    assert publish.action == ts.PUBLISH and publish.plan is replanned_plan
+    assert placed and asked == [PLAN]       # asked once: the new plan is not judged again
+    takeoff = run.until(ts.TAKEOFF, receipt=lambda plan: (plan is replanned_plan, '', []))
+    assert takeoff.plan is replanned_plan
+    with pytest.raises(RuntimeError, match='replanned in DONE'):
+        run.sequence.replanned(lambda state: (PLAN, ''))
+
+
+def test_the_stance_offset_is_the_largest_contact_point_distance():
+    from humanoid_executive.plan_frame import ContactKinematics
+    from humanoid_description.poses import pose_joint_positions
+    kinematics = ContactKinematics()
+    state = state_at(1.0)
+    state.base_pose.position.z = 0.6079
+    state.joint_position = list(pose_joint_positions('stand'))
+    points = kinematics.contact_points([0.0, 0.0, 0.6079], [0.0, 0.0, 0.0, 1.0],
+                                       state.joint_position)
+    plan = types.SimpleNamespace(knots=[types.SimpleNamespace(contact_position=[
+        types.SimpleNamespace(x=p[0], y=p[1], z=p[2]) for p in points])])
+    assert ts.stance_offset(plan, state, kinematics) == pytest.approx(0.0, abs=1e-12)
+    plan.knots[0].contact_position[3].x += 0.03
+    plan.knots[0].contact_position[1].y -= 0.01
+    assert ts.stance_offset(plan, state, kinematics) == pytest.approx(0.03)

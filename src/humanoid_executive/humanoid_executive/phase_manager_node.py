@@ -103,6 +103,9 @@ def parameter_specs():
                                        1.0, open_low=True),
         'fixed_scene_yaw_rad': Spec("rad a box scene's heading may be off the plan's", 0.0,
                                     3.1416, open_low=True),
+        'replan_stance_offset_m': Spec("m the feet may stand off a placed plan's stance before "
+                                       "it is made again from the measured one", 0.0, 1.0,
+                                       open_low=True),
     }
 
 
@@ -119,8 +122,9 @@ SIM_LOST_CHECK_PERIOD_S = 0.5      # wall s between checks of sim_lost_wall_s (a
 
 
 def plan_matches(plan, goal):
-    """Does a MotionPlan message answer an ExecuteMotion goal (motion, mode, parameters)?"""
-    if plan is None or plan.motion != goal.motion:
+    """Does a MotionPlan message answer an ExecuteMotion goal (motion, mode, parameters)? A plan
+    from a measured stance answers only the goal that asked for it."""
+    if plan is None or plan.motion != goal.motion or plan.measured_start:
         return False
     if (plan.mode or 'aakd') != (goal.mode or 'aakd'):
         return False
@@ -413,13 +417,13 @@ class PhaseManagerNode(Node):
             await self._pause(0.05, wall=True)
         return True
 
-    async def _get_plan(self, request):
+    async def _get_plan(self, request, start=None):
         """The plan of a goal in the planner's frame (canonical: standing at the origin,
-        facing +x), or (None, why not). Not published here: the takeoff sequence moves it to
-        the robot first."""
+        facing +x), or (None, why not); with RobotState ``start``, planned from that measured
+        stance. Not published here: the takeoff sequence moves it to the robot first."""
         if not await self._wait_for_sim_clock(self.params['planner_wait_s']):
             return None, 'no sim time: the node has had no /clock message'
-        if plan_matches(self._plan, request):
+        if start is None and plan_matches(self._plan, request):
             return self._plan, ''
         if not await self._wait_for_planner(self.params['planner_wait_s']):
             return None, f'the planner ({graph.PLAN_MOTION_SERVICE}) is not available'
@@ -429,6 +433,9 @@ class PhaseManagerNode(Node):
         call.parameter_values = list(request.parameter_values)
         call.time_limit_s = float(self.params['plan_time_limit_s'])
         call.use_cache = True
+        if start is not None:
+            call.start_base_pose = start.base_pose
+            call.start_joint_position = list(start.joint_position)
         future = self.plan_client.call_async(call)
         # A planner killed while it holds the request never answers: wait while its service
         # is there (DDS drops a killed participant when its lease runs out) and at most
@@ -446,8 +453,9 @@ class PhaseManagerNode(Node):
         response = future.result()
         if response is None or not response.success:
             return None, f'planning failed: {getattr(response, "message", "no response")}'
-        with self._lock:
-            self._plan = response.plan
+        if start is None:
+            with self._lock:
+                self._plan = response.plan
         return response.plan, ''
 
     def _start_limits(self):
@@ -478,6 +486,18 @@ class PhaseManagerNode(Node):
                                               if takeoff_sequence.box_scene(plan) else ''))
         return moved, ''
 
+    def _needs_replan(self, plan, state):
+        """'' or why a placed plan is to be made again from the measured stance: the feet
+        stand more than replan_stance_offset_m off its stance (a box scene's plan stays)."""
+        if takeoff_sequence.box_scene(plan) or plan.measured_start:
+            return ''
+        offset = takeoff_sequence.stance_offset(plan, state, self._kinematics)
+        limit = self.params['replan_stance_offset_m']
+        if offset <= limit:
+            return ''
+        return (f'the feet stand {offset:.3f} m off the plan\'s stance (limit {limit:.3f} m): '
+                f'planning from where the robot stands')
+
     def _receipt(self, plan):
         """(held, refusal, waiting) of the plan consumers for plan (the lock held)."""
         consumers = list(self.params['plan_consumers'])
@@ -495,7 +515,7 @@ class PhaseManagerNode(Node):
             self.machine, goal_handle.request.motion,
             takeoff_sequence.SequenceTimes.from_values(self.params),
             functools.partial(self._place_plan, plan), self.params['surface_height'],
-            self._start_limits())
+            self._start_limits(), needs_replan=self._needs_replan)
         while True:
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
@@ -515,6 +535,15 @@ class PhaseManagerNode(Node):
                 if step.reason:
                     self.get_logger().warn(step.reason)
                 self.plan_pub.publish(step.plan)
+            if step.action == takeoff_sequence.REPLAN:
+                self.get_logger().info(f'{goal_handle.request.motion}: {step.reason}')
+                replan, reason = await self._get_plan(goal_handle.request, start=step.state)
+                if replan is None:
+                    goal_handle.abort()
+                    return self._result(pm.PLAN_FAILED, f'from the measured stance: {reason}')
+                with self._lock:
+                    sequence.replanned(functools.partial(self._place_plan, replan))
+                continue
             # On wall time: a sim that stops leaves the sim clock (and a sim-time wait)
             # standing; the sequence's deadlines bound both.
             await self._pause(0.005 if sequence.stage == takeoff_sequence.RECEIPT else 0.02,

@@ -5,6 +5,8 @@ reaches its consumers differs (DDS and /plan_ack in the graph, a delayed call in
 
     STAND_STILL ──the robot stood still stand_still_s──► the plan moved to where it stands,
                                                          PUBLISH ──► RECEIPT
+        └──its feet stand off the moved plan's (needs_replan)──► REPLAN ──► REPLANNING
+    REPLANNING ──the caller's plan from the measured stance (replanned)──► STAND_STILL
     RECEIPT ──every consumer holds the plan, the robot still──► TAKEOFF, takeoff_lead_s ahead
 
 Refusals, each with its reason (phase_machine's outcomes):
@@ -17,6 +19,8 @@ The waits are on sim time with a wall-time bound each: a sim that stops stops it
 """
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from humanoid_description import graph
 from humanoid_description.phases import PHASE_NAMES, STAND, TERMINAL
 from humanoid_description.robot_state import stamp_seconds
@@ -28,8 +32,8 @@ STAND_STILL_WALL_LIMIT_S = 120.0   # wall s: the stand-still wait's bound if sim
 PLAN_ACK_WALL_LIMIT_S = 30.0       # wall s: the plan-ack wait's bound if sim time stops
 
 # Stages, and what a step asks of its caller.
-STAND_STILL, RECEIPT, DONE = 'STAND_STILL', 'RECEIPT', 'DONE'
-WAIT, PUBLISH, TAKEOFF, REFUSE = 'WAIT', 'PUBLISH', 'TAKEOFF', 'REFUSE'
+STAND_STILL, REPLANNING, RECEIPT, DONE = 'STAND_STILL', 'REPLANNING', 'RECEIPT', 'DONE'
+WAIT, PUBLISH, REPLAN, TAKEOFF, REFUSE = 'WAIT', 'PUBLISH', 'REPLAN', 'TAKEOFF', 'REFUSE'
 
 
 @dataclass(frozen=True)
@@ -51,15 +55,17 @@ class SequenceTimes:
 @dataclass(frozen=True)
 class Step:
     """What the caller does now. WAIT: nothing. PUBLISH: give ``plan`` (the plan where the robot
-    stands) to every consumer; ``reason`` says why when it is again. TAKEOFF: ``transition``,
-    the machine's switch, is to be published. REFUSE: the goal ends with ``outcome``,
-    ``reason``."""
+    stands) to every consumer; ``reason`` says why when it is again. REPLAN: plan the motion
+    again from RobotState ``state`` (``reason`` says why) and hand the result to
+    TakeoffSequence.replanned. TAKEOFF: ``transition``, the machine's switch, is to be
+    published. REFUSE: the goal ends with ``outcome``, ``reason``."""
 
     action: str
     plan: object = None
     transition: object = None
     outcome: str = ''
     reason: str = ''
+    state: object = None
 
 
 def stillness(state, surface_height, limits):
@@ -90,6 +96,17 @@ def not_ready(machine, state, has_stood, surface_height, limits):
         return ''
     problem = stillness(state, surface_height, limits)
     return f'the robot is not standing still: {problem}' if problem else ''
+
+
+def stance_offset(plan, state, kinematics):
+    """m: the largest horizontal distance between a placed plan's knot-0 contact points and
+    where RobotState ``state``'s are (by the kinematics): how far the robot's stance is from
+    the one the plan pushes from."""
+    position, o = state.base_pose.position, state.base_pose.orientation
+    points = np.asarray(kinematics.contact_points((position.x, position.y, position.z),
+                                                  (o.x, o.y, o.z, o.w), state.joint_position))
+    planned = np.array([[p.x, p.y] for p in plan.knots[0].contact_position], dtype=float)
+    return float(np.linalg.norm(planned - points[:, :2], axis=1).max())
 
 
 def box_scene(plan):
@@ -124,14 +141,18 @@ class TakeoffSequence:
 
     machine: the PhaseMachine (stepped by the caller on every state: its stillness is the
     stand-still wait's); place: (state) -> (the plan where the robot of RobotState ``state``
-    stands, '') or (None, reason), called once the robot stood still (``place_plan``).
+    stands, '') or (None, reason), called once the robot stood still (``place_plan``);
+    needs_replan: None, or (placed plan, state) -> '' or why the plan should be made again
+    from the measured stance (asked once per goal, before the plan is published).
     """
 
-    def __init__(self, machine, motion, times, place, surface_height, limits):
+    def __init__(self, machine, motion, times, place, surface_height, limits,
+                 needs_replan=None):
         self.machine = machine
         self.motion = motion
         self.times = times
         self._place = place
+        self._needs_replan = needs_replan
         self._surface_height = surface_height
         self._limits = limits
         self.stage = STAND_STILL
@@ -149,6 +170,8 @@ class TakeoffSequence:
         """
         if self.stage == STAND_STILL:
             return self._stand_still(now, wall, state)
+        if self.stage == REPLANNING:
+            return Step(WAIT)
         if self.stage == RECEIPT:
             return self._receipt(now, wall, state, receipt)
         raise RuntimeError(f'the sequence of {self.motion!r} has ended')
@@ -163,6 +186,11 @@ class TakeoffSequence:
             plan, reason = self._place(state)
             if plan is None:
                 return self._refuse(ABORTED, f'refused: {reason}')
+            why = self._needs_replan(plan, state) if self._needs_replan is not None else ''
+            if why:
+                self._needs_replan = None    # once: the new plan starts where the robot is
+                self.stage = REPLANNING
+                return Step(REPLAN, reason=why, state=state)
             self.plan, self.stage = plan, RECEIPT
             self._published = now
             self._deadline = now + times.plan_ack_wait_s
@@ -174,6 +202,15 @@ class TakeoffSequence:
             present = self._not_ready(state)
             return self._refuse(ABORTED, reason + (f' ({present})' if present else ''))
         return Step(WAIT)
+
+    def replanned(self, place):
+        """The plan from the measured stance is here: ``place`` as the constructor's, for it.
+        The robot must stand still again (it stood while the plan was made, so at once unless
+        it moved), with the stand-still wait started afresh."""
+        if self.stage != REPLANNING:
+            raise RuntimeError(f'replanned in {self.stage}, not {REPLANNING}')
+        self._place, self.stage = place, STAND_STILL
+        self._deadline = self._wall_deadline = None
 
     def _receipt(self, now, wall, state, receipt):
         times = self.times

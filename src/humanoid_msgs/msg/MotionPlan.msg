@@ -19,4 +19,7 @@ geometry_msgs/Vector3 target_axis
 # The WBIC's flight corrections the motion uses (config/motions.yaml flight_corrections):
 # turn_sync, touchdown_timing, landing_hip_offset. Empty: none.
 string[] flight_corrections
+# Planned from a measured stance (PlanMotion's start_*), not from the stand pose: it answers
+# only the goal that asked for it.
+bool measured_start
 PlanStats stats

@@ -74,5 +74,6 @@ def plan_to_msg(plan, stamp=None, frame_id='world'):
     msg.target_rotation = float(plan.target_rotation)
     msg.target_axis = _point(Vector3, plan.target_axis)
     msg.flight_corrections = [str(name) for name in plan.flight_corrections]
+    msg.measured_start = bool(plan.measured_start)
     msg.stats = stats_to_msg(plan.stats)
     return msg

@@ -105,6 +105,15 @@ def rotation_matrix(sequence, alpha):
     return np.array(rotation_function(sequence)(np.asarray(alpha, dtype=float)))
 
 
+def rotation_to_angles(sequence, rot):
+    """The angles (3,) in ``sequence`` of a numeric 3x3 rotation (rotation_matrix's inverse;
+    the middle angle within +-pi/2)."""
+    from scipy.spatial.transform import Rotation
+    _check_sequence(sequence)
+    # Upper case: intrinsic axes, R = R_a1 R_a2 R_a3 as rotation_function builds it.
+    return Rotation.from_matrix(np.asarray(rot, dtype=float)).as_euler(sequence.upper())
+
+
 def rotation_to_quaternion_xyzw(rot):
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
     rot = np.asarray(rot, dtype=float)

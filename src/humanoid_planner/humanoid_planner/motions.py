@@ -160,6 +160,9 @@ class MotionTask:
     # the WBIC's flight corrections this motion uses (names of FLIGHT_CORRECTIONS), carried in
     # the plan: the controllers read them there, not by the motion's name
     flight_corrections: tuple = ()
+    # q (22,) of a measured standing start in the planner's frame (Planner.start_configuration);
+    # None: the stand pose (reference.initial_configuration)
+    start_configuration: tuple = None
 
     @property
     def n_knots(self):
@@ -179,7 +182,7 @@ class MotionTask:
 
     def key(self):
         """Hashable identity of the request (cache key with the mode)."""
-        return (self.motion, tuple(sorted(self.parameters.items())))
+        return (self.motion, tuple(sorted(self.parameters.items())), self.start_configuration)
 
 
 def _number(raw, key, where, low=-math.inf, high=math.inf):

@@ -76,6 +76,7 @@ class MotionPlan:
     stats: PlanStats
     # the WBIC's flight corrections of the motion (motions.FLIGHT_CORRECTIONS names)
     flight_corrections: tuple = ()
+    measured_start: bool = False   # knot 0 is a measured stance, not the stand pose
     # (n, 16) exact_joint_torque against the full actuator model at each knot (1.0 = on it);
     # the planner's exact check fills it (None in a plan rebuilt from a message)
     exact_torque_ratio: np.ndarray = None

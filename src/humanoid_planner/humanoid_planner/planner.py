@@ -14,19 +14,20 @@ import numpy as np
 from humanoid_description.joints import (CONTACT_NAMES, JOINT_NAMES, NUM_JOINTS, SIDES,
                                          joint_index)
 from humanoid_description.parameters import yaml_parameters
+from humanoid_description.stance import feet_heading
 
 from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
 from humanoid_planner.kernels import KernelCache
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
-                                         rotation_to_quaternion_xyzw)
+                                         rotation_to_angles, rotation_to_quaternion_xyzw)
 from humanoid_planner.knot_terms import KnotFunctionCache
 from humanoid_planner.motions import MotionLibrary
 from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT_SIZE,
                                         SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
 from humanoid_planner.plan import MotionPlan, PlanStats
 from humanoid_planner.plan_cache import state_digest
-from humanoid_planner.reference import build_reference, initial_configuration
+from humanoid_planner.reference import build_reference, start_configuration
 
 MODES = ('aakd', 'kd')
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
@@ -43,6 +44,10 @@ FLIGHT_TORQUE_STEP = 1e-6
 # rad (joints, roll, yaw) and m (base y): how far a sagittally symmetric motion may leave the
 # mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
 SYMMETRY_TOLERANCE = 0.01
+# rad: a measured start's joints may lie this far outside their URDF range (the sim's joint
+# limits are soft: a stance under load reads up to a few mrad past them); they are clipped to it.
+START_JOINT_LIMIT_SLACK = 0.02
+START_DIGITS = 6   # a measured start's q rounded to 1e-6 (m, rad): the plan cache's key
 
 # config/planner.yaml is the one source of the tunables' values (the node declares them from
 # it; PlannerSettings() is that file's planner).
@@ -235,10 +240,16 @@ class Planner:
         return self.library.task(motion, list(parameter_names), list(parameter_values)), mode
 
     def plan(self, motion, mode='aakd', parameter_names=(), parameter_values=(),
-             time_limit_s=0.0, use_cache=True):
-        """Plan a motion; ValueError for a request that cannot be served (see validate)."""
+             time_limit_s=0.0, use_cache=True, start=None):
+        """Plan a motion; ValueError for a request that cannot be served (see validate).
+
+        start: None (from the stand pose) or a measured standing robot (base_position (3,),
+        base_quat_xyzw (4,), joint_position (16,)) in any world frame: the plan starts from it,
+        moved into the planner's frame (start_configuration)."""
         task, mode = self.validate(motion, mode, parameter_names, parameter_values,
                                    time_limit_s)
+        if start is not None:
+            task = replace(task, start_configuration=self.start_configuration(task, *start))
         limit = min(float(time_limit_s or 0.0) or self.settings.time_limit_s,
                     self.settings.time_limit_s)
         key = (task.key(), mode, self._settings_key())
@@ -252,6 +263,60 @@ class Planner:
                 if self.plan_cache is not None:
                     self.plan_cache.store(self._disk_key(task, mode), plan)
             return plan
+
+    def start_configuration(self, task, base_position, base_quat_xyzw, joint_position):
+        """q (22,) of knot 0 for a robot standing with this base pose and these joints (any
+        world frame), as a tuple, in the planner's frame: turned about z and moved so that its
+        feet's heading (stance.feet_heading) is +x and the centre of its contact points is the
+        stand pose's, its lowest contact on the task's start surface. The phase manager's move
+        of the plan (by the same two measures) takes it back to where the robot stands.
+        ValueError for a pose or joints that are not a standing robot's numbers."""
+        position = np.asarray(base_position, dtype=float).ravel()
+        quat = np.asarray(base_quat_xyzw, dtype=float).ravel()
+        joints = np.asarray(joint_position, dtype=float).ravel()
+        for name, values, size in (('base position', position, 3),
+                                   ('base orientation', quat, 4),
+                                   ('joint positions', joints, NUM_JOINTS)):
+            if values.size != size:
+                raise ValueError(f'start {name}: {values.size} values, {size} expected')
+            if not np.isfinite(values).all():
+                raise ValueError(f'start {name}: not finite ({values.tolist()})')
+        norm = float(np.linalg.norm(quat))
+        if abs(norm - 1.0) > 1e-3:
+            raise ValueError(f'start base orientation: quaternion norm {norm:.4f}, not 1')
+        lower = self.pin_model.lowerPositionLimit[7:]
+        upper = self.pin_model.upperPositionLimit[7:]
+        outside = np.maximum(lower - joints, joints - upper)
+        if outside.max() > START_JOINT_LIMIT_SLACK:
+            j = int(np.argmax(outside))
+            raise ValueError(f'start joint {JOINT_NAMES[j]} = {joints[j]:.3f} rad is '
+                             f'{outside[j]:.3f} rad outside its range [{lower[j]:.3f}, '
+                             f'{upper[j]:.3f}]')
+        joints = np.clip(joints, lower, upper)
+        x, y, z, w = quat / norm
+        world_rot = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        contacts_of = self.kinematics(task.sequence).numeric['contacts']
+
+        def configuration(base, rot):
+            return np.concatenate([base, rotation_to_angles(task.sequence, rot), joints])
+
+        points = np.array(contacts_of(configuration(position, world_rot))).reshape(NC, 3)
+        heading = feet_heading(points)
+        c, s_ = math.cos(-heading), math.sin(-heading)
+        turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        nominal = np.array(contacts_of(start_configuration(
+            replace(task, start_configuration=None), self.kinematics(task.sequence).numeric)))
+        nominal_centre = nominal.reshape(NC, 3).mean(axis=0)
+        centre = points.mean(axis=0)
+        base = turn @ (position - centre)
+        base[:2] += nominal_centre[:2]
+        q = configuration(base, turn @ world_rot)
+        moved = np.array(contacts_of(q)).reshape(NC, 3)
+        q[2] += task.start_surface - moved[:, 2].min()
+        return tuple(float(v) for v in np.round(q, START_DIGITS))
 
     def cached(self, task, mode):
         """A cached plan of this request (stats.from_cache True), from memory or the disk
@@ -418,11 +483,14 @@ class Planner:
             # must conserve its roll and yaw momentum with mirrored joints and no roll or yaw
             # at all has no solution (IPOPT: infeasible). Positions only: the continuity rows
             # set the rates (bounding those too made the constraints degenerate).
+            # From a measured start (its feet where a landing left them, not mirrored) the
+            # flight only: the stance goes from that start to a mirrored lift-off.
+            held = slice(self._asymmetric_stance_knots(task), m)
             base_y = lay.SLICES['base_position'].start + 1
-            lbx[:, base_y] = x0[base_y] - SYMMETRY_TOLERANCE
-            ubx[:, base_y] = x0[base_y] + SYMMETRY_TOLERANCE
-            lbx[:, orient.start + 1:orient.stop] = -SYMMETRY_TOLERANCE
-            ubx[:, orient.start + 1:orient.stop] = SYMMETRY_TOLERANCE
+            lbx[held, base_y] = x0[base_y] - SYMMETRY_TOLERANCE
+            ubx[held, base_y] = x0[base_y] + SYMMETRY_TOLERANCE
+            lbx[held, orient.start + 1:orient.stop] = -SYMMETRY_TOLERANCE
+            ubx[held, orient.start + 1:orient.stop] = SYMMETRY_TOLERANCE
         # Terminal set X_term at the touchdown knot.
         last = m - 1
         lbx[last, orient.start] = task.rotation - task.rotation_tolerance
@@ -478,6 +546,8 @@ class Planner:
             elif name == 'symmetry':
                 width = SYMMETRY_TOLERANCE if task.sagittal_symmetry else np.inf
                 lo, hi = np.full(size, -width), np.full(size, width)
+                if task.start_configuration is not None:
+                    lo[:], hi[:] = -np.inf, np.inf
             elif name == 'knee_height':
                 floor = task.min_touchdown_knee_height
                 lo = np.full(size, task.landing_surface + floor if floor > 0.0 else -np.inf)
@@ -516,6 +586,12 @@ class Planner:
             ubg.append(hi)
         return (lbx.ravel(), ubx.ravel(), np.concatenate(lbg), np.concatenate(ubg))
 
+    @staticmethod
+    def _asymmetric_stance_knots(task):
+        """Decision knots (from knot 1) a sagittally symmetric motion is not held mirrored:
+        its stance from a measured start, none from the stand pose."""
+        return task.n_stance if task.start_configuration is not None else 0
+
     # ---- the solve ----------------------------------------------------------------------
 
     def _solve(self, task, mode, time_limit_s):
@@ -523,7 +599,12 @@ class Planner:
         kin = self.kinematics(task.sequence)
         ref = self.reference(task)
         x0 = ref[0].copy()
-        x0[lay.Q] = initial_configuration(kin.numeric, task.start_surface)
+        x0[lay.Q] = start_configuration(task, kin.numeric)
+        if task.start_configuration is not None:
+            # A measured start: its own CoM and contact points (the reference's knot 0 is the
+            # stand pose's flexion placed over them).
+            x0[lay.R] = np.array(kin.numeric['com'](x0[lay.Q])).ravel()
+            x0[lay.C] = np.array(kin.numeric['contacts'](x0[lay.Q])).ravel()
         weights = self.weights(task)
         lin = self.linear_limits()
         slope = np.asarray(lin.slope)[list(leg_joint_order())]
@@ -533,15 +614,21 @@ class Planner:
         lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
         shape = self.problem_key(task, mode)
         values = self._parameter_vector(task)
-        neighbour = self._nearest(shape, task.motion, values) if self.warm_start else None
-        if neighbour is not None:
+        # From a measured start the neighbour's primal values only, with a cold solve's
+        # barrier: its multipliers belong to another knot 0.
+        measured = task.start_configuration is not None
+        neighbour = (self._nearest(shape, task.motion, values, same=measured)
+                     if self.warm_start else None)
+        multipliers = neighbour is not None and not measured
+        if multipliers:
             # Built once per problem on first use: a build, not part of this solve's time.
             build_time += problem.build_warm_solver()
         start = time.perf_counter()
         cpu_start = time.process_time()
         deadline = cpu_start + float(time_limit_s)     # CPU time (DeadlineCallback)
         warm_from = None
-        if neighbour is not None:
+        iterations = 0
+        if multipliers:
             # A warm start that converges does so in a fraction of a cold solve's iterations;
             # one that wanders is no better than the reference: it gets half the time, the
             # cold solve that follows it the rest.
@@ -554,16 +641,18 @@ class Planner:
                 warm_from = neighbour.parameters
             else:
                 neighbour = None    # solved again from the reference, as a new request is
-        else:
-            iterations = 0
-        if neighbour is None:
+        if neighbour is None or measured:
             problem.deadline.deadline = deadline
             solver = problem.solver
-            guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
+            if neighbour is not None:
+                guess, warm_from = np.clip(neighbour.x, lbx, ubx), neighbour.parameters
+            else:
+                guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
             sol = solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             iterations += int(solver.stats().get('iter_count', 0))
         status, success = self._status(solver, time_limit_s)
-        if success:
+        if success and task.start_configuration is None:
+            # A measured start is one robot's one stance: not a neighbour worth keeping.
             self._remember_solution(shape, task, values, sol)
         plan = self._plan_of(task, mode, problem, sol, params, lbg, ubg, x0, ref, weights)
         rounds = 0
@@ -752,10 +841,11 @@ class Planner:
             out[name] = (value - pspec.minimum) / width if width > 0 else 0.0
         return out
 
-    def _nearest(self, shape, motion, values):
+    def _nearest(self, shape, motion, values, same=False):
         """The converged solution of this NLP shape nearest to values (same motion), or None
         when there is none or the nearest is this very request (solved cold, as a repeat must
-        give the same plan)."""
+        give the same plan), unless same (a measured start: the request's own solution from
+        the stand pose is the nearest there is)."""
         best, best_distance = None, math.inf
         for solution in self._stored_solutions(shape):
             if solution.motion != motion or set(solution.values) != set(values):
@@ -763,7 +853,7 @@ class Planner:
             distance = math.sqrt(sum((solution.values[k] - v) ** 2 for k, v in values.items()))
             if distance < best_distance:
                 best, best_distance = solution, distance
-        return best if best is not None and best_distance > 0.0 else None
+        return best if best is not None and (same or best_distance > 0.0) else None
 
     def _neighbour_key(self, shape):
         return self.plan_cache.key('warm-start', repr(shape), repr(self._settings_key()),
@@ -835,7 +925,8 @@ class Planner:
             landing_com_position=knots[-1, lay.R].copy(),
             target_rotation=task.rotation, target_axis=axis,
             exact_joint_torque=np.zeros((n, NUM_JOINTS)), stats=stats,
-            flight_corrections=tuple(task.flight_corrections))
+            flight_corrections=tuple(task.flight_corrections),
+            measured_start=task.start_configuration is not None)
         plan._rotations = rotations
         return plan
 

@@ -4,7 +4,8 @@
   prebuild, plan_cache_dir), loaded from config/planner.yaml (``--ros-args --params-file``),
   checked by an on-set callback (a bad value is refused with the reason).
 * Requests: validated at once in the service callback (unknown motion or mode, parameter out of
-  range, names/values of different lengths, NaN, bad time limit): ``success: false`` and the
+  range, names/values of different lengths, NaN, bad time limit, a measured start that is not a
+  robot's numbers): ``success: false`` and the
   reason, without touching the solver. Identical requests are answered from the cache
   (stats.from_cache): this process's, or with plan_cache_dir the plans kept on disk by earlier
   planner processes (humanoid_planner.plan_cache; scripts/start.sh sets build/plan_cache).
@@ -19,7 +20,7 @@ import math
 import os
 import queue
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import rclpy
 from humanoid_description.graph import MOTION_PLAN, PLAN_MOTION_SERVICE, latched_qos
@@ -43,6 +44,7 @@ class _Job:
     task: object
     mode: str
     request: object
+    start: tuple = None    # (base position, base quaternion xyzw, joints) of a measured start
     done: threading.Event = field(default_factory=threading.Event)
     plan: object = None
     error: str = ''
@@ -71,6 +73,17 @@ _TEXT = {
 }
 # 100 waiting requests: each is one solve of up to time_limit_s; more is a client's bug.
 QUEUE_SIZE_MAX = 100
+
+
+def measured_start(request):
+    """(base position, base quaternion xyzw, joint positions) of a request's measured start, or
+    None when it has none (empty start_joint_position: from the stand pose)."""
+    if not len(request.start_joint_position):
+        return None
+    pose = request.start_base_pose
+    return ((pose.position.x, pose.position.y, pose.position.z),
+            (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w),
+            tuple(request.start_joint_position))
 
 
 def parameter_specs():
@@ -152,13 +165,17 @@ class PlannerNode(Node):
             task, mode = self._planner.validate(request.motion, request.mode,
                                                 request.parameter_names, values,
                                                 request.time_limit_s)
+            start = measured_start(request)
+            if start is not None:
+                task = replace(task, start_configuration=self._planner.start_configuration(
+                    task, *start))
         except ValueError as error:
             return self._refuse(response, f'invalid request: {error}')
         if request.use_cache:
             cached = self._planner.cached(task, mode)
             if cached is not None:
                 return self._answer(response, cached, 'served from cache')
-        job = _Job(task=task, mode=mode, request=request)
+        job = _Job(task=task, mode=mode, request=request, start=start)
         try:
             self._queue.put_nowait(job)
         except queue.Full:
@@ -195,7 +212,7 @@ class PlannerNode(Node):
             try:
                 job.plan = self._planner.plan(req.motion, job.mode, list(req.parameter_names),
                                               list(req.parameter_values), req.time_limit_s,
-                                              use_cache=req.use_cache)
+                                              use_cache=req.use_cache, start=job.start)
             except Exception as error:  # noqa: BLE001 - the answer must say what went wrong
                 job.error = f'planner error: {type(error).__name__}: {error}'
                 self.get_logger().error(job.error)

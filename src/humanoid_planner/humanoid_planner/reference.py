@@ -61,6 +61,13 @@ def initial_configuration(funcs, start_surface):
     return q
 
 
+def start_configuration(task, funcs):
+    """q (22,) of a task's knot 0: its measured start if it has one, else the stand pose."""
+    if task.start_configuration is not None:
+        return np.asarray(task.start_configuration, dtype=float)
+    return initial_configuration(funcs, task.start_surface)
+
+
 def build_reference(task, funcs, mass):
     """(n_knots, NX) reference X_ref of a MotionTask (forces in N).
 
@@ -72,7 +79,7 @@ def build_reference(task, funcs, mass):
     flex = task.flexion
     flex_keys = [(0.0, STAND_FLEXION), (0.55 * t_lo, flex['crouch']), (t_lo, flex['liftoff']),
                  (t_lo + 0.45 * (t_td - t_lo), flex['tuck']), (t_td, flex['landing'])]
-    q0 = initial_configuration(funcs, task.start_surface)
+    q0 = start_configuration(task, funcs)
     c0 = np.array(funcs['contacts'](q0)).reshape(NC, 3)
     r0 = np.array(funcs['com'](q0)).ravel()
     target = task.rotation

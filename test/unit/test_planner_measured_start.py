@@ -1,0 +1,90 @@
+"""Plans from a measured stance (Planner.plan(start=...)): the start moved into the planner's
+frame, checked, and solved from there with the stand pose's solution as the first guess."""
+import math
+
+import numpy as np
+import pytest
+
+from humanoid_description.joints import JOINT_NAMES
+from humanoid_planner.reference import initial_configuration
+
+
+def quat_of_yaw(yaw):
+    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
+
+
+@pytest.fixture(scope='module')
+def planner():
+    from dataclasses import replace
+
+    from humanoid_planner.planner import Planner, PlannerSettings
+    # A generous limit: the shared 2-core machine can slow a solve several times over.
+    return Planner(replace(PlannerSettings(), time_limit_s=300.0))
+
+
+def world_stand(planner, task, x, y, yaw):
+    """(base position, quaternion, joints) of the stand pose standing at (x, y), facing yaw."""
+    q = initial_configuration(planner.kinematics(task.sequence).numeric, task.start_surface)
+    c, s = math.cos(yaw), math.sin(yaw)
+    base = np.array([x + c * q[0] - s * q[1], y + s * q[0] + c * q[1], q[2]])
+    return base, quat_of_yaw(yaw), q[6:]
+
+
+@pytest.mark.parametrize('motion', ['backflip', 'spin180'])
+def test_the_stand_pose_anywhere_is_the_stand_pose_in_the_planners_frame(planner, motion):
+    task, _ = planner.validate(motion)
+    nominal = initial_configuration(planner.kinematics(task.sequence).numeric,
+                                    task.start_surface)
+    for x, y, yaw in ((0.0, 0.0, 0.0), (1.3, -0.4, 2.0), (-2.0, 0.7, -math.pi + 0.05)):
+        q = np.asarray(planner.start_configuration(task, *world_stand(planner, task, x, y, yaw)))
+        assert q == pytest.approx(nominal, abs=2e-6)
+
+
+def test_a_start_that_is_not_a_robots_numbers_is_refused(planner):
+    task, _ = planner.validate('vertical_jump')
+    base, quat, joints = world_stand(planner, task, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match='joint positions: 15 values, 16 expected'):
+        planner.start_configuration(task, base, quat, joints[:15])
+    with pytest.raises(ValueError, match='base position: not finite'):
+        planner.start_configuration(task, [0.0, math.nan, 0.6], quat, joints)
+    with pytest.raises(ValueError, match='quaternion norm 2.0000'):
+        planner.start_configuration(task, base, (0.0, 0.0, 0.0, 2.0), joints)
+    knee = JOINT_NAMES.index('left_knee')
+    bent = np.array(joints, dtype=float)
+    bent[knee] = 9.0
+    with pytest.raises(ValueError, match='start joint left_knee = 9.000 rad'):
+        planner.start_configuration(task, base, quat, bent)
+
+
+def test_a_plan_from_a_turned_out_stance_starts_there_and_keeps_the_stand_poses(planner):
+    stand = planner.plan('vertical_jump')
+    assert stand.stats.success and not stand.measured_start
+    task, _ = planner.validate('vertical_jump')
+    base, quat, joints = world_stand(planner, task, 0.8, 0.3, 1.0)
+    joints = np.array(joints, dtype=float)
+    # Toes out by 0.15 rad (equal values: the right yaw axis mirrors the left's), as a landing
+    # leaves them.
+    joints[JOINT_NAMES.index('left_hip_yaw')] = -0.15
+    joints[JOINT_NAMES.index('right_hip_yaw')] = -0.15
+    plan = planner.plan('vertical_jump', start=(base, quat, joints))
+    assert plan.stats.success, plan.stats.solver_status
+    assert plan.measured_start and plan.stats.warm_started_from == stand.parameters
+    assert plan.stats.max_torque_ratio <= 1.0
+    q0 = np.asarray(planner.start_configuration(task, base, quat, joints))
+    assert plan.joint_position[0] == pytest.approx(q0[6:], abs=1e-9)
+    # Its knot 0 stands where the robot's feet are, moved to the planner's frame: the toes
+    # 0.15 rad out each, the contact points' centre the stand pose's.
+    points = plan.contact_position[0]
+    for toe, heel, sign in ((0, 1, 1.0), (2, 3, -1.0)):
+        along = points[toe] - points[heel]
+        assert math.atan2(along[1], along[0]) == pytest.approx(sign * 0.15, abs=0.02)
+    assert points.mean(axis=0)[:2] == pytest.approx(
+        stand.contact_position[0].mean(axis=0)[:2], abs=1e-6)
+    # The stance holds those points until lift-off.
+    assert np.abs(plan.contact_position[:task.n_stance + 1] - points).max() < 1e-6
+    # Another request: the stand pose's plan and its solution are as they were.
+    again = planner.plan('vertical_jump')
+    assert again.stats.from_cache and not again.measured_start
+    assert np.array_equal(again.joint_position, stand.joint_position)
+    shape = planner.problem_key(task, 'aakd')
+    assert len(planner._stored_solutions(shape)) == 1
