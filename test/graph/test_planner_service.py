@@ -62,6 +62,16 @@ def _request(motion, names=(), values=(), mode='aakd', time_limit=0.0, use_cache
     return req
 
 
+def _from_stance(request, joints, z=0.6079, quat=(0.0, 0.0, 0.0, 1.0)):
+    """The request planned from a measured stance: the base at (1, 2, z), these joints."""
+    pose = request.start_base_pose
+    pose.position.x, pose.position.y, pose.position.z = 1.0, 2.0, z
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = quat
+    request.start_joint_position = [float(v) for v in joints]
+    return request
+
+
 @pytest.mark.slow
 def test_planner_service(tmp_path):
     from humanoid_description.graph import MOTION_PLAN, PLAN_MOTION_SERVICE, latched_qos
@@ -84,6 +94,10 @@ def test_planner_service(tmp_path):
             (_request('forward_jump', ['distance', 'height'], [0.3]), 'same length'),
             (_request('forward_jump', mode='fast'), 'unknown mode'),
             (_request('forward_jump', time_limit=-1.0), 'time_limit_s'),
+            (_from_stance(_request('vertical_jump'), [0.0] * 15), '15 values, 16 expected'),
+            (_from_stance(_request('vertical_jump'), [float('nan')] * 16), 'not finite'),
+            (_from_stance(_request('vertical_jump'), [0.0] * 16, quat=(0.0, 0.0, 0.0, 0.5)),
+             'quaternion norm'),
         ]
         _call(executor, client, refusals[0][0], 5.0)  # warm-up of the discovery path
         for request, fragment in refusals:
@@ -124,6 +138,17 @@ def test_planner_service(tmp_path):
         while not received and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
         assert received and received[-1].motion == 'vertical_jump'
+        # From a measured stance (the stand pose, the right toe turned out 0.1 rad): a plan of
+        # its own, starting at those joints, not the cached one.
+        from humanoid_description.joints import JOINT_NAMES
+        from humanoid_description.poses import pose_joint_positions
+        joints = pose_joint_positions('stand')
+        joints[JOINT_NAMES.index('right_hip_yaw')] = -0.1
+        measured, _ = _call(executor, client, _from_stance(_request('vertical_jump'), joints),
+                            SOLVE_TIMEOUT_S)
+        assert measured.success, measured.message
+        assert measured.plan.measured_start and not measured.plan.stats.from_cache
+        assert list(measured.plan.knots[0].joint_position) == pytest.approx(joints, abs=1e-6)
     finally:
         executor.shutdown()
         node.destroy_node()
