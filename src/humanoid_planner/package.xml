@@ -11,6 +11,7 @@
   <exec_depend>humanoid_actuators</exec_depend>
   <exec_depend>humanoid_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>casadi-pip</exec_depend>
