@@ -88,3 +88,24 @@ def test_a_plan_from_a_turned_out_stance_starts_there_and_keeps_the_stand_poses(
     assert np.array_equal(again.joint_position, stand.joint_position)
     shape = planner.problem_key(task, 'aakd')
     assert len(planner._stored_solutions(shape)) == 1
+
+
+def test_a_guess_that_fails_is_solved_again_from_the_reference(planner):
+    from dataclasses import replace
+    planner.plan('vertical_jump')
+    task, _ = planner.validate('vertical_jump')
+    shape = planner.problem_key(task, 'aakd')
+    stored = planner._stored_solutions(shape)
+    saved = list(stored)
+    # A neighbour whose values IPOPT cannot start from (not a time limit): the guess fails at
+    # once, and the reference's guess converges in the time left.
+    stored[:] = [replace(s, x=np.full_like(s.x, np.nan)) for s in saved]
+    try:
+        base, quat, joints = world_stand(planner, task, 0.0, 0.0, 0.0)
+        joints = np.array(joints, dtype=float)
+        joints[JOINT_NAMES.index('left_hip_yaw')] = -0.1
+        plan = planner.plan('vertical_jump', start=(base, quat, joints))
+    finally:
+        stored[:] = saved
+    assert plan.stats.success, plan.stats.solver_status
+    assert plan.measured_start and plan.stats.warm_started_from is None

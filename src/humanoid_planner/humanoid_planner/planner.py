@@ -31,6 +31,9 @@ from humanoid_planner.reference import build_reference, start_configuration
 
 MODES = ('aakd', 'kd')
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
+# IPOPT's statuses of a solve stopped by its time limit (User_Requested_Stop: DeadlineCallback).
+OUT_OF_TIME_STATUSES = ('User_Requested_Stop', 'Maximum_CpuTime_Exceeded',
+                        'Maximum_WallTime_Exceeded')
 # The exact check's ratio at which a joint sits on its actuator limit (exact_check.py): an AAKD
 # plan above it is not a plan the robot can follow, whatever IPOPT said.
 ACTUATOR_LIMIT_RATIO = 1.0
@@ -644,12 +647,23 @@ class Planner:
         if neighbour is None or measured:
             problem.deadline.deadline = deadline
             solver = problem.solver
+            reference_guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
             if neighbour is not None:
                 guess, warm_from = np.clip(neighbour.x, lbx, ubx), neighbour.parameters
             else:
-                guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
+                guess = reference_guess
             sol = solver(x0=guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             iterations += int(solver.stats().get('iter_count', 0))
+            first = solver.stats()
+            if (neighbour is not None and not first.get('success', False)
+                    and first.get('return_status') not in OUT_OF_TIME_STATUSES):
+                # From the neighbour's guess IPOPT can end in a point it calls infeasible (a
+                # back flip from a back flip's landing stance, in the graph: 252 iterations)
+                # where the reference's guess converges: the rest of the time for that.
+                warm_from = None
+                sol = solver(x0=reference_guess, p=params, lbx=lbx, ubx=ubx, lbg=lbg,
+                             ubg=ubg)
+                iterations += int(solver.stats().get('iter_count', 0))
         status, success = self._status(solver, time_limit_s)
         if success and task.start_configuration is None:
             # A measured start is one robot's one stance: not a neighbour worth keeping.
