@@ -34,7 +34,7 @@ def state_at(t, speed=0.0, contacts=(True, True, True, True)):
 class Run:
     """A machine and a sequence stepped tick by tick on made-up states."""
 
-    def __init__(self, place=None, times=TIMES):
+    def __init__(self, place=None, times=TIMES, needs_replan=None):
         self.machine = pm.PhaseMachine()
         self.placed = []
 
@@ -42,7 +42,8 @@ class Run:
             self.placed.append(state)
             return PLAN, ''
         self.sequence = ts.TakeoffSequence(self.machine, 'forward_jump', times,
-                                           place or default_place, 0.0, LIMITS)
+                                           place or default_place, 0.0, LIMITS,
+                                           needs_replan=needs_replan)
         self.t = 0.0
         self.wall = 100.0
         self.steps = []
@@ -184,8 +185,7 @@ def test_a_stance_off_the_plans_is_planned_again_once_from_the_measured_state():
     def needs_replan(plan, state):
         asked.append(plan)
         return 'the feet stand 0.050 m off the plan\'s stance' if plan is PLAN else ''
-    run = Run()
-    run.sequence._needs_replan = needs_replan
+    run = Run(needs_replan=needs_replan)
     step = run.until(ts.REPLAN)
     assert step.reason.startswith('the feet stand 0.050 m') and step.state is not None
     assert run.sequence.stage == ts.REPLANNING

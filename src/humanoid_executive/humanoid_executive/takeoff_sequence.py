@@ -98,13 +98,18 @@ def not_ready(machine, state, has_stood, surface_height, limits):
     return f'the robot is not standing still: {problem}' if problem else ''
 
 
+def contact_points(state, kinematics):
+    """(4, 3) world contact points of RobotState ``state``, by the kinematics."""
+    position, o = state.base_pose.position, state.base_pose.orientation
+    return np.asarray(kinematics.contact_points((position.x, position.y, position.z),
+                                                (o.x, o.y, o.z, o.w), state.joint_position))
+
+
 def stance_offset(plan, state, kinematics):
     """m: the largest horizontal distance between a placed plan's knot-0 contact points and
     where RobotState ``state``'s are (by the kinematics): how far the robot's stance is from
     the one the plan pushes from."""
-    position, o = state.base_pose.position, state.base_pose.orientation
-    points = np.asarray(kinematics.contact_points((position.x, position.y, position.z),
-                                                  (o.x, o.y, o.z, o.w), state.joint_position))
+    points = contact_points(state, kinematics)
     planned = np.array([[p.x, p.y] for p in plan.knots[0].contact_position], dtype=float)
     return float(np.linalg.norm(planned - points[:, :2], axis=1).max())
 
@@ -121,11 +126,7 @@ def place_plan(plan, state, kinematics, limits):
     (plan_frame.measured_pose). A scene with a box keeps the plan's frame (the box is the
     world's): the robot must stand at its start. The moved plan keeps the plan's stamp.
     """
-    position, o = state.base_pose.position, state.base_pose.orientation
-    quat = (o.x, o.y, o.z, o.w)
-    points = kinematics.contact_points((position.x, position.y, position.z), quat,
-                                       state.joint_position)
-    robot = plan_frame.measured_pose(points)
+    robot = plan_frame.measured_pose(contact_points(state, kinematics))
     start = plan_frame.plan_start_pose(plan)
     fixed = box_scene(plan)
     problem = plan_frame.start_problem(start, robot, fixed, limits)

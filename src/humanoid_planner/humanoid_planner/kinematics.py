@@ -114,6 +114,12 @@ def rotation_to_angles(sequence, rot):
     return Rotation.from_matrix(np.asarray(rot, dtype=float)).as_euler(sequence.upper())
 
 
+def quaternion_to_rotation(quat_xyzw):
+    """Numeric 3x3 rotation of a unit quaternion (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_quat(np.asarray(quat_xyzw, dtype=float)).as_matrix()
+
+
 def rotation_to_quaternion_xyzw(rot):
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
     rot = np.asarray(rot, dtype=float)

@@ -19,7 +19,8 @@ from humanoid_description.stance import feet_heading
 from humanoid_planner import layout as lay
 from humanoid_planner.exact_check import exact_generalized_forces, torque_ratios
 from humanoid_planner.kernels import KernelCache
-from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order, rotation_matrix,
+from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,
+                                         quaternion_to_rotation, rotation_matrix,
                                          rotation_to_angles, rotation_to_quaternion_xyzw)
 from humanoid_planner.knot_terms import KnotFunctionCache
 from humanoid_planner.motions import MotionLibrary
@@ -27,7 +28,8 @@ from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT
                                         SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
 from humanoid_planner.plan import MotionPlan, PlanStats
 from humanoid_planner.plan_cache import state_digest
-from humanoid_planner.reference import build_reference, start_configuration
+from humanoid_planner.reference import (build_reference, initial_configuration,
+                                        start_configuration)
 
 MODES = ('aakd', 'kd')
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
@@ -296,12 +298,9 @@ class Planner:
                              f'{outside[j]:.3f} rad outside its range [{lower[j]:.3f}, '
                              f'{upper[j]:.3f}]')
         joints = np.clip(joints, lower, upper)
-        x, y, z, w = quat / norm
-        world_rot = np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        contacts_of = self.kinematics(task.sequence).numeric['contacts']
+        world_rot = quaternion_to_rotation(quat / norm)
+        numeric = self.kinematics(task.sequence).numeric
+        contacts_of = numeric['contacts']
 
         def configuration(base, rot):
             return np.concatenate([base, rotation_to_angles(task.sequence, rot), joints])
@@ -310,8 +309,7 @@ class Planner:
         heading = feet_heading(points)
         c, s_ = math.cos(-heading), math.sin(-heading)
         turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        nominal = np.array(contacts_of(start_configuration(
-            replace(task, start_configuration=None), self.kinematics(task.sequence).numeric)))
+        nominal = np.array(contacts_of(initial_configuration(numeric, task.start_surface)))
         nominal_centre = nominal.reshape(NC, 3).mean(axis=0)
         centre = points.mean(axis=0)
         base = turn @ (position - centre)
