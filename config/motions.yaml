@@ -64,7 +64,7 @@
 #                       distance_x, distance_y, scene_height)
 #
 # Documented parameter ranges (also enforced by the service):
-#   forward_jump distance 0.2-0.55 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
+#   forward_jump distance 0.2-0.7 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
 #   platform_backflip height 0.4-0.45 m, table_jump height 0.25-0.35 m,
 #   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45 s, frontflip 0.45-0.5 s,
 #   vertical_jump 0.2-0.45 s.
@@ -73,18 +73,21 @@ dt: 0.025
 terminal:
   rotation_tolerance: 0.05        # rad, main angle at touchdown: target +- this
   secondary_angle_tolerance: 0.15  # rad, the two other angles at touchdown
-  # m, |mean contact xy - capture point xy| at touchdown, the capture point r + rd sqrt(h/g)
-  # of the linear inverted pendulum at the touchdown CoM height h: the CoM may arrive moving
-  # (a forward jump lands at ~0.7 m/s) only if the feet are ahead of it by rd sqrt(h/g), the
-  # distance over which the landing can stop it; 0.02 m = a seventh of the 0.14 m foot.
+  # m, |mean contact xy + capture_point_along_turn - capture point xy| at touchdown. The capture
+  # point r + s v sqrt(h/g) of the linear inverted pendulum at the touchdown CoM height h, with
+  # v = (L_c,y, -L_c,x) / (m h) of the whole body's momentum about the feet L_c (the CoM's
+  # speed, the spin and the moment of the vertical fall onto feet away from under the CoM): a
+  # body may arrive moving only if its feet are where the landing can stop it over them.
+  # 0.005 m: 4 % of the 0.14 m foot.
   capture_point_over_feet: 0.005
-  # Share of the LIP capture time sqrt(h/g) used above. 1.0 (the LIP's own) put the feet so far
-  # ahead that the landing (which also crouches, and brakes harder than the LIP) stopped the
-  # CoM 7 cm behind the heels of a 0.4 m forward jump and it fell back; 0 (CoM over the feet)
-  # let a 0.3 m lateral jump and the forward jump topple over the leading edge. At 0.5 the
-  # table jump landed at the nominal friction (0.8, where the feet slide a little) but toppled
-  # forward over its toes on grippier ground (friction 0.85-0.98); 0.7 lands both.
-  capture_time_scale: 0.7
+  # Share of the LIP capture time sqrt(h/g) used above: 1.0, the LIP's own.
+  capture_time_scale: 1.0
+  # m, where a flip's touchdown capture point sits from the feet's centre along its turn's
+  # direction of travel (0 for a motion without a horizontal turn): a flip's landing goes on
+  # turning after the impact, and its feet come down up to 10 cm nearer its CoM than planned
+  # (a touchdown 20 ms early on a 7 % faster turn, the legs still sweeping), so it touches
+  # down short of the turn by about that.
+  capture_point_along_turn: -0.12
   edge_margin: 0.04               # m, contacts at touchdown this far past a box edge
   # m, lowest CoM at touchdown above the landing surface. Unbounded, the back flip's plan
   # bought its 0.5 s flight by landing in a full squat (knees at their 2.82 rad limit, CoM
@@ -109,6 +112,8 @@ motions:
     friction_coefficient: 0.4
     flight_duration: 0.45   # 0.5 needs a squat landing (min_touchdown_com_height)
     rotation: -6.283185307179586
+    # Half the flips': its touchdown timing (config/wbic.yaml) moves the impact in flight.
+    capture_point_along_turn: -0.06
     landing_turn: 0.2
     min_touchdown_knee_height: 0.25
     # Knees >= 0.11 m apart in flight: the thigh cylinders are 0.035 m in radius (0.07 m
@@ -156,11 +161,6 @@ motions:
     # more turn (measured: 13-17 deg past a 360 deg touchdown); touching down at 360 deg, the
     # flips went on over their toes (385-430 deg).
     landing_turn: 0.2
-    # The feet touch down 3-8 cm nearer the CoM than the plan's (the robot's CoM flies 2-4 cm
-    # high, and the feet sweep back at ~3.5 m/s relative to it in the last knots: the body's
-    # 9 rad/s turn); 0.8 (not 0.7) puts them 2.3 cm further ahead. At 0.7 it fell forward
-    # over the toes, from 0.9 up it fell back.
-    capture_time_scale: 0.8
     displacement: [0.15, 0.0]
     displacement_tolerance: [0.2, 0.05]
     liftoff_rotation_fraction: 0.06
@@ -203,9 +203,8 @@ motions:
     tuck_flexion: 0.7
     landing_flexion: 0.45
     parameters:
-      # To 0.55 m: at 0.6 m the take-off leaves with 0.5 kg m^2/s more backward turn than
-      # planned, the CoM lands 10 cm behind the feet and the robot falls back (docs/results.md).
-      distance: {default: 0.4, min: 0.2, max: 0.55, unit: m, sets: distance_x,
+      # To 0.7 m, the farthest the closed-loop grid has run (docs/results.md, parameter grid).
+      distance: {default: 0.4, min: 0.2, max: 0.7, unit: m, sets: distance_x,
                  doc: forward displacement of the landing spot (feet)}
   lateral_jump:
     scene: flat

@@ -115,12 +115,11 @@ wbic_node:
         max_delay_s: 0.05
       # The feet at touchdown, for a plan that carries landing_hip_offset (config/motions.yaml
       # flight_corrections; the numbers are the platform back flip's),
-      # controller._landing_hip_offset and docs/control_equations.md, Flight. The plan's
-      # capture-point row counts the CoM's horizontal speed and the spin but not the moment of
-      # the vertical fall onto feet ahead of the CoM, -m (r_G - r_c)_x v_z (11 kg m^2/s for a
-      # 3.3 m/s fall onto feet 0.16 m ahead), so the plan's own xi is +0.140 m, past the band
-      # of xi of the flips that stood (-0.007..+0.128 m; those that fell tipped forward over
-      # the toes). The flight moves the feet instead: xi along the turn is predicted as
+      # controller._landing_hip_offset and docs/control_equations.md, Flight. The 3.3 m/s fall
+      # off the platform spreads the impact's capture point xi the most (each cm of the feet's
+      # offset moves the momentum about them by 0.7 kg m^2/s): the flips that stood landed with
+      # xi -0.007..+0.128 m (those that fell tipped forward over
+      # the toes). The flight moves the feet: xi along the turn is predicted as
       # touchdown_timing does, and both hip pitches are offset by gain x (prediction - target)
       # (sign: the hips' lever along the turn at the plan's touchdown attitude), at most
       # max_offset_rad, ramped in at offset_rate. target -0.045: the middle of that band;

@@ -59,7 +59,7 @@ def test_default_grid_is_the_plain_run_and_overrides_are_checked(campaign, libra
     assert campaign.grid_points(library, ['backflip', 'spin180'], 'default') == [
         ('backflip', ()), ('spin180', ())]
     points = campaign.grid_points(library, ['forward_jump'], '3')
-    assert [dict(p)['distance'] for _, p in points] == pytest.approx([0.2, 0.375, 0.55])
+    assert [dict(p)['distance'] for _, p in points] == pytest.approx([0.2, 0.45, 0.7])
     overrides = campaign.parse_overrides(['forward_jump.distance=0.3,0.5'])
     points = campaign.grid_points(library, ['forward_jump'], 'ends-mid', overrides)
     assert points == [('forward_jump', (('distance', 0.3),)),

@@ -9,6 +9,7 @@ pytest.importorskip('casadi')
 pytest.importorskip('pinocchio')
 
 from scipy.spatial.transform import Rotation  # noqa: E402
+from humanoid_description import centroidal  # noqa: E402
 from humanoid_planner import layout as lay  # noqa: E402
 from humanoid_planner.exact_check import torque_ratios  # noqa: E402
 from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,  # noqa: E402
@@ -203,6 +204,32 @@ def test_a_motion_may_plan_at_its_own_friction_coefficient(planner):
             MotionLibrary(raw)
 
 
+def test_the_touchdown_capture_point_target_lies_along_the_turn():
+    import yaml
+    from humanoid_planner.motions import default_motions_path
+    raw = yaml.safe_load(open(default_motions_path()))
+    raw['terminal']['capture_point_along_turn'] = -0.1
+    for name in ('backflip', 'frontflip', 'platform_backflip'):
+        raw['motions'][name].pop('capture_point_along_turn', None)
+    library = MotionLibrary(raw)
+    # A pitch about +y (front flip) carries the body over its feet towards +x, a back flip
+    # towards -x: short of the turn is behind the feet for one, ahead of them for the other.
+    assert library.task('frontflip').capture_point_target == pytest.approx((-0.1, 0.0))
+    assert library.task('backflip').capture_point_target == pytest.approx((0.1, 0.0))
+    assert library.task('platform_backflip').capture_point_target == pytest.approx((0.1, 0.0))
+    # No horizontal turn, no place: the jumps and the spin (a turn about the vertical).
+    for name in ('spin180', 'forward_jump', 'lateral_jump', 'vertical_jump', 'table_jump'):
+        assert library.task(name).capture_point_target == (0.0, 0.0), name
+    raw['motions']['frontflip']['capture_point_along_turn'] = -0.05
+    assert MotionLibrary(raw).task('frontflip').capture_point_target == pytest.approx((-0.05, 0))
+    for where, bad in (('terminal', 0.5), ('frontflip', -0.3), ('frontflip', 'far')):
+        broken = yaml.safe_load(open(default_motions_path()))
+        table = broken['terminal'] if where == 'terminal' else broken['motions'][where]
+        table['capture_point_along_turn'] = bad
+        with pytest.raises(ValueError, match='capture_point_along_turn'):
+            MotionLibrary(broken)
+
+
 def test_a_motion_may_set_its_own_knot_spacing_capture_time_landing_turn_and_approach():
     import yaml
     from humanoid_planner.motions import default_motions_path
@@ -351,13 +378,17 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         assert abs(yaw) <= settings.touchdown_hip_yaw_limit + BOUND_TOL
         assert -settings.max_flight_hip_adduction - BOUND_TOL <= abad
         assert abad <= settings.touchdown_hip_abduction_limit + BOUND_TOL
-    # The capture point, with the angular momentum's equivalent speed, over the feet.
+    # The capture point of the momentum about the feet (the vertical fall's moment included),
+    # over the feet: humanoid_description.centroidal's, not the planner's CasADi row.
     height = planner.reference(task)[-1, lay.R][2] - task.landing_surface
     mass = planner.kinematics(task.sequence).mass
-    spin_speed = np.array([plan.cam[-1, 1], -plan.cam[-1, 0]]) / (mass * height)
-    capture = (plan.com_position[-1, :2] + task.capture_time_scale
-               * math.sqrt(height / lay.GRAVITY) * (plan.com_velocity[-1, :2] + spin_speed))
-    feet = plan.contact_position[-1, :, :2].mean(axis=0)
+    feet_centre = plan.contact_position[-1].mean(axis=0)
+    about_feet = centroidal.momentum_about_feet(plan.cam[-1], feet_centre - plan.com_position[-1],
+                                                mass * plan.com_velocity[-1])
+    speed = np.array([about_feet[1], -about_feet[0]]) / (mass * height)
+    capture = (plan.com_position[-1, :2]
+               + task.capture_time_scale * math.sqrt(height / lay.GRAVITY) * speed)
+    feet = feet_centre[:2] + np.asarray(task.capture_point_target)
     assert np.all(np.abs(feet - capture) <= task.capture_point_over_feet + 1e-5)
     if task.min_touchdown_knee_height > 0.0:
         from humanoid_description.model import load_pinocchio_model

@@ -30,7 +30,8 @@ _MOTION_KEYS = ('scene', 'sequence', 'stance_duration', 'flight_duration', 'rota
                 'parameters')
 _OPTIONAL_MOTION_KEYS = ('stance_rotation_range', 'sagittal_symmetry', 'min_touchdown_knee_height',
                          'torque_margin', 'min_contact_force', 'friction_coefficient', 'dt',
-                         'capture_time_scale', 'landing_turn', 'max_touchdown_foot_speed',
+                         'capture_time_scale', 'capture_point_along_turn', 'landing_turn',
+                         'max_touchdown_foot_speed',
                          'max_touchdown_turn_rate', 'min_touchdown_shoulder_pitch',
                          'max_touchdown_shoulder_abad',
                          'min_flight_knee_separation', 'min_flight_foot_separation',
@@ -87,6 +88,9 @@ class MotionSpec:
     friction_coefficient: float = None  # optional: its friction pyramid's mu (planner default)
     dt: float = None                 # optional: s, its knot spacing (the file's dt otherwise)
     capture_time_scale: float = None  # optional: its terminal capture-time share
+    # m (optional): the touchdown capture point's place from the feet's centre along the turn's
+    # direction of travel (a flip's; negative: short of the turn)
+    capture_point_along_turn: float = None
     # rad (optional): the turn its landing makes after touchdown; the plan touches down this
     # much short of the rotation
     landing_turn: float = 0.0
@@ -130,6 +134,9 @@ class MotionTask:
     secondary_angle_tolerance: float
     capture_point_over_feet: float
     capture_time_scale: float
+    # (2,) m: where the touchdown capture point sits from the feet's centre, world x y (the
+    # motion's capture_point_along_turn along its turn's direction of travel)
+    capture_point_target: tuple
     liftoff_rotation_fraction: float
     min_touchdown_com_height: float  # m above the landing surface
     flexion: dict
@@ -213,6 +220,15 @@ def _range(raw, key, where):
     return (low, high)
 
 
+def _capture_point_target(sequence, rotation, along_turn):
+    """(x, y) m: along_turn (m) along the direction a rotation about the sequence's main axis
+    carries the body over its feet, axis x up (a pitch about +y travels +x, a roll about +x
+    travels -y); (0, 0) for a turn about the vertical or no turn."""
+    axis = [0.0, 0.0, 0.0]
+    axis['xyz'.index(sequence[0])] = math.copysign(1.0, rotation) if rotation else 0.0
+    return (along_turn * axis[1], -along_turn * axis[0])
+
+
 def _optional_number(raw, key, where, low, high, default=None):
     """Optional number in [low, high]; default when absent."""
     return _number(raw, key, where, low, high) if key in raw else default
@@ -289,6 +305,8 @@ def _parse_motion(name, raw):
         friction_coefficient=_optional_number(raw, 'friction_coefficient', where, 0.1, 1.5),
         dt=_optional_number(raw, 'dt', where, 0.005, 0.1),
         capture_time_scale=_optional_number(raw, 'capture_time_scale', where, 0.0, 1.0),
+        capture_point_along_turn=_optional_number(raw, 'capture_point_along_turn', where,
+                                                  -0.2, 0.2),
         landing_turn=_optional_number(raw, 'landing_turn', where, 0.0, 0.5, 0.0),
         max_touchdown_foot_speed=_optional_number(raw, 'max_touchdown_foot_speed', where,
                                                   0.1, 20.0),
@@ -316,6 +334,8 @@ class MotionLibrary:
         self.dt = _number(raw, 'dt', 'config', 0.005, 0.1)
         terminal = raw.get('terminal', {})
         self.terminal = {k: _number(terminal, k, 'terminal', 0.0, 1.0) for k in _TERMINAL_KEYS}
+        self.terminal['capture_point_along_turn'] = _number(
+            terminal, 'capture_point_along_turn', 'terminal', -0.2, 0.2)
         self.motions = {str(n): _parse_motion(str(n), m) for n, m in raw['motions'].items()}
 
     @classmethod
@@ -399,6 +419,10 @@ class MotionLibrary:
             capture_point_over_feet=self.terminal['capture_point_over_feet'],
             capture_time_scale=(self.terminal['capture_time_scale']
                                 if spec.capture_time_scale is None else spec.capture_time_scale),
+            capture_point_target=_capture_point_target(
+                spec.sequence, values['rotation'],
+                (self.terminal['capture_point_along_turn'] if spec.capture_point_along_turn is None
+                 else spec.capture_point_along_turn)),
             min_touchdown_com_height=self.terminal['min_touchdown_com_height'],
             liftoff_rotation_fraction=spec.liftoff_rotation_fraction,
             flexion={'crouch': spec.crouch_flexion, 'liftoff': spec.liftoff_flexion,

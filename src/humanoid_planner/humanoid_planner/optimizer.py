@@ -31,8 +31,10 @@ Constraints (every knot unless stated):
   terminal            main angle = target +- tol, other angles +- tol2, CoM box, contacts on the
                       landing surface (past the box edge), hip yaw and ab/ad within a landing
                       stance box (bounds), mean contact xy (the landing spot)
-                      in the motion's box and under the capture point r + s rd sqrt(h / g)
-                      (h: the reference's touchdown CoM height); optionally (per motion) the
+                      in the motion's box, and the capture point r + s v sqrt(h / g) of the
+                      momentum about the feet (v = L_c / (m h), the vertical fall's moment
+                      included; h: the reference's touchdown CoM height) at its place from
+                      the feet (a flip's: short of the turn); optionally (per motion) the
                       knee joints above a height over the landing surface, the main angle's
                       rate under a bound, and (not in the paper) the contact points' velocity
                       relative to the CoM over the flight's last FOOT_APPROACH_KNOTS knot
@@ -398,23 +400,28 @@ class KinoDynamicProblem:
                            [weight * cs.sumsqr(acc)], ['x', 'x_prev', 'dt', 'w'], ['cost'])
 
     def _capture_point_function(self):
-        # Touchdown: the capture point r + s v sqrt(h / g) (linear inverted pendulum, scaled by
-        # capture_time_scale s) over the centre of the feet, so the landing can stop the CoM's
-        # horizontal speed over them. v counts the centroidal angular momentum too: what the
-        # landing must stop is the momentum about the feet, h_y + m h rd_x about y (and
-        # h_x - m h rd_y about x), as if the CoM moved at rd + (h_y, -h_x) / (m h). A flip lands
-        # turning (9 kg m^2/s: 0.9 m/s of equivalent speed); with rd alone its feet landed
-        # under the CoM and the turn carried it over onto its back.
+        # Touchdown: the capture point over the centre of the feet, so the landing can stop the
+        # CoM over them. The ground's impulse acts at the feet, so what carries through the
+        # impact is the whole body's angular momentum about them, L_c = h_G + (r - c) x m rd
+        # (humanoid_description.centroidal.momentum_about_feet): the CoM's horizontal speed,
+        # the spin (a flip lands turning at 9 kg m^2/s) and the moment of the vertical fall
+        # onto feet that are not under the CoM (a 3.3 m/s fall onto feet 0.16 m ahead: 11 kg
+        # m^2/s). After the impact the landing is a linear inverted pendulum of height h about
+        # the feet moving at v = (L_c,y, -L_c,x) / (m h), whose capture point is
+        # r + v sqrt(h / g) (scaled by capture_time_scale s).
         x = cs.SX.sym('x', lay.NX)
         capture_time = cs.SX.sym('capture_time')
         landing_height = cs.SX.sym('landing_height')
-        spin_speed = (x[lay.H][1], -x[lay.H][0])
-        feet = cs.vertcat(*[
-            sum(x[lay.C][3 * i + a] for i in range(NC)) / NC - x[lay.R][a]
-            - capture_time * (x[lay.RD][a] + spin_speed[a] / (self.mass * landing_height))
-            for a in (0, 1)])
-        return cs.Function('capture_point_over_feet', [x, capture_time, landing_height],
-                           [feet], ['x', 'capture_time', 'landing_height'], ['offset'])
+        target = cs.SX.sym('target', 2)   # the capture point's place from the feet's centre
+        feet = sum(x[lay.C][3 * i:3 * i + 3] for i in range(NC)) / NC
+        about_feet = x[lay.H] + self.mass * cs.cross(x[lay.R] - feet, x[lay.RD])
+        speed = (about_feet[1], -about_feet[0])
+        offset = cs.vertcat(*[
+            feet[a] + target[a] - x[lay.R][a]
+            - capture_time * speed[a] / (self.mass * landing_height) for a in (0, 1)])
+        return cs.Function('capture_point_over_feet', [x, capture_time, landing_height, target],
+                           [offset], ['x', 'capture_time', 'landing_height', 'target'],
+                           ['offset'])
 
     @staticmethod
     def _landing_spot_function():
@@ -461,11 +468,13 @@ class KinoDynamicProblem:
         p_ref = cs.MX.sym('x_ref', lay.NX, n)
         p_w = cs.MX.sym('w', lay.NX, n)
         # dt, mu, box edge, box height, w_smooth, capture time s sqrt(h / g) of the landing,
-        # the landing's CoM height h over its surface, the forearms' clearance from the box
-        p_scalars = cs.MX.sym('scalars', 8)
+        # the landing's CoM height h over its surface, the forearms' clearance from the box,
+        # the touchdown capture point's place from the feet (x, y)
+        p_scalars = cs.MX.sym('scalars', 10)
         p_slope = cs.MX.sym('slope', 10)
         dt, mu, edge, height, w_smooth, capture_time, landing_height, arm_clearance = (
             p_scalars[i] for i in range(8))
+        capture_target = p_scalars[8:10]
         x = cs.reshape(v, lay.NX, m)
         prev = cs.horzcat(p_x0, x[:, :-1])
         ns, nf = self.n_stance, self.n_flight
@@ -500,7 +509,7 @@ class KinoDynamicProblem:
             terms.append(KnotTerm('torque', fn['torque'], 0, ns, False,
                                   (p_ref[:, 1:ns + 1], p_slope)))
         terms.append(KnotTerm('capture_point_over_feet', fn['capture_point'],
-                              m - 1, 1, False, (capture_time, landing_height)))
+                              m - 1, 1, False, (capture_time, landing_height, capture_target)))
         # Where the robot comes to rest: the mean contact point at touchdown (a box, planner).
         terms.append(KnotTerm('landing_spot', fn['landing_spot'], m - 1, 1, False))
         p_cut = cs.MX.sym('flight_torque_cut', FLIGHT_TORQUE_CUT_SIZE, nf)
@@ -601,7 +610,7 @@ class KinoDynamicProblem:
         height = max(ref[-1, lay.R][2] - task.landing_surface, 0.0)
         capture_time = task.capture_time_scale * np.sqrt(height / lay.GRAVITY)
         scalars = [task.dt, mu, task.box_edge, task.box_height, w_smooth, capture_time,
-                   max(height, 0.1), task.arm_edge_clearance or 0.0]
+                   max(height, 0.1), task.arm_edge_clearance or 0.0, *task.capture_point_target]
         parts = [self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                  w.T.ravel(order='F'), scalars, slope]
         if self.flight_torque_cuts:
