@@ -65,8 +65,8 @@
 #
 # Documented parameter ranges (also enforced by the service):
 #   forward_jump distance 0.2-0.7 m, lateral_jump distance 0.1-0.4 m (to the left, +y),
-#   platform_backflip height 0.4-0.45 m, table_jump height 0.25-0.35 m,
-#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip 0.45 s, frontflip 0.45-0.5 s,
+#   platform_backflip height 0.4-0.425 m, table_jump height 0.25-0.35 m,
+#   spin180 rotation 1.5-3.1416 rad, flight_duration: backflip and frontflip 0.45 s,
 #   vertical_jump 0.2-0.45 s.
 
 dt: 0.025
@@ -169,9 +169,9 @@ motions:
     tuck_flexion: 1.3
     landing_flexion: 0.45
     parameters:
-      # To 0.5 s: from 0.55 s the flip leaves short of its turn and falls at 270-315 deg
-      # (docs/results.md, parameter grid).
-      flight_duration: {default: 0.45, min: 0.45, max: 0.5, unit: s, sets: flight_duration,
+      # 0.45 s only: longer flights land over the toes in a third to a half of the perturbed
+      # trials (the take-off's excess turn has longer to act; docs/results.md, parameter grid).
+      flight_duration: {default: 0.45, min: 0.45, max: 0.45, unit: s, sets: flight_duration,
                         doc: lift-off to touchdown}
   spin180:
     scene: flat
@@ -280,9 +280,9 @@ motions:
       # From 0.4 m: a lower box leaves the same flight less fall to turn in, so it needs a
       # faster take-off (AAKD at 0.3 and 0.35 m: Infeasible_Problem_Detected after 258 and 686
       # iterations; 0.2 m: no plan in 120 s of CPU, 401 iterations; 0.4 and 0.5 m plan).
-      # To 0.45 m: from 0.475 m the longer fall over-turns the flip (-410..-450 deg) and it
-      # falls (docs/results.md, parameter grid).
-      height: {default: 0.4, min: 0.4, max: 0.45, unit: m, sets: scene_height,
+      # To 0.425 m: from 0.45 m the longer fall over-turns the flip (-410..-450 deg) in a third
+      # or more of the perturbed trials (docs/results.md, parameter grid).
+      height: {default: 0.4, min: 0.4, max: 0.425, unit: m, sets: scene_height,
                doc: platform height; lands on the ground behind it}
   table_jump:
     scene: table

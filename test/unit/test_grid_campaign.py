@@ -50,9 +50,11 @@ def test_ends_mid_grid_covers_every_range_and_its_default(campaign, library):
             assert any(math.isclose(v, spec.default) for v in values)
             assert len(values) == len(set(values))
     # The flips' flight duration is one of their parameters, so on the grid.
-    flips = sorted(dict(p)['flight_duration'] for p in by_motion['frontflip'])
-    assert flips == pytest.approx([0.45, 0.475, 0.5])
-    assert 'flight_duration' in dict(by_motion['backflip'][0])
+    for flip in ('backflip', 'frontflip'):
+        assert all('flight_duration' in dict(p) for p in by_motion[flip])
+    # A flight duration with a range is swept over it (the vertical jump's).
+    flights = sorted(dict(p)['flight_duration'] for p in by_motion['vertical_jump'])
+    assert flights == pytest.approx([0.2, 0.3, 0.325, 0.45])   # ends, default, middle
 
 
 def test_default_grid_is_the_plain_run_and_overrides_are_checked(campaign, library):

@@ -42,6 +42,6 @@ def test_other_shapes_and_motions_are_not_neighbours(settings):
     shape = planner.problem_key(task, mode)
     values = planner._parameter_vector(task)
     assert planner._nearest(shape, 'forward_jump', values) is None     # nothing solved yet
-    flip, _ = planner.validate('frontflip', 'aakd', ['flight_duration'], [0.5])
-    assert planner.problem_key(flip, 'aakd') != planner.problem_key(
-        planner.validate('frontflip', 'aakd')[0], 'aakd')    # flight time: another NLP
+    longer, _ = planner.validate('vertical_jump', 'aakd', ['flight_duration'], [0.45])
+    assert planner.problem_key(longer, 'aakd') != planner.problem_key(
+        planner.validate('vertical_jump', 'aakd')[0], 'aakd')    # flight time: another NLP
