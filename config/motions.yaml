@@ -31,6 +31,8 @@
 #   dt:                 optional, s, this motion's knot spacing (the file's dt otherwise)
 #   capture_time_scale: optional, this motion's terminal capture-time share (terminal's
 #                       otherwise)
+#   capture_point_along_turn: optional, m, this motion's touchdown capture point place along its
+#                       turn (terminal's otherwise)
 #   landing_turn:       optional, rad >= 0: the turn the landing makes after touchdown; the
 #                       plan touches down this much short of the rotation (its sign)
 #   max_touchdown_foot_speed: optional, m/s: each contact point's speed relative to the CoM
