@@ -220,13 +220,18 @@ def _range(raw, key, where):
     return (low, high)
 
 
+def main_axis_vector(sequence):
+    """(x, y, z) unit vector of an orientation sequence's main (first) rotation axis."""
+    return tuple(float(name == sequence[0]) for name in 'xyz')
+
+
 def _capture_point_target(sequence, rotation, along_turn):
     """(x, y) m: along_turn (m) along the direction a rotation about the sequence's main axis
     carries the body over its feet, axis x up (a pitch about +y travels +x, a roll about +x
     travels -y); (0, 0) for a turn about the vertical or no turn."""
-    axis = [0.0, 0.0, 0.0]
-    axis['xyz'.index(sequence[0])] = math.copysign(1.0, rotation) if rotation else 0.0
-    return (along_turn * axis[1], -along_turn * axis[0])
+    turn = along_turn * math.copysign(1.0, rotation) if rotation else 0.0
+    axis_x, axis_y, _ = main_axis_vector(sequence)
+    return (turn * axis_y, -turn * axis_x)
 
 
 def _optional_number(raw, key, where, low, high, default=None):

@@ -23,7 +23,7 @@ from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,
                                          quaternion_to_rotation, rotation_matrix,
                                          rotation_to_angles, rotation_to_quaternion_xyzw)
 from humanoid_planner.knot_terms import KnotFunctionCache
-from humanoid_planner.motions import MotionLibrary
+from humanoid_planner.motions import MotionLibrary, main_axis_vector
 from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT_SIZE,
                                         SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
 from humanoid_planner.plan import MotionPlan, PlanStats
@@ -904,8 +904,7 @@ class Planner:
         angles, rotations, quats, omegas = orientation_arrays(kin, task.sequence, knots)
         in_contact = np.zeros((n, NC), dtype=bool)
         in_contact[:task.n_stance + 1] = True
-        axis = np.zeros(3)
-        axis['xyz'.index(task.main_axis)] = 1.0
+        axis = np.array(main_axis_vector(task.sequence))
         mid = task.n_stance + max(1, task.n_flight // 2)
         # The landing's orientation (the landing MPC's set-point): the touchdown's, turned on
         # by the landing turn. Held at the touchdown's, a flip's landing fought the last
