@@ -2,14 +2,17 @@
 """See a run: plots, pictures and a video of a motion run from its bag alone.
 
 usage: scripts/report.py DIR [--bag BAG] [--out OUT] [--no-video] [--frame-size WxH]
-                         [--video-size WxH] [--fps N]
+                         [--video-size WxH] [--fps N] [--motion-index K]
 Reads DIR/bag/ (or BAG), writes DIR/report/ (or OUT): index.html, torque.png,
 tracking_joints.png, tracking_centroidal.png, timeline.png, keyframes.png, landing.png, run.mp4;
 shows DIR/report.json (scripts/evaluate.py) when present. Missing topics: the plots that can be
-made are, one line on stderr names the rest. Exit 0; 2 when the bag is not a bag.
+made are, one line on stderr names the rest. --motion-index K: motion K of a sequence run
+(scripts/run_sequence.sh), shown with DIR/report_K_*.json. Exit 0; 2 when the bag is not a bag
+or has no motion K.
 """
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
+import glob
 import os
 import sys
 
@@ -32,6 +35,10 @@ def build_parser():
     parser.add_argument('--bag', help='bag folder or .mcap file (default DIR/bag)')
     parser.add_argument('--out', help='output folder (default DIR/report)')
     parser.add_argument('--no-video', action='store_true', help='skip run.mp4 (faster)')
+    parser.add_argument('--motion-index', type=int,
+                        help='motion K (from 0) of a sequence run (scripts/run_sequence.sh): '
+                             'its take-off to the next, with its own plan and report_K_*.json '
+                             '(default: the first take-off of the bag, with DIR/report.json)')
     parser.add_argument('--frame-size', type=size, default=(320, 400),
                         help='one keyframe render, WxH (default 320x400)')
     parser.add_argument('--video-size', type=size, default=(480, 360),
@@ -49,11 +56,16 @@ def main(argv=None):
         parser.error('--fps must be in 1..120')
     from humanoid_recording.bag_reader import BagError
     from humanoid_recording.run_report import write_report
+    report_json = os.path.join(args.run_dir, 'report.json')
+    if args.motion_index is not None:
+        found = sorted(glob.glob(os.path.join(args.run_dir, f'report_{args.motion_index}_*.json')))
+        report_json = found[0] if found else None
     try:
-        report = write_report(bag, out, report_json=os.path.join(args.run_dir, 'report.json'),
+        report = write_report(bag, out, report_json=report_json,
                               frame_size=args.frame_size, video_size=args.video_size,
-                              fps=args.fps, video=not args.no_video)
-    except BagError as error:
+                              fps=args.fps, video=not args.no_video,
+                              motion_index=args.motion_index)
+    except (BagError, ValueError) as error:
         print(f'report: {error}', file=sys.stderr)
         return 2
     line = report.missing_line()

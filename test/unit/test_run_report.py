@@ -354,6 +354,37 @@ def test_bag_without_topics_gives_what_it_can(tmp_path, capsys):
     assert np.all(np.diff(state_arrays(load_run(tmp_path / 'bag')).time) > 0)
 
 
+def test_a_motion_of_a_sequence_is_reported_with_its_own_plan_and_times(tmp_path):
+    from test_evaluation import synthetic_sequence
+    synthetic_sequence(tmp_path / 'bag')
+    whole = load_run(tmp_path / 'bag')
+    assert whole.liftoff == pytest.approx(1.0) and whole.plan.motion == 'backflip'
+    spin = load_run(tmp_path / 'bag', motion_index=0)
+    flip = load_run(tmp_path / 'bag', motion_index=1)
+    # Each motion: its take-off to the next one, the plan it executed, its own phases.
+    assert spin.plan.motion == 'spin180' and flip.plan.motion == 'backflip'
+    assert spin.takeoff_start == pytest.approx(0.5) and flip.takeoff_start == pytest.approx(4.5)
+    assert spin.liftoff == pytest.approx(1.0) and spin.touchdown == pytest.approx(1.5)
+    assert flip.liftoff == pytest.approx(5.0) and flip.touchdown == pytest.approx(5.5)
+    assert spin.end_time < 4.5 <= flip.start_time
+    assert [p.name for p in flip.phases] == ['TAKEOFF', 'FLIGHT', 'LANDING']
+    times = state_arrays(flip).time
+    assert times[0] >= 4.5 and times[-1] == pytest.approx(8.0, abs=0.01)
+    with pytest.raises(ValueError):
+        load_run(tmp_path / 'bag', motion_index=2)
+
+
+def test_report_script_takes_a_motion_of_a_sequence(tmp_path, capsys):
+    from test_evaluation import synthetic_sequence
+    synthetic_sequence(tmp_path / 'bag')
+    (tmp_path / 'report_1_backflip.json').write_text(json.dumps({'motion': 'backflip'}))
+    report_script = load_script('report')
+    assert report_script.main([str(tmp_path), '--motion-index', '1', '--no-video']) == 0
+    assert 'backflip' in (tmp_path / 'report' / 'index.html').read_text()
+    assert report_script.main([str(tmp_path), '--motion-index', '2', '--no-video']) == 2
+    assert 'motion 2 asked of a bag with 2 take-offs' in capsys.readouterr().err
+
+
 def test_not_a_bag_is_one_clear_error(tmp_path, capsys):
     (tmp_path / 'bag').mkdir()
     (tmp_path / 'bag' / 'x.txt').write_text('hello')

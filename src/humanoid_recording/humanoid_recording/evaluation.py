@@ -265,14 +265,16 @@ def take_offs(data):
             zip(series.messages, series.log_time_ns) if m.phase_name == 'TAKEOFF']
 
 
-def motion_segment(data, motion_index=None):
+def motion_segment(data, motion_index=None,
+                   topics=(graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.JOINT_STATES)):
     """The part of a bag that holds one motion of a sequence -> (data, plan, count).
 
     A bag may hold several motions, one after the other without a reset (each from where the
     previous one left the robot). Motion i is the sim time from its TAKEOFF to the next
     TAKEOFF; its plan, the last /motion_plan recorded before its TAKEOFF (the plan the phase
     manager moved to where the robot stood and executed). motion_index None: the last motion;
-    a bag with at most one take-off is judged whole, as one motion. count: the take-offs."""
+    a bag with at most one take-off is judged whole, as one motion. count: the take-offs.
+    topics: the periodic topics cut to the motion's time (the others are kept whole)."""
     starts = take_offs(data)
     plans = data.get(graph.MOTION_PLAN)
     plan = plans.messages[-1] if plans is not None and len(plans) else None
@@ -291,7 +293,7 @@ def motion_segment(data, motion_index=None):
         return data, plan, len(starts)
     end = starts[motion_index + 1][0] if motion_index + 1 < len(starts) else np.inf
     segment = dict(data)
-    for topic in (graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.JOINT_STATES):
+    for topic in topics:
         if topic in data:
             time = data[topic].publish_time_s
             segment[topic] = _subset(data[topic], (time >= start) & (time < end))

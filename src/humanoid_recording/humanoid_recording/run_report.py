@@ -94,14 +94,17 @@ class Report:
 
 def write_report(bag_path, out_dir, actuator_model=None, report_json=None,
                  frame_size: tuple[int, int] = (320, 400), video_size: tuple[int, int] = (480, 360),
-                 fps: float = 30.0, video: bool = True, keyframe_count: int = 8) -> Report:
+                 fps: float = 30.0, video: bool = True, keyframe_count: int = 8,
+                 motion_index: int | None = None) -> Report:
     """Write every plot, picture and the video a bag allows, and index.html, into out_dir.
 
     :param report_json: path of the run's report.json (scripts/evaluate.py) to show, if any.
     :param frame_size: (width, height) of one keyframe render.
+    :param motion_index: which motion of a sequence's bag (None: the bag's first take-off).
     :raises BagError: when bag_path is not a bag.
+    :raises ValueError: when the bag has no motion_index-th take-off.
     """
-    run = load_run(bag_path)
+    run = load_run(bag_path, motion_index)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = Report(out, missing_topics=list(run.missing_topics), run=run)

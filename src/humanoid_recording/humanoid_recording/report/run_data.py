@@ -15,7 +15,8 @@ import numpy as np
 
 from humanoid_description import graph
 from humanoid_recording.bag_reader import Bag, BagError, TopicSeries, read_bag
-from humanoid_recording.evaluation import first_liftoff_and_touchdown, support_contacts
+from humanoid_recording.evaluation import (first_liftoff_and_touchdown, motion_segment,
+                                           support_contacts, take_offs)
 
 # The topics a report reads.
 REPORT_TOPICS = (graph.ROBOT_STATE, graph.JOINT_STATES, graph.ACTUATOR_STATE, graph.JOINT_COMMAND,
@@ -75,10 +76,14 @@ class RunData:
         return self.phases[-1].name if self.phases and time >= self.phases[-1].start else ''
 
 
-def load_run(bag_path: str | os.PathLike) -> RunData:
+def load_run(bag_path: str | os.PathLike, motion_index: int | None = None) -> RunData:
     """Read the report's topics of a bag and find the run's key times.
 
+    :param motion_index: which motion of a bag holding a sequence (evaluation.motion_segment:
+        its TAKEOFF to the next one, with the plan it executed); None: the first take-off's
+        times in the whole bag.
     :raises BagError: when the path is not a bag.
+    :raises ValueError: when the bag has no motion_index-th take-off.
     """
     bag = Bag(bag_path)
     present = [t for t in REPORT_TOPICS if t in bag.topics and bag.topics[t].message_count > 0]
@@ -93,8 +98,15 @@ def load_run(bag_path: str | os.PathLike) -> RunData:
                 series.update(read_bag(bag_path, [topic]))
             except BagError as error:
                 unreadable[topic] = str(error)
+    plan, phase_window = None, None
+    if motion_index is not None:
+        starts = [start for start, _ in take_offs(series)]
+        series, plan, _ = motion_segment(series, motion_index, PERIODIC_TOPICS)
+        if starts:
+            phase_window = (starts[motion_index], starts[motion_index + 1]
+                            if motion_index + 1 < len(starts) else np.inf)
     missing = [t for t in REPORT_TOPICS if t not in series]
-    run = RunData(Path(bag_path), series, missing, unreadable)
+    run = RunData(Path(bag_path), series, missing, unreadable, plan=plan)
     for topic in PERIODIC_TOPICS:
         if topic in series:
             series[topic], dropped = _drop_out_of_order(series[topic])
@@ -103,7 +115,7 @@ def load_run(bag_path: str | os.PathLike) -> RunData:
                 run.notes.append(f'{topic}: {len(dropped)} message(s) stamped earlier than a '
                                  f'message logged before them, left out (stamps {examples}'
                                  f'{", ..." if len(dropped) > 3 else ""})')
-    _find_key_times(run)
+    _find_key_times(run, phase_window)
     return run
 
 
@@ -129,17 +141,20 @@ def _drop_out_of_order(series: TopicSeries) -> tuple[TopicSeries, list[float]]:
     return kept, [float(t) * 1e-9 for t in stamps[~keep]]
 
 
-def _find_key_times(run: RunData) -> None:
+def _find_key_times(run: RunData, phase_window: tuple[float, float] | None = None) -> None:
+    """phase_window: [start, end) of a motion of a sequence (its phases start in it)."""
     times = [s.publish_time_s for s in run.series.values() if len(s)
              and s.topic not in (graph.MOTION_PLAN, graph.CONTROL_PHASE)]
     if times:
         run.start_time = float(min(t.min() for t in times))
         run.end_time = float(max(t.max() for t in times))
-    if run.has(graph.MOTION_PLAN):
+    if run.plan is None and run.has(graph.MOTION_PLAN):
         run.plan = run.series[graph.MOTION_PLAN].messages[-1]
     if run.has(graph.CONTROL_PHASE):
         entries = sorted({(float(m.phase_start_time), m.phase_name, m.cause)
-                          for m in run.series[graph.CONTROL_PHASE].messages})
+                          for m in run.series[graph.CONTROL_PHASE].messages
+                          if phase_window is None
+                          or phase_window[0] - 1e-6 <= m.phase_start_time < phase_window[1]})
         for i, (start, name, cause) in enumerate(entries):
             end = entries[i + 1][0] if i + 1 < len(entries) else max(run.end_time, start)
             run.phases.append(PhaseSpan(name, start, end, cause))
