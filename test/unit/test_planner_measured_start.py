@@ -109,3 +109,31 @@ def test_a_guess_that_fails_is_solved_again_from_the_reference(planner):
         stored[:] = saved
     assert plan.stats.success, plan.stats.solver_status
     assert plan.measured_start and plan.stats.warm_started_from is None
+
+
+@pytest.mark.slow
+def test_a_flip_from_an_unmirrored_stance_flies_mirrored_from_mid_flight(planner):
+    """A landing leaves the feet unmirrored. The flip's stance starts there and its joints
+    mirror from the flight's middle on, so the flight carries no roll or yaw momentum of its
+    own: unmirrored to touchdown, a back flip from two spins' stance flew twisted and fell."""
+    from humanoid_planner.optimizer import MIRRORED_JOINTS
+    from humanoid_planner.planner import SYMMETRY_TOLERANCE
+    task, _ = planner.validate('backflip')
+    base, quat, joints = world_stand(planner, task, 0.3, -0.2, 0.5)
+    joints = np.array(joints, dtype=float)
+    joints[JOINT_NAMES.index('left_hip_yaw')] = -0.15    # the left toe out, the right straight
+    plan = planner.plan('backflip', start=(base, quat, joints))
+    assert plan.stats.success, plan.stats.solver_status
+    assert plan.measured_start and plan.stats.max_torque_ratio <= 1.0
+    left, right = np.array(MIRRORED_JOINTS).T
+    halves = plan.joint_position[:, left] - plan.joint_position[:, right]
+    assert np.abs(halves[0]).max() == pytest.approx(0.15)
+    # Decision knot j is knot j + 1: mirrored from the flight's middle to touchdown.
+    mirrored = 1 + task.n_stance + task.n_flight // 2
+    assert np.abs(halves[mirrored:]).max() <= SYMMETRY_TOLERANCE + 1e-6
+    assert np.abs(plan.base_angles[task.n_stance + 1:, 1:]).max() <= SYMMETRY_TOLERANCE + 1e-6
+    # The flight's roll and yaw momentum: what the mirror's tolerance leaves (the rates of
+    # 0.01 rad bands over a knot), against the 9.6 kg m^2/s of the turn.
+    lift = int(plan.liftoff_index)
+    roll, turn, yaw = np.asarray(plan.cam)[lift]
+    assert abs(roll) < 0.2 and abs(yaw) < 0.2 and turn < -9.0

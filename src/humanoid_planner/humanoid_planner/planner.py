@@ -485,11 +485,14 @@ class Planner:
             # at all has no solution (IPOPT: infeasible). Positions only: the continuity rows
             # set the rates (bounding those too made the constraints degenerate).
             # From a measured start (its feet where a landing left them, not mirrored) the
-            # flight only: the stance goes from that start to a mirrored lift-off.
+            # flight only, and the base's sideways place free: the mirror plane is the base's
+            # own x-z plane, and holding it at the start's base y took the back flip from two
+            # spins' stance 213 iterations instead of 111.
             held = slice(self._asymmetric_stance_knots(task), m)
-            base_y = lay.SLICES['base_position'].start + 1
-            lbx[held, base_y] = x0[base_y] - SYMMETRY_TOLERANCE
-            ubx[held, base_y] = x0[base_y] + SYMMETRY_TOLERANCE
+            if task.start_configuration is None:
+                base_y = lay.SLICES['base_position'].start + 1
+                lbx[held, base_y] = x0[base_y] - SYMMETRY_TOLERANCE
+                ubx[held, base_y] = x0[base_y] + SYMMETRY_TOLERANCE
             lbx[held, orient.start + 1:orient.stop] = -SYMMETRY_TOLERANCE
             ubx[held, orient.start + 1:orient.stop] = SYMMETRY_TOLERANCE
         # Terminal set X_term at the touchdown knot.
@@ -547,8 +550,8 @@ class Planner:
             elif name == 'symmetry':
                 width = SYMMETRY_TOLERANCE if task.sagittal_symmetry else np.inf
                 lo, hi = np.full(size, -width), np.full(size, width)
-                if task.start_configuration is not None:
-                    lo[:], hi[:] = -np.inf, np.inf
+                free = self._unmirrored_knots(task) * (size // m)
+                lo[:free], hi[:free] = -np.inf, np.inf
             elif name == 'knee_height':
                 floor = task.min_touchdown_knee_height
                 lo = np.full(size, task.landing_surface + floor if floor > 0.0 else -np.inf)
@@ -589,9 +592,24 @@ class Planner:
 
     @staticmethod
     def _asymmetric_stance_knots(task):
-        """Decision knots (from knot 1) a sagittally symmetric motion is not held mirrored:
-        its stance from a measured start, none from the stand pose."""
+        """Decision knots (from knot 1) a sagittally symmetric motion is free to roll, yaw
+        and move sideways: its stance from a measured start, none from the stand pose."""
         return task.n_stance if task.start_configuration is not None else 0
+
+    @staticmethod
+    def _unmirrored_knots(task):
+        """Decision knots (from knot 1) whose joints need not mirror: none from the stand
+        pose; from a measured start its stance and the first half of its flight.
+
+        The feet leave a landing's stance staggered, and mirroring them within one knot asks
+        more than the joint acceleration bound (the back flip from two spins' stance: IPOPT
+        infeasible). Unmirrored to touchdown, that flip flew twisted (lift-off momentum 0.12
+        and 0.3 kg m^2/s about x and z) and fell on a leg. The flight conserves its momentum,
+        so a mirrored second half holds the whole flight to the mirror's roll and yaw
+        momentum, and half a flight (0.2 s) is time enough to bring the feet together."""
+        if task.start_configuration is None:
+            return 0
+        return task.n_stance + task.n_flight // 2
 
     # ---- the solve ----------------------------------------------------------------------
 
