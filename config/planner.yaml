@@ -38,6 +38,10 @@ planner_node:
     # m, lowest base origin over the start surface in the take-off stance (stand: 0.608 m): the
     # phase manager's torso-down line (fallen_height_m 0.30) + 0.03 m for tracking error.
     min_stance_base_height: 0.33
+    # m, lowest surface of the forearms' cylinders over the start surface in the take-off
+    # stance of a plan from a measured start: the phase manager calls any non-foot contact a
+    # fall; 0.05 m is the margin the platform flip keeps from the box edge (arm_edge_clearance).
+    min_stance_forearm_height: 0.05
     # rad, hip yaw within +-this and hip ab/ad within [-max_flight_hip_adduction, this] at the
     # touchdown knot: a landing stance (the jumps that land touch down within 0.11 rad), not the
     # 0.6 rad straddle the flips and the table jump planned without it.

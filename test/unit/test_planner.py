@@ -361,6 +361,9 @@ def check_self_collision_and_landing_stance(planner, plan, task):
     # Base above the torso-down line in stance.
     assert np.all(plan.base_position[stance, 2]
                   >= task.start_surface + settings.min_stance_base_height - BOUND_TOL)
+    # Forearms above the start surface in stance, from MuJoCo's geoms of the same model.
+    lowest = forearm_lowest_points(plan)[stance]
+    assert lowest.min() >= task.start_surface + settings.min_stance_forearm_height - BOUND_TOL
     # Feet apart in flight, in the base frame.
     left = [CONTACT_NAMES.index(n) for n in ('left_toe', 'left_heel')]
     right = [CONTACT_NAMES.index(n) for n in ('right_toe', 'right_heel')]
@@ -443,6 +446,35 @@ def check_self_collision_and_landing_stance(planner, plan, task):
         halves = plan.joint_position[:, left] - plan.joint_position[:, right]
         assert np.abs(halves).max() <= SYMMETRY_TOLERANCE + 1e-6
         assert np.abs(plan.base_angles[:, 1:]).max() <= SYMMETRY_TOLERANCE + 1e-6
+
+
+def forearm_lowest_points(plan):
+    """(n_knots,) the lowest point of either forearm's collision cylinder at each knot, by
+    MuJoCo's kinematics of the scene's model (the end caps' lowest points)."""
+    import mujoco
+
+    from humanoid_description.joints import JOINT_NAMES
+    from humanoid_description.model import build_mujoco_spec
+    model = build_mujoco_spec('flat').compile()
+    data = mujoco.MjData(model)
+    address = [model.jnt_qposadr[model.joint(name).id] for name in JOINT_NAMES]
+    geoms = [g for g in range(model.ngeom)
+             if model.body(model.geom_bodyid[g]).name in ('left_lower_arm', 'right_lower_arm')]
+    assert geoms and all(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER for g in geoms)
+    lowest = []
+    for k in range(plan.n_knots):
+        x, y, z, w = plan.base_orientation[k]
+        data.qpos[:7] = [*plan.base_position[k], w, x, y, z]
+        data.qpos[address] = plan.joint_position[k]
+        mujoco.mj_kinematics(model, data)
+        points = []
+        for g in geoms:
+            radius, half = model.geom_size[g][:2]
+            axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
+            drop = radius * np.sqrt(max(0.0, 1.0 - axis[2] ** 2))
+            points += [data.geom_xpos[g][2] + sign * half * axis[2] - drop for sign in (1, -1)]
+        lowest.append(min(points))
+    return np.array(lowest)
 
 
 def check_forearms_clear_the_box(plan, task, samples=23):

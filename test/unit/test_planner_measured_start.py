@@ -137,3 +137,8 @@ def test_a_flip_from_an_unmirrored_stance_flies_mirrored_from_mid_flight(planner
     lift = int(plan.liftoff_index)
     roll, turn, yaw = np.asarray(plan.cam)[lift]
     assert abs(roll) < 0.2 and abs(yaw) < 0.2 and turn < -9.0
+    # Its crouch keeps the forearms off the floor (planned from two spins' stance without a
+    # floor under them, a forearm went 2 cm into it).
+    from test_planner import forearm_lowest_points
+    lowest = forearm_lowest_points(plan)[:task.n_stance + 1]
+    assert lowest.min() >= planner.settings.min_stance_forearm_height - 1e-5

@@ -19,7 +19,9 @@ Constraints (every knot unless stated):
                       spin flight became 0.44 s, its apex 6 cm higher). Not in stance: with
                       forces the trapezoid's alternating-force mode is invisible at the knots
   friction   (eq. 11) |f_x|, |f_y| <= mu f_z (four-sided pyramid), f_z >= 0 (bounds)
-  stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds)
+  stance     (eq. 11) c_i fixed at its start position, on the start surface (bounds); (not in
+                      the paper) optionally (from a measured start) the forearms' cylinders
+                      above the start surface by a margin ('forearm_height')
   flight     (eq. 12) f = 0 (bounds); c_z >= gamma(c_x) (ground / box, smooth step); (not in
                       the paper) left toe / heel >= a minimum base-frame y distance from the
                       right ones (the legs collide in the sim); optionally (per motion)
@@ -196,12 +198,30 @@ def forearm_clearance_function(kinematics):
                        ['x', 'edge', 'height', 'clearance'], ['g_ge_0'])
 
 
+def forearm_height_function(kinematics):
+    """h(x): per forearm (FOREARM_LINKS), the height of its URDF cylinder's surface under the
+    axis points at FOREARM_AXIS_FRACTIONS (the point's z less the radius: at or below the
+    cylinder's lowest point there, however it is tilted), for a floor under the take-off's
+    arms. A back flip planned from a landing's stance swung a forearm 2 cm into the floor in
+    its crouch, and the phase manager called the non-foot contact a fall.
+    """
+    x = cs.SX.sym('x', lay.NX)
+    rows = []
+    for link in FOREARM_LINKS:
+        centre, axis, radius, length = link_collision_cylinder(link)
+        offsets = [centre + fraction * length * axis for fraction in FOREARM_AXIS_FRACTIONS]
+        points = kinematics.frame_points_function(link, offsets)(x[lay.Q])
+        rows += [points[2, j] - radius for j in range(len(offsets))]
+    return cs.Function('forearm_height', [x], [cs.vertcat(*rows)], ['x'], ['height'])
+
+
 class KinoDynamicProblem:
     """The NLP of one motion shape (see module doc); build once, solve many times."""
 
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
                  jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
-                 structured=True, flight_torque_cuts=False, kernels=None, functions=None):
+                 structured=True, flight_torque_cuts=False, kernels=None, functions=None,
+                 forearm_floor=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -209,6 +229,7 @@ class KinoDynamicProblem:
         self.foot_approach = bool(foot_approach)
         self.knee_separation = bool(knee_separation)
         self.arm_clearance = bool(arm_clearance)
+        self.forearm_floor = bool(forearm_floor)
         self.flight_torque_cuts = bool(flight_torque_cuts)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
@@ -458,6 +479,8 @@ class KinoDynamicProblem:
             builders['knee_separation'] = self._knee_separation_function
         if self.arm_clearance:
             builders['arm_clearance'] = lambda: forearm_clearance_function(self.kin).expand()
+        if self.forearm_floor:
+            builders['forearm_height'] = lambda: forearm_height_function(self.kin).expand()
         if self.flight_torque_cuts:
             builders['flight_torque'] = self.flight_torque_function
         self.functions = {name: self._knot_functions.function(name, build)
@@ -486,6 +509,8 @@ class KinoDynamicProblem:
             KnotTerm('friction', fn['friction'], 0, ns, False, (mu,)),
             KnotTerm('joint_acceleration', fn['joint_acceleration'], 0, m, True, (dt,)),
         ]
+        if self.forearm_floor:
+            terms.append(KnotTerm('forearm_height', fn['forearm_height'], 0, ns, False))
         if nf > 1:
             terms.append(KnotTerm('clearance', fn['clearance'], ns, nf - 1, False,
                                   (edge, height)))

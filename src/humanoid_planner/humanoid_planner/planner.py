@@ -100,6 +100,7 @@ class PlannerSettings:
     max_flight_hip_adduction: float = float(_file('max_flight_hip_adduction'))  # rad
     min_flight_foot_separation: float = float(_file('min_flight_foot_separation'))  # m
     min_stance_base_height: float = float(_file('min_stance_base_height'))  # m, in stance
+    min_stance_forearm_height: float = float(_file('min_stance_forearm_height'))  # m, stance
     touchdown_hip_yaw_limit: float = float(_file('touchdown_hip_yaw_limit'))  # rad
     touchdown_hip_abduction_limit: float = float(_file('touchdown_hip_abduction_limit'))  # rad
     terminal_posture_weight: float = float(_file('terminal_posture_weight'))
@@ -118,6 +119,7 @@ class PlannerSettings:
         'max_joint_acceleration': (1.0, 1e4), 'max_flight_hip_adduction': (0.0, 0.6),
         'min_flight_foot_separation': (0.0, 0.3), 'touchdown_hip_yaw_limit': (0.0, 1.0),
         'touchdown_hip_abduction_limit': (0.0, 0.6), 'min_stance_base_height': (0.0, 0.6),
+        'min_stance_forearm_height': (0.0, 0.3),
         'terminal_posture_weight': (0.0, 1e4),
         'acceleration_smoothing': (0.0, 1.0), 'time_limit_s': (0.1, 600.0),
         'max_iterations': (1, 100000), 'tolerance': (1e-10, 1e-3),
@@ -372,6 +374,7 @@ class Planner:
         for sequence in sequences:
             KinoDynamicProblem(self.kinematics(sequence), 2, 2, True, foot_approach=True,
                                knee_separation=True, arm_clearance=True,
+                               forearm_floor=True,
                                flight_torque_cuts=True, kernels=self.kernel_cache,
                                functions=self._knot_functions[sequence])
         return time.perf_counter() - start
@@ -390,7 +393,12 @@ class Planner:
         foot_approach = task.max_touchdown_foot_speed is not None
         knee_separation = task.min_flight_knee_separation is not None
         arm_clearance = task.arm_edge_clearance is not None
-        key = self.problem_key(task, mode) + (bool(flight_torque_cuts),)
+        # From a measured start, a floor under the forearms in the stance: a back flip from a
+        # landing's stance put one 2 cm into it. The stand pose's plans keep them 0.15-0.5 m
+        # clear (test_planner checks each), and the term, inactive there, would still move
+        # IPOPT's path to them: their neighbours and campaigns are the plans as they are.
+        forearm_floor = task.start_configuration is not None
+        key = self.problem_key(task, mode) + (bool(flight_torque_cuts), forearm_floor)
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_cpu_time': float(time_limit_s),
@@ -402,6 +410,7 @@ class Planner:
                                      foot_approach=foot_approach,
                                      knee_separation=knee_separation,
                                      arm_clearance=arm_clearance,
+                                     forearm_floor=forearm_floor,
                                      flight_torque_cuts=flight_torque_cuts,
                                      kernels=self.kernel_cache,
                                      functions=self._knot_functions[task.sequence])
@@ -545,6 +554,9 @@ class Planner:
                 lo, hi = np.full(size, -a_max), np.full(size, a_max)
             elif name == 'friction':
                 lo, hi = np.full(size, -np.inf), np.zeros(size)
+            elif name == 'forearm_height':
+                lo = np.full(size, task.start_surface + self.settings.min_stance_forearm_height)
+                hi = np.full(size, np.inf)
             elif name in ('clearance', 'arm_clearance'):
                 lo, hi = np.zeros(size), np.full(size, np.inf)
             elif name == 'symmetry':
