@@ -394,9 +394,9 @@ class Planner:
         knee_separation = task.min_flight_knee_separation is not None
         arm_clearance = task.arm_edge_clearance is not None
         # From a measured start, a floor under the forearms in the stance: a back flip from a
-        # landing's stance put one 2 cm into it. The stand pose's plans keep them 0.15-0.5 m
-        # clear (test_planner checks each), and the term, inactive there, would still move
-        # IPOPT's path to them: their neighbours and campaigns are the plans as they are.
+        # landing's stance put one into it. The stand pose's plans keep them well clear
+        # (test_planner checks each); the term, inactive there, would still move IPOPT's path
+        # and so every one of those cached, campaign-checked plans.
         forearm_floor = task.start_configuration is not None
         key = self.problem_key(task, mode) + (bool(flight_torque_cuts), forearm_floor)
         if key in self._problems:
@@ -495,8 +495,7 @@ class Planner:
             # set the rates (bounding those too made the constraints degenerate).
             # From a measured start (its feet where a landing left them, not mirrored) the
             # flight only, and the base's sideways place free: the mirror plane is the base's
-            # own x-z plane, and holding it at the start's base y took the back flip from two
-            # spins' stance 213 iterations instead of 111.
+            # own x-z plane, and holding it at the start's base y only slowed the solve down.
             held = slice(self._asymmetric_stance_knots(task), m)
             if task.start_configuration is None:
                 base_y = lay.SLICES['base_position'].start + 1
@@ -615,8 +614,8 @@ class Planner:
 
         The feet leave a landing's stance staggered, and mirroring them within one knot asks
         more than the joint acceleration bound (the back flip from two spins' stance: IPOPT
-        infeasible). Unmirrored to touchdown, that flip flew twisted (lift-off momentum 0.12
-        and 0.3 kg m^2/s about x and z) and fell on a leg. The flight conserves its momentum,
+        infeasible). Unmirrored to touchdown, that flip flew twisted, with roll and yaw
+        momentum from lift-off, and fell on a leg. The flight conserves its momentum,
         so a mirrored second half holds the whole flight to the mirror's roll and yaw
         momentum, and half a flight (0.2 s) is time enough to bring the feet together."""
         if task.start_configuration is None:

@@ -61,7 +61,7 @@ _TEXT = {
     'max_flight_hip_adduction': 'rad, most hip adduction in flight',
     'min_flight_foot_separation': 'm, least left-right toe / heel distance in flight',
     'min_stance_base_height': 'm, base origin above the start surface in stance',
-    'min_stance_forearm_height': 'm, forearms above the start surface in stance',
+    'min_stance_forearm_height': 'm, forearms over the start surface, measured-start stance',
     'touchdown_hip_yaw_limit': 'rad, |hip yaw| at the touchdown knot',
     'touchdown_hip_abduction_limit': 'rad, largest hip ab/ad at touchdown',
     'terminal_posture_weight': 'x joint_position weight at the touchdown knot',
