@@ -185,17 +185,25 @@ def forearm_clearance_function(kinematics):
     height = cs.SX.sym('height')
     clearance = cs.SX.sym('clearance')
     rows = []
-    for link in FOREARM_LINKS:
-        centre, axis, radius, length = link_collision_cylinder(link)
-        offsets = [centre + fraction * length * axis for fraction in FOREARM_AXIS_FRACTIONS]
-        points = kinematics.frame_points_function(link, offsets)(x[lay.Q])
+    for points, radius in _forearm_axis_points(kinematics, x):
         reach = radius + clearance
         box_top = cs.if_else(height > 0.0, height + reach, 0.0)
-        for j in range(len(offsets)):
+        for j in range(points.shape[1]):
             rows.append(points[2, j] - _box_step(points[0, j], edge, box_top,
                                                  (reach, 3.0 * CLEARANCE_WIDTH)))
     return cs.Function('forearm_clearance', [x, edge, height, clearance], [cs.vertcat(*rows)],
                        ['x', 'edge', 'height', 'clearance'], ['g_ge_0'])
+
+
+def _forearm_axis_points(kinematics, x):
+    """[(3 x len(FOREARM_AXIS_FRACTIONS) world points on the axis, radius)] of each forearm's
+    URDF cylinder (FOREARM_LINKS) at the knot x."""
+    result = []
+    for link in FOREARM_LINKS:
+        centre, axis, radius, length = link_collision_cylinder(link)
+        offsets = [centre + fraction * length * axis for fraction in FOREARM_AXIS_FRACTIONS]
+        result.append((kinematics.frame_points_function(link, offsets)(x[lay.Q]), radius))
+    return result
 
 
 def forearm_height_function(kinematics):
@@ -206,12 +214,8 @@ def forearm_height_function(kinematics):
     its crouch, and the phase manager called the non-foot contact a fall.
     """
     x = cs.SX.sym('x', lay.NX)
-    rows = []
-    for link in FOREARM_LINKS:
-        centre, axis, radius, length = link_collision_cylinder(link)
-        offsets = [centre + fraction * length * axis for fraction in FOREARM_AXIS_FRACTIONS]
-        points = kinematics.frame_points_function(link, offsets)(x[lay.Q])
-        rows += [points[2, j] - radius for j in range(len(offsets))]
+    rows = [points[2, j] - radius for points, radius in _forearm_axis_points(kinematics, x)
+            for j in range(points.shape[1])]
     return cs.Function('forearm_height', [x], [cs.vertcat(*rows)], ['x'], ['height'])
 
 
