@@ -620,21 +620,27 @@ def test_all_motions_aakd(planner, motion):
 
 
 @pytest.mark.slow
-def test_a_flight_torque_cut_is_the_exact_torque_to_first_order(planner):
-    """The cut of a flight knot reproduces the exact eq. (13) torque at the solution and
-    follows it to first order (the error of a small step is second order in the step)."""
-    from humanoid_planner.optimizer import FLIGHT_TORQUE_COLUMNS, NJ
+@pytest.mark.parametrize('where', ['flight', 'stance'])
+def test_a_torque_cut_is_the_exact_torque_to_first_order(planner, where):
+    """The cut of a knot reproduces the exact eq. (13) torque at the solution and follows it
+    to first order (the error of a small step is second order in the step); a stance knot's
+    also in its contact forces."""
+    from humanoid_planner.optimizer import FLIGHT_TORQUE_COLUMNS, NJ, STANCE_TORQUE_COLUMNS
     task = planner.library.task('backflip')
     plan = planner.plan('backflip', 'aakd')
-    knot = plan.n_knots - 1                 # the touchdown knot, in flight
+    # The touchdown knot, in flight; the stance's deepest push, where the legs accelerate most.
+    knot = plan.n_knots - 1 if where == 'flight' else task.n_stance - 2
+    n_columns = FLIGHT_TORQUE_COLUMNS if where == 'flight' else STANCE_TORQUE_COLUMNS
     kin = planner.kinematics(task.sequence)
-    tau_min, tau_max, cut = planner._flight_torque_cut(task, plan, knot)
+    tau_min, tau_max, cut = planner._torque_cut(task, plan, knot)
     assert np.all(tau_min < 0.0) and np.all(tau_max > 0.0)
-    offset, gain = cut[:NJ], cut[NJ:].reshape(NJ, FLIGHT_TORQUE_COLUMNS, order='F')
+    assert cut.size == NJ * (1 + n_columns)
+    offset, gain = cut[:NJ], cut[NJ:].reshape(NJ, n_columns, order='F')
     prev, current = plan.knots[knot - 1], plan.knots[knot]
 
     def columns(p, c):
-        return np.concatenate([c[lay.Q], c[lay.QD], p[lay.QD]])
+        parts = [c[lay.Q], c[lay.QD], p[lay.QD]] + ([c[lay.F]] if where == 'stance' else [])
+        return np.concatenate(parts)
 
     exact = planner._pair_torque(kin, task.sequence, task.dt, prev, current)
     assert offset + gain @ columns(prev, current) == pytest.approx(exact, abs=1e-6)
@@ -642,6 +648,8 @@ def test_a_flight_torque_cut_is_the_exact_torque_to_first_order(planner):
     direction_prev, direction = np.zeros(lay.NX), np.zeros(lay.NX)
     direction[lay.Q.start + 6:lay.QD.stop] = rng.normal(size=lay.QD.stop - lay.Q.start - 6)
     direction_prev[lay.QD] = rng.normal(size=lay.QD.stop - lay.QD.start)
+    if where == 'stance':
+        direction[lay.F] = 20.0 * rng.normal(size=lay.F.stop - lay.F.start)   # N
     errors = []
     for step in (1e-2, 5e-3):
         p, c = prev + step * direction_prev, current + step * direction

@@ -142,3 +142,26 @@ def test_a_flip_from_an_unmirrored_stance_flies_mirrored_from_mid_flight(planner
     from test_planner import forearm_lowest_points
     lowest = forearm_lowest_points(plan)[:task.n_stance + 1]
     assert lowest.min() >= planner.settings.min_stance_forearm_height - 1e-5
+
+
+# A back flip's landing stance, the last /robot_state of a closed-loop back flip's bag (world
+# frame; base xyz, quaternion xyzw, then the joints): feet 0.5 m apart, toes 0.41 rad out.
+BACKFLIP_LANDING_STANCE = (
+    (-0.307, 0.0015, 0.6146), (0.0001, -0.0027, -0.0425, -0.9991),
+    (0.4069, 0.3116, -0.2124, 0.6873, -0.5135, 0.0008, 0.1471, -0.6004,
+     0.4249, 0.2643, -0.0946, 0.6353, -0.5758, 0.0002, 0.1455, -0.6004))
+
+
+@pytest.mark.slow
+def test_a_stance_over_the_actuator_model_is_cut_back_inside_it(planner):
+    """Eq. (14)'s stance torque leaves out the legs' own inertia. From a back flip's wide
+    landing stance the front flip's push leaves the actuator model by the exact check
+    (right hip pitch 1.05x); the stance's torque cuts bring every knot back within it."""
+    plan = planner.plan('frontflip', start=BACKFLIP_LANDING_STANCE)
+    assert plan.stats.success, plan.stats.solver_status
+    assert plan.measured_start and plan.stats.torque_cut_rounds >= 1
+    assert plan.stats.max_torque_ratio <= 1.0
+    task, _ = planner.validate('frontflip')
+    cut_shapes = [key for key in planner._problems if key[:len(planner.problem_key(task, 'aakd'))]
+                  == planner.problem_key(task, 'aakd') and key[-1]]
+    assert cut_shapes, 'no problem with the stance-torque cut rows was built'

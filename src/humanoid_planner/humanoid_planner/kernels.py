@@ -144,7 +144,8 @@ def _build_sequence(motions, modes):
         for mode in modes:
             planner.problem(task, mode)
             if mode == 'aakd':
-                planner.problem(task, mode, flight_torque_cuts=True)
+                # Every cut row: the flight-only cut shape shares these per-knot blocks.
+                planner.problem(task, mode, flight_torque_cuts=True, stance_torque_cuts=True)
     return cache.compiled, cache.loaded, cache.used
 
 

@@ -48,6 +48,10 @@ Constraints (every knot unless stated):
                       per flight knot, the exact eq. (13) torque linearised at an earlier
                       solution (offset + gain [q; qd; qd_prev], NLP parameters), within
                       bounds the planner sets at the knots it cuts (planner.py)
+  stance torque       (not in the paper; only in the problems built with stance_torque_cuts)
+                      the same per stance knot, with the contact forces' columns
+                      (offset + gain [q; qd; qd_prev; f]): eq. (14)'s torque leaves out the
+                      legs' own inertia, which the exact check does not
 Cost (eq. 8): sum_k ||X_ref,k - X_k||^2_Q as named terms (one per block of X_k), plus a
 documented extra term 'acceleration_smoothing' (||(qd_k - qd_{k-1}) / dt||^2, small weight)
 that keeps the inertial torques eq. (14) neglects small.
@@ -94,6 +98,10 @@ FOOT_APPROACH_KNOTS = 2
 # the exact check linearised at a solution, is an offset and a gain on these columns.
 FLIGHT_TORQUE_COLUMNS = 3 * NQ
 FLIGHT_TORQUE_CUT_SIZE = NJ * (1 + FLIGHT_TORQUE_COLUMNS)   # per knot: offset, then the gain
+# In stance the exact torque is also linear in the knot's contact forces (-S J_c^T f): a
+# stance-torque cut has their columns (in N) after the flight cut's.
+STANCE_TORQUE_COLUMNS = FLIGHT_TORQUE_COLUMNS + 3 * NC
+STANCE_TORQUE_CUT_SIZE = NJ * (1 + STANCE_TORQUE_COLUMNS)
 SECONDARY_ANGLE_BOUND = 1.0  # rad: keeps the parameterisation away from its singularity (pi/2)
 # IPOPT from a neighbouring request's solution: its multipliers taken as they are, the barrier
 # started near where that solve ended (mu 1e-4 against the cold 0.1) and the bound pushes
@@ -225,7 +233,7 @@ class KinoDynamicProblem:
     def __init__(self, kinematics, n_stance, n_flight, aakd, ipopt_options=None, expand=True,
                  jit=False, foot_approach=False, knee_separation=False, arm_clearance=False,
                  structured=True, flight_torque_cuts=False, kernels=None, functions=None,
-                 forearm_floor=False):
+                 forearm_floor=False, stance_torque_cuts=False):
         self.kin = kinematics
         self.n_stance = int(n_stance)
         self.n_flight = int(n_flight)
@@ -235,6 +243,7 @@ class KinoDynamicProblem:
         self.arm_clearance = bool(arm_clearance)
         self.forearm_floor = bool(forearm_floor)
         self.flight_torque_cuts = bool(flight_torque_cuts)
+        self.stance_torque_cuts = bool(stance_torque_cuts)
         self.n_knots = self.n_stance + self.n_flight + 1
         self.mass = kinematics.mass
         self.force_scale = FORCE_SCALE_FRACTION * self.mass * lay.GRAVITY
@@ -405,6 +414,18 @@ class KinoDynamicProblem:
         return cs.Function('flight_torque', [x, prev, cut], [cut[:NJ] + cs.mtimes(gain, columns)],
                            ['x', 'x_prev', 'cut'], ['tau'])
 
+    def stance_torque_function(self):
+        """A stance knot's joint torques by a stance-torque cut (see STANCE_TORQUE_COLUMNS):
+        offset + gain [q; qd; qd_prev; f], f in N, the cut's values NLP parameters."""
+        x = cs.SX.sym('x', lay.NX)
+        prev = cs.SX.sym('x_prev', lay.NX)
+        cut = cs.SX.sym('cut', STANCE_TORQUE_CUT_SIZE)
+        columns = cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD], self._unscale(x))
+        gain = cs.reshape(cut[NJ:], NJ, STANCE_TORQUE_COLUMNS)
+        return cs.Function('stance_torque', [x, prev, cut],
+                           [cut[:NJ] + cs.mtimes(gain, columns)],
+                           ['x', 'x_prev', 'cut'], ['tau'])
+
     @staticmethod
     def _cost_function():
         x = cs.SX.sym('x', lay.NX)
@@ -487,6 +508,8 @@ class KinoDynamicProblem:
             builders['forearm_height'] = lambda: forearm_height_function(self.kin).expand()
         if self.flight_torque_cuts:
             builders['flight_torque'] = self.flight_torque_function
+        if self.stance_torque_cuts:
+            builders['stance_torque'] = self.stance_torque_function
         self.functions = {name: self._knot_functions.function(name, build)
                           for name, build in builders.items()}
         fn = self.functions
@@ -546,6 +569,11 @@ class KinoDynamicProblem:
             # Last, so a solution of the problem without it warm starts this one (its g is a
             # prefix of this g).
             terms.append(KnotTerm('flight_torque', fn['flight_torque'], ns, nf, True, (p_cut,)))
+        p_stance_cut = cs.MX.sym('stance_torque_cut', STANCE_TORQUE_CUT_SIZE, ns)
+        if self.stance_torque_cuts:
+            # After the flight's, for the same reason.
+            terms.append(KnotTerm('stance_torque', fn['stance_torque'], 0, ns, True,
+                                  (p_stance_cut,)))
         costs = [KnotTerm('tracking', fn['cost'], 0, m, False, (p_ref[:, 1:], p_w[:, 1:])),
                  KnotTerm('smoothing', fn['smoothing'], 0, m, True, (dt, w_smooth))]
         groups = []
@@ -568,6 +596,8 @@ class KinoDynamicProblem:
         params = cs.vertcat(p_x0, cs.vec(p_ref), cs.vec(p_w), p_scalars, p_slope)
         if self.flight_torque_cuts:
             params = cs.vertcat(params, cs.vec(p_cut))
+        if self.stance_torque_cuts:
+            params = cs.vertcat(params, cs.vec(p_stance_cut))
         self._n_params = params.numel()
         nlp = {'x': v, 'p': params, 'f': tracking + smoothing, 'g': g}
         options = {
@@ -629,10 +659,12 @@ class KinoDynamicProblem:
         out[:, lay.F] /= self.force_scale
         return out
 
-    def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth, flight_torque_cut=None):
+    def pack_parameters(self, task, x0, ref, weights, mu, slope, w_smooth, flight_torque_cut=None,
+                        stance_torque_cut=None):
         """The NLP parameter vector of a request (x0, ref with forces in N); flight_torque_cut:
-        (FLIGHT_TORQUE_CUT_SIZE, n_flight) of a problem built with flight-torque cuts (zeros:
-        none; a knot's rows are only held by their bounds)."""
+        (FLIGHT_TORQUE_CUT_SIZE, n_flight) of a problem built with flight-torque cuts,
+        stance_torque_cut: (STANCE_TORQUE_CUT_SIZE, n_stance) of one built with stance-torque
+        cuts (zeros: none; a knot's rows are only held by their bounds)."""
         refs = self._scale_knots(ref)
         w = np.array(weights, dtype=float)
         w[:, lay.F] *= self.force_scale ** 2
@@ -647,5 +679,11 @@ class KinoDynamicProblem:
                    else np.asarray(flight_torque_cut, dtype=float))
             if cut.shape != (FLIGHT_TORQUE_CUT_SIZE, self.n_flight):
                 raise ValueError(f'flight_torque_cut has shape {cut.shape}')
+            parts.append(cut.ravel(order='F'))
+        if self.stance_torque_cuts:
+            cut = (np.zeros((STANCE_TORQUE_CUT_SIZE, self.n_stance)) if stance_torque_cut is None
+                   else np.asarray(stance_torque_cut, dtype=float))
+            if cut.shape != (STANCE_TORQUE_CUT_SIZE, self.n_stance):
+                raise ValueError(f'stance_torque_cut has shape {cut.shape}')
             parts.append(cut.ravel(order='F'))
         return np.concatenate(parts)

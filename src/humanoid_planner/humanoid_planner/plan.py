@@ -16,7 +16,7 @@ class PlanStats:
     solve_cpu_time_s: float = float('nan')  # CPU time of this process during the IPOPT call
     warm_started_from: dict = None     # the neighbouring request's parameters, None if cold
     build_time_s: float = 0.0          # NLP construction (0 when the problem was cached)
-    flight_torque_rounds: int = 0      # re-solves with flight-torque cuts (planner.py)
+    torque_cut_rounds: int = 0         # re-solves with torque cuts (Planner._cut_torques)
     max_torque_ratio: float = float('nan')   # worst |tau| / limit, eq. (13) exact check
     max_torque_ratio_per_joint: np.ndarray = field(default_factory=lambda: np.zeros(0))
     max_dynamics_residual: float = float('nan')   # worst eq. (9) / continuity gap

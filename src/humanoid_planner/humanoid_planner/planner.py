@@ -25,7 +25,8 @@ from humanoid_planner.kinematics import (NC, RobotKinematics, leg_joint_order,
 from humanoid_planner.knot_terms import KnotFunctionCache
 from humanoid_planner.motions import MotionLibrary, main_axis_vector
 from humanoid_planner.optimizer import (FLIGHT_TORQUE_COLUMNS, FLIGHT_TORQUE_CUT_SIZE,
-                                        SECONDARY_ANGLE_BOUND, KinoDynamicProblem)
+                                        SECONDARY_ANGLE_BOUND, STANCE_TORQUE_COLUMNS,
+                                        STANCE_TORQUE_CUT_SIZE, KinoDynamicProblem)
 from humanoid_planner.plan import MotionPlan, PlanStats
 from humanoid_planner.plan_cache import state_digest
 from humanoid_planner.reference import (build_reference, initial_configuration,
@@ -39,13 +40,13 @@ OUT_OF_TIME_STATUSES = ('User_Requested_Stop', 'Maximum_CpuTime_Exceeded',
 # The exact check's ratio at which a joint sits on its actuator limit (exact_check.py): an AAKD
 # plan above it is not a plan the robot can follow, whatever IPOPT said.
 ACTUATOR_LIMIT_RATIO = 1.0
-# Flight-torque cuts (Planner._cut_flight_torques): re-solves at most, the share of the model's
+# Torque cuts (Planner._cut_torques): re-solves at most, the share of the model's
 # interval a cut allows (the linearisation's error in the next round stays inside the rest:
 # 2-3 % of the torque for the joints' changes of a round), and the forward-difference step
-# (rad, rad/s: 1e-6 of the unit, round-off 1e-10 relative).
-FLIGHT_TORQUE_ROUNDS = 4
-FLIGHT_TORQUE_CUT_FRACTION = 0.97
-FLIGHT_TORQUE_STEP = 1e-6
+# (rad, rad/s, N: 1e-6 of the unit, round-off 1e-10 relative).
+TORQUE_CUT_ROUNDS = 4
+TORQUE_CUT_FRACTION = 0.97
+TORQUE_CUT_STEP = 1e-6
 # rad (joints, roll, yaw) and m (base y): how far a sagittally symmetric motion may leave the
 # mid-plane; the robot's own asymmetry needs ~1e-3 (see bounds()).
 SYMMETRY_TOLERANCE = 0.01
@@ -375,7 +376,8 @@ class Planner:
             KinoDynamicProblem(self.kinematics(sequence), 2, 2, True, foot_approach=True,
                                knee_separation=True, arm_clearance=True,
                                forearm_floor=True,
-                               flight_torque_cuts=True, kernels=self.kernel_cache,
+                               flight_torque_cuts=True, stance_torque_cuts=True,
+                               kernels=self.kernel_cache,
                                functions=self._knot_functions[sequence])
         return time.perf_counter() - start
 
@@ -386,9 +388,11 @@ class Planner:
                 task.min_flight_knee_separation is not None,
                 task.arm_edge_clearance is not None, self.settings.solver_key())
 
-    def problem(self, task, mode, time_limit_s=None, flight_torque_cuts=False):
+    def problem(self, task, mode, time_limit_s=None, flight_torque_cuts=False,
+                stance_torque_cuts=False):
         """Compiled KinoDynamicProblem for the task's shape (cached), and its build time;
-        flight_torque_cuts: the shape with the flight-torque cut rows (built on first need)."""
+        flight_torque_cuts, stance_torque_cuts: the shape with the flight's or the stance's
+        torque cut rows (built on first need)."""
         time_limit_s = self.settings.time_limit_s
         foot_approach = task.max_touchdown_foot_speed is not None
         knee_separation = task.min_flight_knee_separation is not None
@@ -398,7 +402,8 @@ class Planner:
         # (test_planner checks each); the term, inactive there, would still move IPOPT's path
         # and so every one of those cached, campaign-checked plans.
         forearm_floor = task.start_configuration is not None
-        key = self.problem_key(task, mode) + (bool(flight_torque_cuts), forearm_floor)
+        key = self.problem_key(task, mode) + (bool(flight_torque_cuts), forearm_floor,
+                                              bool(stance_torque_cuts))
         if key in self._problems:
             return self._problems[key], 0.0
         options = {'max_cpu_time': float(time_limit_s),
@@ -412,6 +417,7 @@ class Planner:
                                      arm_clearance=arm_clearance,
                                      forearm_floor=forearm_floor,
                                      flight_torque_cuts=flight_torque_cuts,
+                                     stance_torque_cuts=stance_torque_cuts,
                                      kernels=self.kernel_cache,
                                      functions=self._knot_functions[task.sequence])
         self._problems[key] = problem
@@ -589,8 +595,8 @@ class Planner:
                 centre = start + np.asarray(task.displacement)
                 tolerance = np.asarray(task.displacement_tolerance)
                 lo, hi = centre - tolerance, centre + tolerance
-            elif name == 'flight_torque':
-                # Free until a cut holds a knot (Planner._cut_flight_torques).
+            elif name in ('flight_torque', 'stance_torque'):
+                # Free until a cut holds a knot (Planner._cut_torques).
                 lo, hi = np.full(size, -np.inf), np.full(size, np.inf)
             elif name == 'capture_point_over_feet':
                 lo = np.full(size, -task.capture_point_over_feet)
@@ -697,8 +703,8 @@ class Planner:
             self._remember_solution(shape, task, values, sol)
         plan = self._plan_of(task, mode, problem, sol, params, lbg, ubg, x0, ref, weights)
         rounds = 0
-        if success and mode == 'aakd' and self._flight_knots_over(task, plan).size:
-            plan, status, success, rounds, more, cut_build = self._cut_flight_torques(
+        if success and mode == 'aakd' and self._knots_over(plan).size:
+            plan, status, success, rounds, more, cut_build = self._cut_torques(
                 task, plan, sol, pack, deadline, time_limit_s)
             iterations += more
             build_time += cut_build
@@ -709,7 +715,7 @@ class Planner:
         stats.success, stats.solver_status = success, status
         stats.solve_time_s, stats.solve_cpu_time_s = elapsed, time.process_time() - cpu_start
         stats.warm_started_from, stats.iterations = warm_from, iterations
-        stats.build_time_s, stats.flight_torque_rounds = build_time, rounds
+        stats.build_time_s, stats.torque_cut_rounds = build_time, rounds
         if stats.max_dynamics_residual > self.settings.residual_tolerance and success:
             stats.success = False
             stats.solver_status = (f'{status} (dynamics gap '
@@ -760,53 +766,64 @@ class Planner:
         plan.knots = knots
         return plan
 
-    # ---- flight-torque cuts ---------------------------------------------------------------
+    # ---- torque cuts ----------------------------------------------------------------------
 
     @staticmethod
-    def _flight_knots_over(task, plan):
-        """The flight knots (plan indices) where a joint's exact torque leaves the model."""
+    def _knots_over(plan):
+        """The decision knots (plan indices; knot 0 is the given start) where a joint's exact
+        torque leaves the model."""
         over = np.flatnonzero(plan.exact_torque_ratio.max(axis=1) > ACTUATOR_LIMIT_RATIO)
-        return over[over > task.n_stance]
+        return over[over > 0]
 
-    def _cut_flight_torques(self, task, plan, sol, pack, deadline, time_limit_s):
-        """Re-solve an AAKD plan whose flight leaves the actuator model.
+    def _cut_torques(self, task, plan, sol, pack, deadline, time_limit_s):
+        """Re-solve an AAKD plan that leaves the actuator model at some knot.
 
-        Eq. (14) bounds the stance; in flight the joint torques are the inertial and
-        gyroscopic ones (a leg closing while the torso turns at 16 rad/s) it neglects. At each
-        flight knot over the limit, the exact check is linearised at the solution (a cut:
-        flight_torque_function) and bounded to FLIGHT_TORQUE_CUT_FRACTION of the model's
-        interval at that knot's speed and bus voltage; IPOPT restarts from the solution, and
-        the cuts are linearised again at the new one, until the exact check passes or
-        FLIGHT_TORQUE_ROUNDS re-solves are spent.
-        Returns (plan, status, success, rounds, iterations, build time of the cut problem).
+        Eq. (14) bounds the stance by the contact forces' torque alone (the exact check adds
+        the legs' own inertia: a forward jump from a back flip's wide landing stance, 1.08x);
+        in flight the joint torques are only the inertial and gyroscopic ones (a leg closing
+        while the torso turns at 16 rad/s). At each knot over the limit, the exact check is
+        linearised at the solution (a cut: flight_torque_function, stance_torque_function)
+        and bounded to TORQUE_CUT_FRACTION of the model's interval at that knot's speed and
+        bus voltage; IPOPT restarts from the solution, and the cuts are linearised again at
+        the new one, until the exact check passes or TORQUE_CUT_ROUNDS re-solves are spent.
+        The stance's cut rows are in the problem only once a stance knot needs one.
+        Returns (plan, status, success, rounds, iterations, build time of the cut problems).
         """
-        problem, build_time = self.problem(task, plan.mode, time_limit_s,
-                                           flight_torque_cuts=True)
-        build_time += problem.build_warm_solver()     # every round restarts warm
-        lbx, ubx, lbg, ubg = self.bounds(task, pack[1], problem)
-        cut = np.zeros((FLIGHT_TORQUE_CUT_SIZE, task.n_flight))
+        ns = task.n_stance
+        cuts = {'flight_torque': np.zeros((FLIGHT_TORQUE_CUT_SIZE, task.n_flight)),
+                'stance_torque': np.zeros((STANCE_TORQUE_CUT_SIZE, ns))}
         cut_knots = set()
+        problem, build_time = None, 0.0
         rounds = iterations = 0
         status, success = 'Solve_Succeeded', True
         x, lam_x = np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel()
         lam_g = np.array(sol['lam_g']).ravel()
-        offset, size = next((o, n) for name, o, n in problem.groups if name == 'flight_torque')
-        lam_g = np.concatenate([lam_g, np.zeros(size)])[:offset + size]
         best = plan
-        while rounds < FLIGHT_TORQUE_ROUNDS and time.process_time() < deadline:
-            over = self._flight_knots_over(task, plan)
+        while rounds < TORQUE_CUT_ROUNDS and time.process_time() < deadline:
+            over = self._knots_over(plan)
             if not over.size:
                 break
             cut_knots.update(int(k) for k in over)
+            stance = min(cut_knots) <= ns
+            if problem is None or (stance and not problem.stance_torque_cuts):
+                problem, built = self.problem(task, plan.mode, time_limit_s,
+                                              flight_torque_cuts=True, stance_torque_cuts=stance)
+                build_time += built + problem.build_warm_solver()  # every round restarts warm
+                lbx, ubx, lbg, ubg = self.bounds(task, pack[1], problem)
+                # The cut rows come last: a solution with fewer of them is this g's prefix.
+                lam_g = np.concatenate([lam_g, np.zeros(lbg.size - lam_g.size)])
+            offsets = {name: offset for name, offset, _ in problem.groups}
             lo, hi = lbg.copy(), ubg.copy()
             for knot in sorted(cut_knots):
-                column = knot - task.n_stance - 1
-                tau_min, tau_max, offset_gain = self._flight_torque_cut(task, plan, knot)
-                cut[:, column] = offset_gain
-                rows = slice(offset + NUM_JOINTS * column, offset + NUM_JOINTS * (column + 1))
-                lo[rows] = FLIGHT_TORQUE_CUT_FRACTION * tau_min
-                hi[rows] = FLIGHT_TORQUE_CUT_FRACTION * tau_max
-            params = problem.pack_parameters(*pack, flight_torque_cut=cut)
+                name, column = (('stance_torque', knot - 1) if knot <= ns
+                                else ('flight_torque', knot - ns - 1))
+                tau_min, tau_max, offset_gain = self._torque_cut(task, plan, knot)
+                cuts[name][:, column] = offset_gain
+                first = offsets[name] + NUM_JOINTS * column
+                lo[first:first + NUM_JOINTS] = TORQUE_CUT_FRACTION * tau_min
+                hi[first:first + NUM_JOINTS] = TORQUE_CUT_FRACTION * tau_max
+            params = problem.pack_parameters(*pack, flight_torque_cut=cuts['flight_torque'],
+                                             stance_torque_cut=cuts['stance_torque'])
             problem.deadline.deadline = deadline
             solver = problem.warm_solver
             sol = solver(x0=x, lam_x0=lam_x, lam_g0=lam_g, p=params, lbx=lbx, ubx=ubx,
@@ -823,30 +840,32 @@ class Planner:
             best = plan
         return best, status, success, rounds, iterations, build_time
 
-    def _flight_torque_cut(self, task, plan, knot):
-        """(tau_min, tau_max, cut column) of a flight knot: the model's interval at the
-        knot's joint speeds and bus voltage, and the exact torque linearised in the columns
-        of flight_torque_function (forward differences)."""
+    def _torque_cut(self, task, plan, knot):
+        """(tau_min, tau_max, cut column) of a knot: the model's interval at the knot's joint
+        speeds and bus voltage, and the exact torque linearised (forward differences) in the
+        columns of flight_torque_function, or of stance_torque_function for a stance knot."""
         knots = plan.knots
         kin = self.kinematics(task.sequence)
+        stance = knot <= task.n_stance
 
         def exact(prev, current):
             return self._pair_torque(kin, task.sequence, task.dt, prev, current)
 
-        prev, current = knots[knot - 1].copy(), knots[knot].copy()
-        columns = np.concatenate([current[lay.Q], current[lay.QD], prev[lay.QD]])
+        prev, current = knots[knot - 1], knots[knot]
+        # (moves the previous knot, index in X_k) of each column, in the cut function's order
+        moved = [(False, lay.Q.start + i) for i in range(lay.Q.stop - lay.Q.start)]
+        moved += [(False, lay.QD.start + i) for i in range(lay.QD.stop - lay.QD.start)]
+        moved += [(True, lay.QD.start + i) for i in range(lay.QD.stop - lay.QD.start)]
+        if stance:
+            moved += [(False, lay.F.start + i) for i in range(lay.F.stop - lay.F.start)]
+        assert len(moved) == (STANCE_TORQUE_COLUMNS if stance else FLIGHT_TORQUE_COLUMNS)
+        columns = np.array([(prev if in_prev else current)[index] for in_prev, index in moved])
         tau = exact(prev, current)
-        gain = np.zeros((NUM_JOINTS, FLIGHT_TORQUE_COLUMNS))
-        nq = lay.Q.stop - lay.Q.start
-        for i in range(FLIGHT_TORQUE_COLUMNS):
+        gain = np.zeros((NUM_JOINTS, len(moved)))
+        for i, (in_prev, index) in enumerate(moved):
             p, c = prev.copy(), current.copy()
-            if i < nq:
-                c[lay.Q.start + i] += FLIGHT_TORQUE_STEP
-            elif i < 2 * nq:
-                c[lay.QD.start + i - nq] += FLIGHT_TORQUE_STEP
-            else:
-                p[lay.QD.start + i - 2 * nq] += FLIGHT_TORQUE_STEP
-            gain[:, i] = (exact(p, c) - tau) / FLIGHT_TORQUE_STEP
+            (p if in_prev else c)[index] += TORQUE_CUT_STEP
+            gain[:, i] = (exact(p, c) - tau) / TORQUE_CUT_STEP
         bus = self._knot_bus_voltage(plan, knot)
         tau_min, tau_max = self.actuators.torque_limits(plan.joint_velocity[knot], bus)
         return tau_min, tau_max, np.concatenate([tau - gain @ columns, gain.ravel(order='F')])
