@@ -657,3 +657,18 @@ def test_a_torque_cut_is_the_exact_torque_to_first_order(planner, where):
         errors.append(np.abs(planner._pair_torque(kin, task.sequence, task.dt, p, c)
                              - linear).max())
     assert errors[1] < 0.35 * errors[0]     # second order: a half step, a quarter error
+
+
+def test_a_rows_knot_is_found_from_its_place_in_g(planner):
+    """worst_row maps a row of g to its constraint group and decision knot (a failed solve's
+    report names where it is furthest from feasible)."""
+    task = planner.library.task('spin180')
+    problem, _ = planner.problem(task, 'aakd')
+    size = sum(size for _, _, size in problem.groups)
+    assert sum(per_knot * count for _, _, per_knot, _, count in problem.term_rows) == size
+    for name, first, per_knot, knot, count in problem.term_rows:
+        if not per_knot:
+            continue
+        violation = np.zeros(size)
+        violation[first + (count - 1) * per_knot + per_knot - 1] = 0.5   # its last knot's last row
+        assert problem.worst_row(violation) == (name, 0.5, knot + count - 1)

@@ -165,3 +165,17 @@ def test_a_stance_over_the_actuator_model_is_cut_back_inside_it(planner):
     cut_shapes = [key for key in planner._problems if key[:len(planner.problem_key(task, 'aakd'))]
                   == planner.problem_key(task, 'aakd') and key[-1]]
     assert cut_shapes, 'no problem with the stance-torque cut rows was built'
+
+
+@pytest.mark.slow
+def test_a_flip_the_stance_cannot_reach_is_refused_with_where_it_fails(planner):
+    """From a back flip's 0.5 m wide landing stance the legs cannot lift the CoM to the back
+    flip's lift-off height: the plan fails, and its status says where (the lift-off knot's
+    CoM, out of the legs' reach by ~5 cm)."""
+    plan = planner.plan('backflip', start=BACKFLIP_LANDING_STANCE)
+    task, _ = planner.validate('backflip')
+    assert not plan.stats.success
+    group, gap, knot = plan.stats.largest_gap
+    assert group == 'kinematics' and gap > 0.01 and knot == task.n_stance
+    assert 'largest gap: kinematics' in plan.stats.solver_status
+    assert 'the last stance knot' in plan.stats.solver_status

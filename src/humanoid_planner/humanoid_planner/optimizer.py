@@ -577,8 +577,14 @@ class KinoDynamicProblem:
         costs = [KnotTerm('tracking', fn['cost'], 0, m, False, (p_ref[:, 1:], p_w[:, 1:])),
                  KnotTerm('smoothing', fn['smoothing'], 0, m, True, (dt, w_smooth))]
         groups = []
+        # (name, first row in g, rows per knot, first decision knot, knots) of each term, in
+        # g's order (a group's terms are consecutive): a row's knot, for a failed solve's report.
+        self.term_rows = []
+        row = 0
         for term in terms:
             expr = term.evaluate(x, prev)
+            self.term_rows.append((term.name, row, expr.size1(), term.first, term.count))
+            row += expr.numel()
             if groups and groups[-1][0] == term.name:
                 groups[-1] = (term.name, cs.vertcat(cs.vec(groups[-1][1]), cs.vec(expr)))
             else:
@@ -653,6 +659,14 @@ class KinoDynamicProblem:
         return time.perf_counter() - start
 
     # ---- per-request data ----------------------------------------------------------------
+
+    def worst_row(self, violation):
+        """(group name, its violation, decision knot) of the largest entry of violation (a
+        value per row of g)."""
+        row = int(np.argmax(violation))
+        name, first, per_knot, knot, _ = next(t for t in reversed(self.term_rows)
+                                              if t[1] <= row and t[2] > 0)
+        return name, float(violation[row]), knot + (row - first) // per_knot
 
     def _scale_knots(self, knots):
         out = np.array(knots, dtype=float)

@@ -21,6 +21,7 @@ class PlanStats:
     max_torque_ratio_per_joint: np.ndarray = field(default_factory=lambda: np.zeros(0))
     max_dynamics_residual: float = float('nan')   # worst eq. (9) / continuity gap
     residuals: dict = field(default_factory=dict)   # worst gap per constraint group
+    largest_gap: tuple = ('', 0.0, 0)  # (constraint group, gap, knot) of the worst row
     terminal_error: dict = field(default_factory=dict)
     cost_terms: dict = field(default_factory=dict)  # value of each named weighted cost term
     planned_bus_voltage: float = float('nan')  # V the AAKD torque-speed lines assume

@@ -725,7 +725,21 @@ class Planner:
             if over:
                 stats.success = False
                 stats.solver_status = f'{status} ({over})'
+        else:
+            stats.solver_status = f'{status}{self._gap_report(task, plan)}'
         return plan
+
+    def _gap_report(self, task, plan):
+        """Where a failed solve's constraints are furthest from holding, for its status
+        ('' when they all hold to the solver's tolerance)."""
+        group, gap, knot = plan.stats.largest_gap
+        if gap <= self.settings.tolerance:
+            return ''
+        phase = ('the last stance knot' if knot == task.n_stance else
+                 'stance' if knot < task.n_stance else
+                 'the touchdown knot' if knot == task.n_knots - 1 else 'flight')
+        return (f' (largest gap: {group} {gap:.3g} at knot {knot} of {task.n_knots - 1}, '
+                f't = {knot * task.dt:.3f} s, {phase})')
 
     @staticmethod
     def _status(solver, time_limit_s):
@@ -744,18 +758,18 @@ class Planner:
         knots = np.vstack([x0, v.reshape(-1, lay.NX)])
         knots[1:, lay.F] *= problem.force_scale
         g = np.array(problem._residual_fn(v, params)).ravel()
+        violation = np.maximum(np.maximum(lbg - g, g - ubg), 0.0)
         residuals = {}
         for name, offset, size in problem.groups:
-            part = g[offset:offset + size]
-            lo, hi = lbg[offset:offset + size], ubg[offset:offset + size]
-            viol = np.maximum(np.maximum(lo - part, part - hi), 0.0)
-            residuals[name] = float(viol.max()) if size else 0.0
+            residuals[name] = float(violation[offset:offset + size].max()) if size else 0.0
         tracking, smoothing = (float(c) for c in problem._cost_terms_fn(v, params))
         cost_terms = self._cost_terms(knots, ref, weights)
         cost_terms['acceleration_smoothing'] = smoothing
         cost_terms['total'] = tracking + smoothing
+        group, gap, decision_knot = problem.worst_row(violation)
         stats = PlanStats(
             success=False, solver_status='', solve_time_s=0.0,
+            largest_gap=(group, gap, decision_knot + 1),
             max_dynamics_residual=max(residuals['dynamics'], residuals['continuity'],
                                       residuals['kinematics']),
             residuals=residuals, cost_terms=cost_terms,
