@@ -173,7 +173,7 @@ def inputs_fingerprint():
 
 
 def build_all(motions=None, modes=('aakd', 'kd'), workers=None):
-    """Build the kernels of every motion's problems (both modes, and the flight-torque cut
+    """Build the kernels of every motion's problems (both modes, and the torque cut
     shape of AAKD), one process per orientation sequence: what scripts/setup.sh runs, so no
     request waits for a compiler. Returns (compiled, loaded, the library paths in use)."""
     from concurrent.futures import ProcessPoolExecutor

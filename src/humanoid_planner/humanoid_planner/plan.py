@@ -81,7 +81,7 @@ class MotionPlan:
     # (n, 16) exact_joint_torque against the full actuator model at each knot (1.0 = on it);
     # the planner's exact check fills it (None in a plan rebuilt from a message)
     exact_torque_ratio: np.ndarray = None
-    # (n, layout.NX) the optimisation's knots X_k (forces in N): what the flight-torque cuts
+    # (n, layout.NX) the optimisation's knots X_k (forces in N): what the torque cuts
     # linearise (None in a plan rebuilt from a message)
     knots: np.ndarray = None
 

@@ -85,7 +85,7 @@ def _table_cells(row: TableRow) -> list[str]:
 
 
 _TABLE_NOTE = ('Solve time: IPOPT wall time of one cold solve (from the reference) of the '
-               'built problem, its flight-torque cut rounds included '
+               'built problem, its torque cut rounds included '
                '(scripts/dev/bench_planner.py); warm: a neighbouring request (the parameter '
                '5 % of its range away) started from that solution. max τ/limit: worst |τ| / '
                'actuator limit over knots and joints by the exact check (> 1: the plan asks '
