@@ -47,7 +47,8 @@ phase_manager_node:
     # Before TAKEOFF every plan consumer acknowledges the plan on /plan_ack (PlanAck): the
     # plan, the graph's largest latched message, once reached the WBIC after the TAKEOFF phase
     # (a forward jump stood through 0.1 s of its take-off; a fixed 50 ms wait did not cover
-    # it). No ack within plan_ack_wait_s of sim time, or a rejection: PLAN_FAILED, in STAND.
+    # it). No ack within plan_ack_wait_s of both sim and wall time (DDS runs on the wall clock,
+    # the lock-step sim may run faster), or a rejection: PLAN_FAILED, in STAND.
     plan_consumers: [wbic_node, mpc_node]
     plan_ack_wait_s: 2.0
     # s of sim time without every receipt before the plan is published again (same stamp).

@@ -48,8 +48,8 @@ def motion_run_problems(motion, out):
     if not (out / 'bag' / 'metadata.yaml').exists():
         problems.append('no bag metadata.yaml')
     if report['touchdown_time_s'] is None:
-        problems.append('no touchdown')
-    if not report['max_tilt_after_touchdown_rad'] < 0.6:
+        problems.append('no touchdown')     # and so no tilt after it in the report
+    elif not report['max_tilt_after_touchdown_rad'] < 0.6:
         problems.append(f'tilt {report["max_tilt_after_touchdown_rad"]:.3f} rad >= 0.6')
     if not report['min_bus_voltage_v'] >= 30.0:
         problems.append(f'bus {report["min_bus_voltage_v"]:.1f} V < 30')

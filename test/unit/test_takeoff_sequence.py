@@ -138,12 +138,31 @@ def test_a_missing_receipt_republishes_then_fails_naming_who_did_not_answer():
                      passing=(ts.WAIT, ts.PUBLISH))
     assert step.outcome == pm.PLAN_FAILED
     assert step.reason == ('no acknowledgement of the plan on /plan_ack from mpc_node within '
-                           '0.50 s of sim time')
+                           '0.50 s of sim and wall time')
     assert run.steps[-1][0] - published == pytest.approx(TIMES.plan_ack_wait_s, abs=1.5 * TICK)
     times = [t for t, s in run.steps if s.action == ts.PUBLISH]
     assert len(times) >= 4
     assert all(b - a == pytest.approx(TIMES.plan_republish_s, abs=1.5 * TICK)
                for a, b in zip(times, times[1:]))
+
+
+def test_a_sim_faster_than_real_time_still_waits_the_acks_wall_time():
+    # DDS runs on the wall clock: with the sim at 4x real time, 0.5 s of sim time is 0.125 s
+    # of wall time, too short for a consumer that has just matched the plan's publisher.
+    run = Run()
+    run.until(ts.PUBLISH)
+    published_wall = run.wall
+    step = run.until(ts.REFUSE, receipt=lambda plan: (False, '', ['mpc_node']),
+                     passing=(ts.WAIT, ts.PUBLISH), wall_step=TICK / 4.0, limit_s=10.0)
+    assert step.outcome == pm.PLAN_FAILED
+    assert run.wall - published_wall == pytest.approx(TIMES.plan_ack_wait_s, abs=TICK)
+    run = Run()
+    run.until(ts.PUBLISH)
+    for _ in range(int(1.0 / TICK)):     # 1 s of sim time, 0.25 s of wall time: still waiting
+        assert run.tick(receipt=lambda plan: (False, '', ['mpc_node']),
+                        wall_step=TICK / 4.0).action in (ts.WAIT, ts.PUBLISH)
+    assert run.tick(receipt=lambda plan: (True, '', []), wall_step=TICK / 4.0).action == (
+        ts.TAKEOFF)
 
 
 def test_a_robot_pushed_while_the_consumers_take_the_plan_is_refused():

@@ -83,7 +83,7 @@ def parameter_specs():
         'plan_time_limit_s': Spec("planner time limit of the goals' plans, s (0: the "
                                   "planner's)", 0.0, 600.0),
         'plan_consumers': Spec('nodes that acknowledge a plan before TAKEOFF', kind='str[]'),
-        'plan_ack_wait_s': seconds('sim s to wait for the acknowledgements', 600.0),
+        'plan_ack_wait_s': seconds('s of sim and wall time to wait for the acks', 600.0),
         'plan_republish_s': seconds('sim s before the plan is published again'),
         'takeoff_lead_s': seconds('s the TAKEOFF phase is published ahead of its start', 1.0),
         'feedback_period_s': seconds('s between action feedbacks'),

@@ -12,10 +12,14 @@ reaches its consumers differs (DDS and /plan_ack in the graph, a delayed call in
 Refusals, each with its reason (phase_machine's outcomes):
 * not standing still within stand_still_wait_s (a robot pushed, still landing): ABORTED;
 * a start the plan cannot make (another surface; a box scene's start, fixed in the world): ABORTED;
-* a consumer rejects the plan, or not every one holds it within plan_ack_wait_s: PLAN_FAILED
-  (published again every plan_republish_s until then: a plan or an ack lost);
+* a consumer rejects the plan, or not every one holds it within plan_ack_wait_s of both sim
+  and wall time: PLAN_FAILED (published again every plan_republish_s until then: a plan or an
+  ack lost);
 * the robot moved while the consumers took the plan: ABORTED.
-The waits are on sim time with a wall-time bound each: a sim that stops stops its clock.
+The waits are on sim time with a wall-time bound each: a sim that stops stops its clock. The
+plan-ack wait also lasts plan_ack_wait_s of wall time: DDS discovery and delivery run on the
+wall clock, and a lock-step sim faster than real time (RTF 1.1-1.4) spent the 2 s of sim time
+before a freshly started mpc_node had matched the plan's publisher.
 """
 from dataclasses import dataclass, fields
 
@@ -195,6 +199,7 @@ class TakeoffSequence:
             self.plan, self.stage = plan, RECEIPT
             self._published = now
             self._deadline = now + times.plan_ack_wait_s
+            self._wall_minimum = wall + times.plan_ack_wait_s
             self._wall_deadline = wall + PLAN_ACK_WALL_LIMIT_S
             return Step(PUBLISH, plan=plan)
         if machine.phase != STAND or now > self._deadline or wall > self._wall_deadline:
@@ -232,10 +237,11 @@ class TakeoffSequence:
                 return self._refuse(ABORTED, reason)
             self.stage = DONE
             return Step(TAKEOFF, plan=self.plan, transition=transition)
-        if now > self._deadline or wall > self._wall_deadline:
+        if (now > self._deadline and wall > self._wall_minimum) or wall > self._wall_deadline:
             return self._refuse(PLAN_FAILED, (
                 f'no acknowledgement of the plan on {graph.PLAN_ACK} from '
-                f'{", ".join(waiting)} within {times.plan_ack_wait_s:.2f} s of sim time'))
+                f'{", ".join(waiting)} within {times.plan_ack_wait_s:.2f} s of sim and wall '
+                f'time'))
         if times.plan_republish_s > 0.0 and now - self._published >= times.plan_republish_s:
             # A plan or an ack lost (or a consumer not up yet): the same plan again, with the
             # same stamp; each consumer acknowledges it again.
