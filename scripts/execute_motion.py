@@ -3,7 +3,10 @@
 `--settle` s of sim time after touchdown so the recording holds the whole landing.
 
 usage: scripts/execute_motion.py MOTION [--mode aakd|kd] [--param NAME=VALUE]...
-                                 [--result PATH] [--timeout S]
+                                 [--result PATH] [--timeout S] [--require-recorder]
+
+With a recorder in the graph (--require-recorder: it must be there) the goal is sent once the
+recorder subscribes to the topics the run is judged by.
 """
 import _env  # noqa: F401  (first: re-runs this script under scripts/env.sh if needed)
 import argparse
@@ -12,6 +15,15 @@ import sys
 import time
 
 from humanoid_description import graph      # the names (its QoS functions import rclpy)
+
+RECORDER_NODE = 'recorder_node'     # humanoid_recording.recorder_node.NODE_NAME
+# The topics a run's judgement reads from its bag (scripts/evaluate.py): with a recorder in
+# the graph the goal waits until it subscribes to each of them that has a publisher. The
+# recorder finds topics by polling the graph; a lock-step graph faster than real time had
+# flown its motion before the recorder took /robot_state (a bag without its lift-off).
+RECORDED_BEFORE_GOAL = (graph.ROBOT_STATE, graph.CONTROL_PHASE, graph.MOTION_PLAN,
+                        graph.JOINT_COMMAND, graph.MPC_SOLUTION, graph.ACTUATOR_STATE)
+RECORDER_WAIT_S = 60.0              # wall s: the recorder polls the graph at 2 Hz
 
 
 def parse_param(text):
@@ -34,6 +46,8 @@ def build_parser():
     parser.add_argument('--timeout', type=float, default=900.0, help='wall s for the goal')
     parser.add_argument('--settle', type=float, default=2.5,
                         help='sim s after touchdown to keep running')
+    parser.add_argument('--require-recorder', action='store_true',
+                        help=f'fail unless {RECORDER_NODE} records the run')
     return parser
 
 
@@ -72,6 +86,14 @@ def main():
         deadline = time.monotonic() + 60.0
         while sim_time[0] <= 0.0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
+        deadline = time.monotonic() + RECORDER_WAIT_S
+        while unrecorded_topics(node, args.require_recorder) and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        missing = unrecorded_topics(node, args.require_recorder)
+        if missing:
+            outcome['message'] = (f'the recorder did not subscribe to {", ".join(missing)} '
+                                  f'within {RECORDER_WAIT_S:.0f} s: no goal sent')
+            return finish(outcome, args.result, 2)
         node.destroy_subscription(clock_sub)
         goal = ExecuteMotion.Goal(motion=args.motion, mode=args.mode,
                                   parameter_names=[n for n, _ in args.param],
@@ -115,6 +137,17 @@ def main():
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def unrecorded_topics(node, required):
+    """The RECORDED_BEFORE_GOAL topics with a publisher the graph's recorder does not yet
+    subscribe to; [] when it does, or when the graph has no recorder and none is required."""
+    if not required and RECORDER_NODE not in node.get_node_names():
+        return []
+    return [topic for topic in RECORDED_BEFORE_GOAL
+            if node.get_publishers_info_by_topic(topic)
+            and not any(info.node_name == RECORDER_NODE
+                        for info in node.get_subscriptions_info_by_topic(topic))]
 
 
 def finish(outcome, path, code):

@@ -132,7 +132,8 @@ for p in "${node_params[@]+"${node_params[@]}"}"; do start_args+=(--param "$p");
 start_graph run_motion.sh "$out" "${start_args[@]}"
 
 wall_start=$(date +%s.%N)
-declare -a exec_args=("$motion" --mode "$mode" --result "$out/execute_result.json")
+declare -a exec_args=("$motion" --mode "$mode" --result "$out/execute_result.json"
+                       --require-recorder)
 for p in "${goal_params[@]+"${goal_params[@]}"}"; do exec_args+=(--param "$p"); done
 set +e
 python3 "$root/scripts/execute_motion.py" "${exec_args[@]}" > "$out/execute.log" 2>&1

@@ -38,7 +38,7 @@ start_graph run_sequence.sh "$out" --run-dir "$out"
 index=0
 for item in "${motions[@]}"; do
     motion="${item%%:*}"
-    declare -a exec_args=("$motion" --settle "$settle"
+    declare -a exec_args=("$motion" --settle "$settle" --require-recorder
                           --result "$out/execute_${index}_${motion}.json")
     if [ "$item" != "$motion" ]; then
         IFS=',' read -r -a pairs <<< "${item#*:}"

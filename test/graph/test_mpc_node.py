@@ -1,5 +1,6 @@
 """The MPC node over ROS: fed synthetic states on sim time, it publishes at rate_hz of sim time
-while LANDING, and refuses NaN, no-contact and stale input with a warning and no solution."""
+while LANDING, and refuses NaN, no-contact and stale input with a warning and no solution. It
+acknowledges a plan only once it hears the robot state (it could not land it without)."""
 import os
 import time
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 import rclpy
 from graph_harness import ROOT, free_domain_id, running_graph, spin_until
-from humanoid_msgs.msg import ControlPhase, MpcSolution, RobotState
+from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -63,11 +64,11 @@ def test_mpc_node_solves_at_its_rate_of_sim_time_and_refuses_bad_input(probe, tm
     clock_pub = probe.create_publisher(Clock, graph.CLOCK, graph.clock_qos())
     state_pub = probe.create_publisher(RobotState, graph.ROBOT_STATE, graph.stream_qos())
     phase_pub = probe.create_publisher(ControlPhase, graph.CONTROL_PHASE, graph.latched_qos())
+    plan_pub = probe.create_publisher(MotionPlan, graph.MOTION_PLAN, graph.latched_qos())
+    acks = []
+    probe.create_subscription(PlanAck, graph.PLAN_ACK, acks.append, graph.latched_qos())
     with running_graph(tmp_path, ['mpc'], DOMAIN):
         assert spin_until(probe, lambda: probe.count_subscribers(graph.ROBOT_STATE) > 0, 60.0)
-        phase = ControlPhase(phase=ControlPhase.LANDING, phase_name='LANDING', cause='test')
-        phase_pub.publish(phase)
-        spin_until(probe, lambda: False, 1.0)
 
         def feed(t0, ticks, **kwargs):
             for k in range(ticks):
@@ -78,6 +79,23 @@ def test_mpc_node_solves_at_its_rate_of_sim_time_and_refuses_bad_input(probe, tm
                 state_pub.publish(landing_state(t, int(t / 0.002), **kwargs))
                 rclpy.spin_once(probe, timeout_sec=0.0)
                 time.sleep(0.004)  # about half real time, as the lock-step graph runs
+
+        # A plan before any state: held, not acknowledged; the first state acknowledges it.
+        plan = MotionPlan(motion='test_motion')
+        stamp(plan.header.stamp, 9.0)
+        plan.landing_base_orientation.w = 1.0
+        assert spin_until(probe, lambda: probe.count_subscribers(graph.MOTION_PLAN) > 0, 30.0)
+        plan_pub.publish(plan)
+        spin_until(probe, lambda: False, 1.5)
+        assert acks == []
+        feed(9.0, 5)
+        assert spin_until(probe, lambda: len(acks) > 0, 10.0)
+        assert acks[0].accepted and acks[0].motion == 'test_motion'
+        assert acks[0].plan_stamp.sec == 9 and acks[0].node == 'mpc_node'
+
+        phase = ControlPhase(phase=ControlPhase.LANDING, phase_name='LANDING', cause='test')
+        phase_pub.publish(phase)
+        spin_until(probe, lambda: False, 1.0)
         feed(10.0, 250)  # 0.5 s of sim time
         config = load_mpc_config(os.path.join(ROOT, 'config', 'mpc.yaml'))
         impact, period = config.impact_resolve_s, 1.0 / config.rate_hz
@@ -118,3 +136,4 @@ def test_mpc_node_solves_at_its_rate_of_sim_time_and_refuses_bad_input(probe, tm
     assert 'no foot in contact' in log
     assert 'NaN or inf' in log
     assert 'landing: touchdown CoM height' in log
+    assert 'test_motion: plan held; acknowledged at the first robot state' in log

@@ -65,6 +65,8 @@ class MpcNode(Node):
             config, load_pinocchio_model(load_default_model().reflected_inertia),
             self.params['full_contact_landing'])
         self.phase = None
+        self._state_stamp = None    # sim s of the latest robot state heard
+        self._pending_ack = None    # a plan's PlanAck held until a robot state is heard
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
         self.plan_ack_pub = self.create_publisher(PlanAck, graph.PLAN_ACK, graph.latched_qos())
@@ -108,8 +110,23 @@ class MpcNode(Node):
         except ValueError as error:
             reason = f'plan landing orientation unusable: {error}'
             self.get_logger().warn(reason)
-        self.plan_ack_pub.publish(graph.plan_ack_message(
-            self.get_name(), msg, self.get_clock().now().to_msg(), reason))
+        ack = graph.plan_ack_message(self.get_name(), msg, self.get_clock().now().to_msg(),
+                                     reason)
+        if reason or self._hears_state():
+            self.plan_ack_pub.publish(ack)
+            return
+        # Held until a state comes: the receipt also says this node can land the plan. In a
+        # graph that runs faster than DDS discovery the plan arrived before the sim's state
+        # did, and the landing had no solution (the phase manager damped it).
+        self._pending_ack = ack
+        self.get_logger().info(f'{msg.motion}: plan held; acknowledged at the first robot '
+                               f'state')
+
+    def _hears_state(self):
+        """Whether a robot state came within stale_state_s of sim time."""
+        clock_now = self.get_clock().now().nanoseconds * 1e-9
+        return (self._state_stamp is not None
+                and clock_now - self._state_stamp <= self.params['stale_state_s'])
 
     def _active(self):
         if self.phase == ControlPhase.LANDING:
@@ -117,9 +134,14 @@ class MpcNode(Node):
         return self.phase == ControlPhase.STAND and self.params['active_in_stand']
 
     def _on_state(self, state):
+        now = stamp_seconds(state.header.stamp)
+        self._state_stamp = now
+        if self._pending_ack is not None:
+            ack, self._pending_ack = self._pending_ack, None
+            ack.header.stamp = self.get_clock().now().to_msg()
+            self.plan_ack_pub.publish(ack)
         if not self._active():
             return
-        now = stamp_seconds(state.header.stamp)
         clock_now = self.get_clock().now().nanoseconds * 1e-9
         stale = self.params['stale_state_s']
         if clock_now - now > stale and clock_now > 0.0:
