@@ -48,9 +48,11 @@ phase_manager_node:
     # plan, the graph's largest latched message, once reached the WBIC after the TAKEOFF phase
     # (a forward jump stood through 0.1 s of its take-off; a fixed 50 ms wait did not cover
     # it). No ack within plan_ack_wait_s of both sim and wall time (DDS runs on the wall clock,
-    # the lock-step sim may run faster), or a rejection: PLAN_FAILED, in STAND.
+    # the lock-step sim may run faster), or a rejection: PLAN_FAILED, in STAND. 10 s: on two
+    # loaded cores a fresh MPC heard its first state 1.1-1.4 s after the plan and once missed
+    # 2.7 s; a consumer still silent after three times that is not coming.
     plan_consumers: [wbic_node, mpc_node]
-    plan_ack_wait_s: 2.0
+    plan_ack_wait_s: 10.0
     # s of sim time without every receipt before the plan is published again (same stamp).
     plan_republish_s: 0.2
     # s of sim time: TAKEOFF is published to start this far ahead, so the WBIC (which receives
