@@ -31,9 +31,10 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing pinned packages (requirements.txt)"
     "$venv/bin/python" -m pip install --quiet --upgrade pip==25.3 setuptools==79.0.1 wheel
     # uv installs the same pinned wheels as pip, downloading them in parallel: 11 s against
-    # pip's 55 s on a fresh machine. pip does it when uv cannot be had.
+    # pip's 55 s on a fresh machine. pip does it when uv cannot be had. --system-certs: the
+    # system's trust store, which pip uses too (uv's own bundle refused a TLS-inspecting proxy).
     if "$venv/bin/python" -m pip install --quiet uv==0.13.8; then
-        "$venv/bin/python" -m uv pip install --quiet --python "$venv/bin/python" \
+        "$venv/bin/python" -m uv pip install --quiet --system-certs --python "$venv/bin/python" \
             -r "$root/requirements.txt" \
             || { echo "error: uv pip install failed (see above)" >&2; exit 1; }
     else
