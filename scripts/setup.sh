@@ -32,9 +32,11 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     "$venv/bin/python" -m pip install --quiet --upgrade pip==25.3 setuptools==79.0.1 wheel
     # uv installs the same pinned wheels as pip, downloading them in parallel: 11 s against
     # pip's 55 s on a fresh machine. pip does it when uv cannot be had. --system-certs: the
-    # system's trust store, which pip uses too (uv's own bundle refused a TLS-inspecting proxy).
+    # system's trust store, which pip uses too (uv's own bundle refused a TLS-inspecting proxy);
+    # --compile-bytecode: the .pyc files pip writes (env.sh turns writing them off later).
     if "$venv/bin/python" -m pip install --quiet uv==0.13.8; then
-        "$venv/bin/python" -m uv pip install --quiet --system-certs --python "$venv/bin/python" \
+        "$venv/bin/python" -m uv pip install --quiet --system-certs --compile-bytecode \
+            --python "$venv/bin/python" \
             -r "$root/requirements.txt" \
             || { echo "error: uv pip install failed (see above)" >&2; exit 1; }
     else
@@ -64,7 +66,9 @@ sources="$( (echo "$venv"; find src -type f ! -path '*/__pycache__/*' ! -name '*
 kernels_log="$(mktemp)"
 kernels_pid=''
 if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
-    "$venv/bin/python" -m humanoid_planner.kernels --if-stale > "$kernels_log" 2>&1 &
+    # (config/ read in place: the installed config is not there before colcon.)
+    HUMANOID_CONFIG_DIR="$root/config" "$venv/bin/python" -m humanoid_planner.kernels \
+        --if-stale > "$kernels_log" 2>&1 &
     kernels_pid=$!
 fi
 trap '[ -z "$kernels_pid" ] || kill "$kernels_pid" 2>/dev/null || true; rm -f "$kernels_log"' EXIT
