@@ -30,7 +30,7 @@ fi
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing pinned packages (requirements.txt)"
     "$venv/bin/python" -m pip install --quiet --upgrade pip==25.3 setuptools==79.0.1 wheel
-    # uv installs the same pinned wheels as pip, downloading them in parallel: 11 s against
+    # uv installs the same pinned wheels as pip, downloading them in parallel: 20 s against
     # pip's 55 s on a fresh machine. pip does it when uv cannot be had. --system-certs: the
     # system's trust store, which pip uses too (uv's own bundle refused a TLS-inspecting proxy);
     # --compile-bytecode: the .pyc files pip writes (env.sh turns writing them off later).
@@ -60,18 +60,6 @@ build_stamp="$root/install/.sources.sha256"
 sources="$( (echo "$venv"; find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \
     ! -name '*.so' ! -path '*.egg-info/*' -print0 | sort -z | xargs -0 sha256sum) \
     | sha256sum | cut -d' ' -f1)"
-# The planner's compiled derivative kernels (humanoid_planner/kernels.py; ~2 min of one core
-# the first time, then only when the modules that define them, the robot model or casadi
-# change) are built from src/ beside the colcon build, which they do not read.
-kernels_log="$(mktemp)"
-kernels_pid=''
-if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
-    # (config/ read in place: the installed config is not there before colcon.)
-    HUMANOID_CONFIG_DIR="$root/config" "$venv/bin/python" -m humanoid_planner.kernels \
-        --if-stale > "$kernels_log" 2>&1 &
-    kernels_pid=$!
-fi
-trap '[ -z "$kernels_pid" ] || kill "$kernels_pid" 2>/dev/null || true; rm -f "$kernels_log"' EXIT
 if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$sources" ]; then
     echo "setup: colcon build up to date"
 else
@@ -110,12 +98,10 @@ ext_build="$root/build/humanoid_actuators_ext"
 . "$root/scripts/env.sh"
 "$venv/bin/python" -c 'import rclpy, humanoid_msgs.msg' \
     || { echo "error: build finished but humanoid_msgs does not import" >&2; exit 1; }
-if [ -n "$kernels_pid" ]; then
-    kernels_status=0
-    wait "$kernels_pid" || kernels_status=$?
-    kernels_pid=''
-    cat "$kernels_log"
-    [ "$kernels_status" = 0 ] \
+# The planner's compiled derivative kernels (humanoid_planner/kernels.py; ~2 min the first
+# time, then only when the modules that define them, the robot model or casadi change).
+if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
+    "$venv/bin/python" -m humanoid_planner.kernels --if-stale \
         || { echo "error: building the planner's kernels failed (see above)" >&2; exit 1; }
 fi
 echo "setup: ready"
