@@ -9,8 +9,9 @@ Bounds (+ READING: the tick in which the limit passes, the tick that acts on it 
 whose published state shows it):
 - wbic: the sim damps the joints no_command_damping_s (sim.yaml) after its last command;
 - phase_manager: the WBIC damps phase_manager_timeout_s (wbic.yaml) after its last heartbeat;
-- mpc (in LANDING): the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after
-  the last solution, and the WBIC damps;
+- mpc (in LANDING): the WBIC, in lock-step, damps mpc_max_age_s (wbic.yaml) after the last
+  solution; the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after it, + its
+  reaction outside the lock-step (MANAGER_REACTION_WALL_S of wall time at the run's RTF);
 - sim: sim time stops; the phase manager goes DAMPING sim_lost_wall_s of wall time after the
   last state (+ its 0.5 s check period), and the goal ends DAMPING;
 - planner, recorder: no one needs them in flight: the jump ends as it would, the next goal
@@ -58,6 +59,11 @@ FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
           ('mpc', ControlPhase.LANDING), ('sim', ControlPhase.FLIGHT),
           ('planner', ControlPhase.FLIGHT), ('recorder', ControlPhase.FLIGHT)]
 READING = 3 * TICK + 1e-9
+# s of wall time: the phase manager is outside the lock-step and acts on the newest state when
+# it gets the CPU, which it shares with the recorder and the MPC (start.sh's placement; an MPC
+# solve is 10-20 ms). While the sim runs slower than real time that is within READING; at RTF
+# 1.4 it was 5 ticks. Its bound in sim time is the larger of the two (this times the RTF).
+MANAGER_REACTION_WALL_S = 0.02
 DETECTION = {}     # node -> (detection time, its bound, unit), printed at the end
 
 
@@ -86,8 +92,10 @@ class Watch:
         self.subs = [
             node.create_subscription(RobotState, graph.ROBOT_STATE, self.states.append,
                                      stream),
+            # Every phase (a depth of 1 kept only the newest: a probe behind the 500 Hz
+            # streams missed a vertical jump's 0.28 s FLIGHT on a graph faster than real time).
             node.create_subscription(ControlPhase, graph.CONTROL_PHASE, self._on_phase,
-                                     latched),
+                                     graph.latched_qos(depth=10)),
             node.create_subscription(JointCommand, graph.JOINT_COMMAND, self.commands.append,
                                      stream),
             node.create_subscription(MpcSolution, graph.MPC_SOLUTION, self.solutions.append,
@@ -220,14 +228,28 @@ def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
                       30.0)
 
 
+def real_time_factor(watch):
+    """Sim s per wall s from the take-off to the latest phase the probe heard."""
+    takeoff = next(i for i, p in enumerate(watch.phases) if p.phase == ControlPhase.TAKEOFF)
+    sim = watch.phases[-1].phase_start_time - watch.phases[takeoff].phase_start_time
+    wall = watch.phase_walls[-1] - watch.phase_walls[takeoff]
+    return sim / wall if wall > 0.0 else 1.0
+
+
 def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
-    bound = MANAGER['mpc_timeout_s'] + READING
     assert spin_until(probe, lambda: watch.phase() == ControlPhase.DAMPING, 120.0), \
         f'phase {watch.phase()}'
     damping = watch.phases[-1]
     landing = next(p for p in reversed(watch.phases) if p.phase == ControlPhase.LANDING)
     last = max([seconds(s.header.stamp) for s in watch.solutions] +
                [landing.phase_start_time])
+    # The robot is damped by the WBIC, in lock-step: tick-exact.
+    assert spin_until(probe, lambda: wbic_damping_at(watch, last) is not None, 30.0)
+    damped = wbic_damping_at(watch, last) - last
+    assert damped <= WBIC['mpc_max_age_s'] + READING, (
+        f'WBIC damped {damped:.3f} s after the last MPC solution')
+    bound = MANAGER['mpc_timeout_s'] + max(READING,
+                                           MANAGER_REACTION_WALL_S * real_time_factor(watch))
     detected = damping.phase_start_time - last
     DETECTION['mpc'] = (detected, bound, 's sim')
     assert detected <= bound, f'DAMPING {detected:.3f} s after the last MPC solution'
