@@ -88,7 +88,7 @@ class Watch:
         self.node = node
         self.states, self.phases, self.commands, self.solutions = [], [], [], []
         self.heartbeats, self.actuators, self.joints, self.phase_walls = [], [], [], []
-        stream, latched = graph.stream_qos(), graph.latched_qos()
+        stream = graph.stream_qos()
         self.subs = [
             node.create_subscription(RobotState, graph.ROBOT_STATE, self.states.append,
                                      stream),
