@@ -30,8 +30,8 @@ fi
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing pinned packages (requirements.txt)"
     "$venv/bin/python" -m pip install --quiet --upgrade pip==25.3 setuptools==79.0.1 wheel
-    # uv installs the same pinned wheels as pip, downloading them in parallel: 20 s against
-    # pip's 55 s on a fresh machine. pip does it when uv cannot be had. --system-certs: the
+    # uv installs the same pinned wheels as pip, downloading them in parallel (a third of
+    # pip's time on a fresh machine); pip does it when uv cannot be had. --system-certs: the
     # system's trust store, which pip uses too (uv's own bundle refused a TLS-inspecting proxy);
     # --compile-bytecode: the .pyc files pip writes (env.sh turns writing them off later).
     if "$venv/bin/python" -m pip install --quiet uv==0.13.8; then

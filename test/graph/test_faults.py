@@ -61,8 +61,8 @@ FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
 READING = 3 * TICK + 1e-9
 # s of wall time: the phase manager is outside the lock-step and acts on the newest state when
 # it gets the CPU, which it shares with the recorder and the MPC (start.sh's placement; an MPC
-# solve is 10-20 ms). While the sim runs slower than real time that is within READING; at RTF
-# 1.4 it was 5 ticks. Its bound in sim time is the larger of the two (this times the RTF).
+# solve is 10-20 ms). While the sim runs slower than real time that is within READING, faster
+# it is not. Its bound in sim time is the larger of the two (this times the RTF).
 MANAGER_REACTION_WALL_S = 0.02
 DETECTION = {}     # node -> (detection time, its bound, unit), printed at the end
 

@@ -1,24 +1,14 @@
 """scripts/execute_motion.py: the goal waits for the recorder's subscriptions (a graph faster
 than real time had flown its motion before the recorder took /robot_state)."""
-import importlib.util
-import os
 from types import SimpleNamespace
 
 import pytest
-
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+from script_loader import load_script
 
 
 @pytest.fixture(scope='module')
 def script():
-    with pytest.MonkeyPatch.context() as patch:
-        # The script's first import is its bootstrap (scripts/_env.py), found beside it.
-        patch.syspath_prepend(os.path.join(ROOT, 'scripts'))
-        spec = importlib.util.spec_from_file_location(
-            'execute_motion_script', os.path.join(ROOT, 'scripts', 'execute_motion.py'))
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        yield module
+    return load_script('execute_motion')
 
 
 class FakeGraph:

@@ -1,33 +1,18 @@
 """The grid campaign's grid (scripts/campaign.py) and table (humanoid_recording.campaign), on
 config/motions.yaml and made-up report.json files: no Ray, no graph."""
-import importlib.util
 import json
 import math
-import os
 
 import pytest
 
 from humanoid_recording.campaign import (format_grid_table, grid_document, grid_trial,
                                          summarize_grid, trial_name)
-
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
-@pytest.fixture(scope='module')
-def campaign(monkeypatch_module):
-    # The script's first import is its bootstrap (scripts/_env.py), found beside it.
-    monkeypatch_module.syspath_prepend(os.path.join(ROOT, 'scripts'))
-    spec = importlib.util.spec_from_file_location(
-        'campaign_script', os.path.join(ROOT, 'scripts', 'campaign.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from script_loader import load_script
 
 
 @pytest.fixture(scope='module')
-def monkeypatch_module():
-    with pytest.MonkeyPatch.context() as patch:
-        yield patch
+def campaign():
+    return load_script('campaign')
 
 
 @pytest.fixture(scope='module')

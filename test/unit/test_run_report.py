@@ -1,8 +1,6 @@
 """The run report: every file from a short simulated run, real renders, the torque limit of the
 actuator library, Pinocchio's CoM against MuJoCo's, a bag without topics, a non-bag, Table III."""
-import importlib.util
 import json
-import os
 import sys
 
 import imageio.v2 as imageio
@@ -23,11 +21,11 @@ from humanoid_recording.bag_writer import BagWriter
 from humanoid_recording.report.physics import state_arrays
 from humanoid_recording.report.planner_table import planner_table, write_planner_table
 from humanoid_recording.report.render import RunRenderer, write_video
+from script_loader import load_script
 from humanoid_recording.report.run_data import load_run
 from humanoid_recording.run_report import write_report
 from humanoid_sim.simulator import HumanoidSimulator, JointCommandArrays
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 SIZE = (160, 120)
 TICKS = 150  # 0.3 s at 500 Hz
 ALL_TOPICS = {
@@ -139,20 +137,6 @@ def simulated_run(bag_dir, topics=tuple(ALL_TOPICS), bad_stamp_tick=None):
             write('/mpc_solution', t, mpc, 6)
     writer.close()
     return {key: np.asarray(value) for key, value in record.items()}
-
-
-def load_script(name):
-    """Import scripts/NAME.py (or scripts/dev/NAME.py) as a module; its first import, the
-    scripts' bootstrap _env, must be importable from here."""
-    folder = os.path.join(ROOT, 'scripts')
-    if not os.path.exists(os.path.join(folder, f'{name}.py')):
-        folder = os.path.join(folder, 'dev')
-    if folder not in sys.path:
-        sys.path.insert(0, folder)
-    spec = importlib.util.spec_from_file_location(name, os.path.join(folder, f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope='module')

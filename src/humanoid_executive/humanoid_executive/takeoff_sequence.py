@@ -18,8 +18,8 @@ Refusals, each with its reason (phase_machine's outcomes):
 * the robot moved while the consumers took the plan: ABORTED.
 The waits are on sim time with a wall-time bound each: a sim that stops stops its clock. The
 plan-ack wait also lasts plan_ack_wait_s of wall time: DDS discovery and delivery run on the
-wall clock, and a lock-step sim faster than real time (RTF 1.1-1.4) spent the 2 s of sim time
-before a freshly started mpc_node had matched the plan's publisher.
+wall clock, and a lock-step sim faster than real time can spend the wait's sim time before a
+freshly started consumer has matched the plan's publisher.
 """
 from dataclasses import dataclass, fields
 

@@ -66,7 +66,7 @@ class MpcNode(Node):
             self.params['full_contact_landing'])
         self.phase = None
         self._state_stamp = None    # sim s of the latest robot state heard
-        self._pending_ack = None    # a plan's PlanAck held until a robot state is heard
+        self._unacknowledged = None  # a plan whose ack waits for the first robot state
         self.solution_pub = self.create_publisher(MpcSolution, graph.MPC_SOLUTION,
                                                   graph.stream_qos())
         self.plan_ack_pub = self.create_publisher(PlanAck, graph.PLAN_ACK, graph.latched_qos())
@@ -110,17 +110,19 @@ class MpcNode(Node):
         except ValueError as error:
             reason = f'plan landing orientation unusable: {error}'
             self.get_logger().warn(reason)
-        ack = graph.plan_ack_message(self.get_name(), msg, self.get_clock().now().to_msg(),
-                                     reason)
         if reason or self._hears_state():
-            self.plan_ack_pub.publish(ack)
+            self._acknowledge(msg, reason)
             return
-        # Held until a state comes: the receipt also says this node can land the plan. In a
-        # graph that runs faster than DDS discovery the plan arrived before the sim's state
-        # did, and the landing had no solution (the phase manager damped it).
-        self._pending_ack = ack
+        # Held until a state comes: the receipt also says this node can land the plan (DDS
+        # can deliver the plan before the sim's state, and a landing without state has no
+        # solution).
+        self._unacknowledged = msg
         self.get_logger().info(f'{msg.motion}: plan held; acknowledged at the first robot '
                                f'state')
+
+    def _acknowledge(self, plan, reason=''):
+        self.plan_ack_pub.publish(graph.plan_ack_message(
+            self.get_name(), plan, self.get_clock().now().to_msg(), reason))
 
     def _hears_state(self):
         """Whether a robot state came within stale_state_s of sim time."""
@@ -136,10 +138,9 @@ class MpcNode(Node):
     def _on_state(self, state):
         now = stamp_seconds(state.header.stamp)
         self._state_stamp = now
-        if self._pending_ack is not None:
-            ack, self._pending_ack = self._pending_ack, None
-            ack.header.stamp = self.get_clock().now().to_msg()
-            self.plan_ack_pub.publish(ack)
+        if self._unacknowledged is not None:
+            plan, self._unacknowledged = self._unacknowledged, None
+            self._acknowledge(plan)
         if not self._active():
             return
         clock_now = self.get_clock().now().nanoseconds * 1e-9

@@ -406,25 +406,16 @@ class KinoDynamicProblem:
     def flight_torque_function():
         """A flight knot's joint torques by a flight-torque cut (see FLIGHT_TORQUE_COLUMNS):
         offset + gain [q; qd; qd_prev], the cut's values NLP parameters."""
-        x = cs.SX.sym('x', lay.NX)
-        prev = cs.SX.sym('x_prev', lay.NX)
-        cut = cs.SX.sym('cut', FLIGHT_TORQUE_CUT_SIZE)
-        columns = cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD])
-        gain = cs.reshape(cut[NJ:], NJ, FLIGHT_TORQUE_COLUMNS)
-        return cs.Function('flight_torque', [x, prev, cut], [cut[:NJ] + cs.mtimes(gain, columns)],
-                           ['x', 'x_prev', 'cut'], ['tau'])
+        return _torque_cut_function(
+            'flight_torque', FLIGHT_TORQUE_COLUMNS,
+            lambda x, prev: cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD]))
 
     def stance_torque_function(self):
         """A stance knot's joint torques by a stance-torque cut (see STANCE_TORQUE_COLUMNS):
         offset + gain [q; qd; qd_prev; f], f in N, the cut's values NLP parameters."""
-        x = cs.SX.sym('x', lay.NX)
-        prev = cs.SX.sym('x_prev', lay.NX)
-        cut = cs.SX.sym('cut', STANCE_TORQUE_CUT_SIZE)
-        columns = cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD], self._unscale(x))
-        gain = cs.reshape(cut[NJ:], NJ, STANCE_TORQUE_COLUMNS)
-        return cs.Function('stance_torque', [x, prev, cut],
-                           [cut[:NJ] + cs.mtimes(gain, columns)],
-                           ['x', 'x_prev', 'cut'], ['tau'])
+        return _torque_cut_function(
+            'stance_torque', STANCE_TORQUE_COLUMNS,
+            lambda x, prev: cs.vertcat(x[lay.Q], x[lay.QD], prev[lay.QD], self._unscale(x)))
 
     @staticmethod
     def _cost_function():
@@ -689,15 +680,28 @@ class KinoDynamicProblem:
         parts = [self._scale_knots(x0[None, :])[0], refs.T.ravel(order='F'),
                  w.T.ravel(order='F'), scalars, slope]
         if self.flight_torque_cuts:
-            cut = (np.zeros((FLIGHT_TORQUE_CUT_SIZE, self.n_flight)) if flight_torque_cut is None
-                   else np.asarray(flight_torque_cut, dtype=float))
-            if cut.shape != (FLIGHT_TORQUE_CUT_SIZE, self.n_flight):
-                raise ValueError(f'flight_torque_cut has shape {cut.shape}')
-            parts.append(cut.ravel(order='F'))
+            parts.append(_cut_parameters('flight_torque_cut', flight_torque_cut,
+                                         (FLIGHT_TORQUE_CUT_SIZE, self.n_flight)))
         if self.stance_torque_cuts:
-            cut = (np.zeros((STANCE_TORQUE_CUT_SIZE, self.n_stance)) if stance_torque_cut is None
-                   else np.asarray(stance_torque_cut, dtype=float))
-            if cut.shape != (STANCE_TORQUE_CUT_SIZE, self.n_stance):
-                raise ValueError(f'stance_torque_cut has shape {cut.shape}')
-            parts.append(cut.ravel(order='F'))
+            parts.append(_cut_parameters('stance_torque_cut', stance_torque_cut,
+                                         (STANCE_TORQUE_CUT_SIZE, self.n_stance)))
         return np.concatenate(parts)
+
+
+def _torque_cut_function(name, n_columns, columns_of):
+    """The Function (x, x_prev, cut) -> tau of a torque cut: cut = [offset (NJ); gain (NJ x
+    n_columns) column-major], tau = offset + gain columns_of(x, x_prev)."""
+    x = cs.SX.sym('x', lay.NX)
+    prev = cs.SX.sym('x_prev', lay.NX)
+    cut = cs.SX.sym('cut', NJ * (1 + n_columns))
+    gain = cs.reshape(cut[NJ:], NJ, n_columns)
+    return cs.Function(name, [x, prev, cut], [cut[:NJ] + cs.mtimes(gain, columns_of(x, prev))],
+                       ['x', 'x_prev', 'cut'], ['tau'])
+
+
+def _cut_parameters(name, cut, shape):
+    """A cut's NLP parameters (column-major) from its (rows, knots) values; zeros for None."""
+    cut = np.zeros(shape) if cut is None else np.asarray(cut, dtype=float)
+    if cut.shape != shape:
+        raise ValueError(f'{name} has shape {cut.shape}, expected {shape}')
+    return cut.ravel(order='F')
