@@ -8,10 +8,12 @@ never see each other.
 Bounds (+ READING: the tick in which the limit passes, the tick that acts on it and the tick
 whose published state shows it):
 - wbic: the sim damps the joints no_command_damping_s (sim.yaml) after its last command;
-- phase_manager: the WBIC damps phase_manager_timeout_s (wbic.yaml) after its last heartbeat;
+- phase_manager: the WBIC damps phase_manager_timeout_s (wbic.yaml) after the last heartbeat
+  it heard (its damping reason names it);
 - mpc (in LANDING): the WBIC, in lock-step, damps mpc_max_age_s (wbic.yaml) after the last
-  solution; the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after it, + its
-  reaction outside the lock-step (MANAGER_REACTION_WALL_S of wall time at the run's RTF);
+  solution it heard; the phase manager goes DAMPING mpc_timeout_s (phase_manager.yaml) after
+  the last it heard, + its reaction outside the lock-step (MANAGER_REACTION_WALL_S of wall
+  time at the run's RTF);
 - sim: sim time stops; the phase manager goes DAMPING sim_lost_wall_s of wall time after the
   last state (+ its 0.5 s check period), and the goal ends DAMPING;
 - planner, recorder: no one needs them in flight: the jump ends as it would, the next goal
@@ -158,6 +160,23 @@ def wbic_damping_at(watch, after, reason=''):
     return None
 
 
+def heard_at(reason, stamps):
+    """The stamp a damping reason names as the last message its node heard ('last heard: T s').
+
+    SIGKILL stops a publisher mid fan-out and ends its reliable repairs, so a probe behind the
+    streams can miss the last messages its victim sent: the node's own word is the reference.
+    The stamp must be one the probe heard too, or newer than all of them (one it missed).
+    """
+    heard = re.search(r'last heard: (none|[0-9.]+ s)', reason)
+    assert heard, f'no last-heard stamp in {reason!r}'
+    if heard.group(1) == 'none':
+        return -np.inf
+    last = float(heard.group(1)[:-2])
+    assert (stamps and last > max(stamps) - 1e-3) or any(abs(last - s) < 1e-3 for s in stamps), (
+        f'{reason!r} names a message at {last} s that was never sent')
+    return last
+
+
 def open_bag(run_dir):
     from humanoid_recording.bag_reader import Bag, read_bag
     bag = Bag(os.path.join(run_dir, 'bag'))
@@ -219,10 +238,13 @@ def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
 def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
     bound = WBIC['phase_manager_timeout_s'] + READING
     assert spin_until(probe, lambda: wbic_damping_at(watch, killed_sim, 'heartbeat'), 120.0)
-    last = max(seconds(h.stamp) for h in watch.heartbeats)
-    detected = wbic_damping_at(watch, killed_sim, 'heartbeat') - last
+    damping = next(c for c in watch.commands if seconds(c.header.stamp) > killed_sim and
+                   c.mode == JointCommand.MODE_DAMPING and 'heartbeat' in c.source)
+    # Counted from the last heartbeat the WBIC heard (a kill can cut its fan-out to this probe).
+    last = heard_at(damping.source, [seconds(h.stamp) for h in watch.heartbeats])
+    detected = seconds(damping.header.stamp) - last
     DETECTION['phase_manager'] = (detected, bound, 's sim')
-    assert detected <= bound, f'WBIC damped {detected:.3f} s after the last heartbeat'
+    assert detected <= bound, f'WBIC damped {detected:.3f} s after the last heartbeat it heard'
     assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None or
                       all(c.mode == JointCommand.MODE_DAMPING for c in watch.commands[-20:]),
                       30.0)
@@ -241,16 +263,22 @@ def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
         f'phase {watch.phase()}'
     damping = watch.phases[-1]
     landing = next(p for p in reversed(watch.phases) if p.phase == ControlPhase.LANDING)
-    last = max([seconds(s.header.stamp) for s in watch.solutions] +
-               [landing.phase_start_time])
-    # The robot is damped by the WBIC, in lock-step: tick-exact.
-    assert spin_until(probe, lambda: wbic_damping_at(watch, last) is not None, 30.0)
-    damped = wbic_damping_at(watch, last) - last
+    stamps = [seconds(s.header.stamp) for s in watch.solutions]
+    # The robot is damped by the WBIC, in lock-step: tick-exact, counted from the last
+    # solution the WBIC heard (a kill can cut a solution's fan-out to this probe).
+    assert spin_until(probe, lambda: wbic_damping_at(watch, landing.phase_start_time,
+                                                     'MPC') is not None, 30.0)
+    command = next(c for c in watch.commands if seconds(c.header.stamp) >
+                   landing.phase_start_time and c.mode == JointCommand.MODE_DAMPING
+                   and 'MPC' in c.source)
+    last = max(heard_at(command.source, stamps), landing.phase_start_time)
+    damped = seconds(command.header.stamp) - last
     assert damped <= WBIC['mpc_max_age_s'] + READING, (
-        f'WBIC damped {damped:.3f} s after the last MPC solution')
+        f'WBIC damped {damped:.3f} s after the last MPC solution it heard: {command.source}')
     bound = MANAGER['mpc_timeout_s'] + max(READING,
                                            MANAGER_REACTION_WALL_S * real_time_factor(watch))
-    detected = damping.phase_start_time - last
+    detected = damping.phase_start_time - max(heard_at(damping.cause, stamps),
+                                              landing.phase_start_time)
     DETECTION['mpc'] = (detected, bound, 's sim')
     assert detected <= bound, f'DAMPING {detected:.3f} s after the last MPC solution'
     assert 'MPC' in damping.cause or 'mpc' in damping.cause, damping.cause

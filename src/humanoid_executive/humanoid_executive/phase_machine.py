@@ -297,7 +297,9 @@ class PhaseMachine:
         cfg = self.config
         if in_phase > cfg.mpc_timeout_s and (inputs.mpc_time is None
                                              or t - inputs.mpc_time > cfg.mpc_timeout_s):
-            return self.fail(f'no MPC solution for {cfg.mpc_timeout_s:.2f} s in landing', t)
+            last = 'none' if inputs.mpc_time is None else f'{inputs.mpc_time:.3f} s'
+            return self.fail(f'no MPC solution for {cfg.mpc_timeout_s:.2f} s in landing '
+                             f'(last heard: {last})', t)
         self._track_stillness(inputs, contacts, t)
         if (self._settled_since is not None
                 and t - self._settled_since >= cfg.settle_time_s - 1e-9):

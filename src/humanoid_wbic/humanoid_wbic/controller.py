@@ -569,8 +569,9 @@ class WbicController:
             return self._wbic('landing', state, contacts, refs, self._weight_split(contacts),
                               now, note=' (no MPC solution yet: weight split)',
                               force_weight=cfg.phases['stand'].force_weight)
-        return self.damping('LANDING with no MPC solution' if mpc is None else
-                            f'LANDING: MPC solution {age:.3f} s old', state)
+        return self.damping('LANDING with no MPC solution (last heard: none)' if mpc is None else
+                            f'LANDING: MPC solution {age:.3f} s old (last heard: '
+                            f'{mpc.stamp:.3f} s)', state)
 
     def _touchdown_targets(self, active, ground):
         """Contact points not yet down: where they are in x, y, on the ground in z."""

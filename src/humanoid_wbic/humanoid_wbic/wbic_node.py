@@ -120,8 +120,11 @@ class WbicNode(Node):
         timeout = self.params['phase_manager_timeout_s']
         if self._heartbeat is not None and now - self._heartbeat <= timeout:
             return ''
+        # The last stamp heard is in the reason: a kill can cut a heartbeat's fan-out, so
+        # another listener cannot know which heartbeat this node heard last.
+        last = 'none' if self._heartbeat is None else f'{self._heartbeat:.3f} s'
         return (f'no phase manager heartbeat for {timeout:.2f} s of sim time in '
-                f'{pm.PHASE_NAMES[self.controller.phase]}')
+                f'{pm.PHASE_NAMES[self.controller.phase]} (last heard: {last})')
 
     def _on_heartbeat(self, msg):
         self._heartbeat = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
