@@ -13,9 +13,42 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 START = os.path.join(ROOT, 'scripts', 'start.sh')
 
 
-def free_domain_id(base=200):
-    """A domain id for this test process (200..231), shared by the graph and the probe."""
-    return base + os.getpid() % 32
+# A test process's ROS domain ids: a block of DOMAIN_BLOCK ids of its own in 104..231, above
+# start.sh's automatic ids (1..100: run_motion.sh's graphs), held by a lock file while the
+# process lives, so pytest-xdist workers and concurrent runs on one host never share an id.
+DOMAIN_BLOCK = 16
+DOMAIN_BLOCKS = range(104, 232, DOMAIN_BLOCK)
+# Each file's offset in the block: a file's graph never reuses an id a previous file's graph
+# (perhaps still exiting) had in this process.
+DOMAIN_OFFSETS = {'sim_graph': 0, 'sim_requests': 1, 'phase_manager': 2, 'fuzz': 3, 'wbic': 4,
+                  'planner_service': 5, 'faults': 6, 'faults_other': 7, 'mpc_node': 8,
+                  'start_pose': 9, 'recording': 10}    # recording: 10..15, one per test
+_block = None
+
+
+def domain_id_for(user, k=0):
+    """The ROS domain id of ``user`` (a DOMAIN_OFFSETS key; k: its k-th id) in this process."""
+    global _block
+    import fcntl
+    if _block is None:
+        lock_dir = os.path.join(os.environ.get('TMPDIR', '/tmp'), 'humanoid_ros_domains')
+        os.makedirs(lock_dir, exist_ok=True)
+        for first in DOMAIN_BLOCKS:
+            handle = open(os.path.join(lock_dir, f'test_block_{first}.lock'), 'w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            _block = (first, handle)    # the handle keeps the lock until the process exits
+            break
+        else:
+            raise RuntimeError(f'every block of test ROS domain ids ({DOMAIN_BLOCKS}) is held '
+                               f'by another test process on this host')
+    offset = DOMAIN_OFFSETS[user] + k
+    if offset >= DOMAIN_BLOCK:
+        raise ValueError(f'{user}: id {k} is past the block of {DOMAIN_BLOCK}')
+    return _block[0] + offset
 
 
 @contextlib.contextmanager

@@ -31,7 +31,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import ROOT, free_domain_id, process_group_alive, running_graph, spin_until
+from graph_harness import ROOT, domain_id_for, process_group_alive, running_graph, spin_until
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import ActuatorState, ControlPhase, JointCommand, MpcSolution, RobotState
 from humanoid_msgs.srv import ResetSim
@@ -43,9 +43,11 @@ from std_msgs.msg import Header
 from humanoid_description import graph
 from humanoid_description.parameters import yaml_parameters
 
-pytestmark = pytest.mark.slow
+# solo: the phase manager's and the sim watchdog's bounds hold wall time (a test beside this
+# one on the two cores would stretch them).
+pytestmark = [pytest.mark.slow, pytest.mark.solo]
 
-DOMAIN = (free_domain_id(200) + 7 - 200) % 32 + 200
+DOMAIN = domain_id_for('faults')
 MOTION = 'vertical_jump'
 NODES = ['recorder', 'sim', 'planner', 'mpc', 'wbic', 'phase_manager']
 TICK = 1.0 / yaml_parameters('sim.yaml', 'sim_node')['control_rate_hz']
@@ -337,7 +339,7 @@ def test_next_run_motion_works_and_detection_times(tmp_path):
 
 def test_two_graphs_on_one_host_never_cross_talk(tmp_path):
     """Two sims (each with pd_stand) on two domain ids: each probe sees only its own."""
-    other = (DOMAIN + 16 - 200) % 32 + 200
+    other = domain_id_for('faults_other')
     contexts = []
     try:
         seen = {}

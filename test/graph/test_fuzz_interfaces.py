@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import free_domain_id, process_group_alive, running_graph, spin_until
+from graph_harness import domain_id_for, process_group_alive, running_graph, spin_until
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import (ControlPhase, JointCommand, MotionPlan, MpcSolution, PlanAck,
                                PlanKnot, RobotState)
@@ -35,7 +35,7 @@ from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_CONTACTS, NUM_JOINTS
 from humanoid_description.parameters import ParameterCheck, yaml_parameters
 
-DOMAIN = (free_domain_id(200) + 3 - 200) % 32 + 200
+DOMAIN = domain_id_for('fuzz')
 NAN, INF = float('nan'), float('inf')
 NODES = ['recorder', 'sim', 'planner', 'mpc', 'wbic', 'phase_manager']
 FUZZ = 'fuzz'                     # source / frame_id of the probe's own messages

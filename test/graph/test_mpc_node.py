@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import ROOT, free_domain_id, running_graph, spin_until
+from graph_harness import ROOT, domain_id_for, running_graph, spin_until
 from humanoid_msgs.msg import ControlPhase, MotionPlan, MpcSolution, PlanAck, RobotState
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -18,7 +18,7 @@ from humanoid_description.model import load_pinocchio_model
 from humanoid_description.poses import base_height_on_surface, pose_joint_positions
 from humanoid_mpc.config import load_mpc_config
 
-DOMAIN = free_domain_id(200) - 16 if free_domain_id(200) >= 216 else free_domain_id(200) + 8
+DOMAIN = domain_id_for('mpc_node')
 
 
 @pytest.fixture(scope='module')

@@ -8,14 +8,14 @@ import os
 
 import pytest
 import rclpy
-from graph_harness import free_domain_id, running_graph, spin_until
+from graph_harness import domain_id_for, running_graph, spin_until
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from humanoid_description import graph
 from humanoid_msgs.action import ExecuteMotion
 
-DOMAIN = free_domain_id(200)
+DOMAIN = domain_id_for('phase_manager')
 
 
 @pytest.fixture(scope='module')

@@ -14,6 +14,7 @@ import time
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
+from graph_harness import domain_id_for  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 pytest.importorskip('humanoid_msgs')
 
@@ -77,7 +78,7 @@ def test_planner_service(tmp_path):
     from humanoid_description.graph import MOTION_PLAN, PLAN_MOTION_SERVICE, latched_qos
     from humanoid_msgs.msg import MotionPlan
     from humanoid_msgs.srv import PlanMotion
-    domain_id = 100 + os.getpid() % 50
+    domain_id = domain_id_for('planner_service')
     process = _start_node(domain_id, tmp_path / 'planner_node.log')
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)

@@ -1,10 +1,10 @@
 """Recorder and player over ROS: every graph type round trip, replay, and the 500 Hz load.
 
-Each test runs its processes on a ROS domain id of its own (150..199) and kills their process
-groups when it ends. The publisher is test/support/sample_traffic.py, which keeps the exact
-bytes it published. rmw (Fast DDS) pads every serialized message with zeros to a multiple of 4
-bytes on the wire, so a subscriber, and therefore the bag, sees the published bytes plus that
-padding (``pad4``); from the bag on, bytes are identical.
+Each test runs its processes on a ROS domain id of its own (graph_harness.domain_id_for) and
+kills their process groups when it ends. The publisher is test/support/sample_traffic.py, which
+keeps the exact bytes it published. rmw (Fast DDS) pads every serialized message with zeros to
+a multiple of 4 bytes on the wire, so a subscriber, and therefore the bag, sees the published
+bytes plus that padding (``pad4``); from the bag on, bytes are identical.
 """
 import contextlib
 import os
@@ -18,6 +18,7 @@ import time
 import pytest
 import rclpy
 import yaml
+from graph_harness import domain_id_for
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -36,8 +37,8 @@ LATCHED = ('/motion_plan', '/control_phase', '/execute_motion/_action/status', '
 
 
 def domain_id(k):
-    """A ROS domain id in 150..199 for test k of this process."""
-    return 150 + (os.getpid() + 7 * k) % 50
+    """The ROS domain id of test k of the recording tests in this process."""
+    return domain_id_for('recording', k)
 
 
 def pad4(data):

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import (START, free_domain_id, process_group_alive, running_graph,
+from graph_harness import (START, domain_id_for, process_group_alive, running_graph,
                            spin_until, stop_graph)
 from humanoid_msgs.msg import ActuatorState, JointCommand, RobotState
 from rclpy.node import Node
@@ -17,7 +17,7 @@ from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_description.poses import pose_joint_positions
 
-DOMAIN = free_domain_id(200)
+DOMAIN = domain_id_for('sim_graph')
 
 
 @pytest.fixture(scope='module')

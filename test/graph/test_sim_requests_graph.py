@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import free_domain_id, running_graph, spin_until
+from graph_harness import domain_id_for, running_graph, spin_until
 from humanoid_msgs.msg import RobotState
 from humanoid_msgs.srv import ApplyPush, ResetSim
 from rclpy.node import Node
@@ -12,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 
 from humanoid_description import graph
 
-DOMAIN = free_domain_id(200) + 1 if free_domain_id(200) < 231 else 200
+DOMAIN = domain_id_for('sim_requests')
 
 
 @pytest.fixture(scope='module')

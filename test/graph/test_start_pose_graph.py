@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from graph_harness import free_domain_id, running_graph, spin_until
+from graph_harness import domain_id_for, running_graph, spin_until
 from humanoid_msgs.action import ExecuteMotion
 from humanoid_msgs.msg import RobotState
 from humanoid_msgs.srv import ApplyPush
@@ -20,7 +20,7 @@ from humanoid_description import graph
 
 pytestmark = pytest.mark.slow
 
-DOMAIN = (free_domain_id(200) + 11 - 200) % 32 + 200
+DOMAIN = domain_id_for('start_pose')
 
 
 def seconds(stamp):

@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 import pytest
+from graph_harness import domain_id_for
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
-DOMAIN = 50 + os.getpid() % 50
+DOMAIN = domain_id_for('wbic')
 COM_ERROR_BOUND = 0.02     # m, |CoM z - ramp reference| during the crouch and the rise
 
 
