@@ -32,14 +32,13 @@ fi
 if [ $# -gt 0 ]; then
     exec python3 -m pytest -ra --durations=25 "$@"
 fi
-# Three passes, a test file per worker at a time (--dist loadfile, or loadgroup: a file's tests
-# share their plans, NLP builds and graphs, except where test/conftest.py lets a file's tests
-# spread): the unit tier; then the graph and end-to-end tiers, each graph
+# Three passes, a test file per worker at a time (--dist loadfile: a file's tests share their
+# plans, NLP builds and graphs): the unit tier; then the graph and end-to-end tiers, each graph
 # on its own ROS domain ids (test/graph/graph_harness.py), reading the plans the unit tier
 # solved from the plan cache; then the solo tests (they time reactions in wall time) alone.
 status=0
 run() { python3 -m pytest -ra --durations=25 "$@" || { s=$?; [ "$status" -ne 0 ] || status=$s; }; }
 run -m unit -n "$workers" --dist loadfile
-run -m "(graph or e2e) and not solo" -n "$workers" --dist loadgroup
+run -m "(graph or e2e) and not solo" -n "$workers" --dist loadfile
 run -m "(graph or e2e) and solo"
 exit "$status"

@@ -13,10 +13,6 @@ classified by where it is put, never by editing it:
 Modules that tests share and the product does not ship (the sample traffic generator) live in
 test/support, which is put on the path here.
 
-Under pytest-xdist's ``--dist loadgroup`` (scripts/test.sh) a file's tests stay on one worker,
-as they share module fixtures (plans, NLP builds, graphs), unless the file sets
-``SPREAD_ACROSS_WORKERS = True`` (its tests share nothing: each is its own graph run).
-
 Items run tier by tier (unit, graph, e2e, campaign), each tier in its collection order, so the
 fast tier reports first and plans solved by the planner's unit tests are read back from the
 cache by the graph and end-to-end runs.
@@ -67,8 +63,6 @@ def pytest_collection_modifyitems(config, items):
         tier = tier_of(item.path)
         if not any(mark.name == tier for mark in item.iter_markers()):
             item.add_marker(getattr(pytest.mark, tier))
-        if not getattr(item.module, 'SPREAD_ACROSS_WORKERS', False):
-            item.add_marker(pytest.mark.xdist_group(item.path.stem))
         if tier == 'campaign' and not _names_campaign(config.getoption('markexpr')):
             dropped.append(item)
         else:

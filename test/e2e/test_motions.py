@@ -13,8 +13,6 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 RUN_MOTION = os.path.join(ROOT, 'scripts', 'run_motion.sh')
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
-# Each test is its own run_motion.sh graph on its own domain id: the workers may share them out.
-SPREAD_ACROSS_WORKERS = True
 
 # Motions that succeed end to end (docs/results.md): each stood in at least 9 of 10 perturbed
 # graph trials of its latest campaign. The front flip lands 0.065-0.098 m off its spot where

@@ -16,13 +16,13 @@ START = os.path.join(ROOT, 'scripts', 'start.sh')
 # A test process's ROS domain ids: a block of DOMAIN_BLOCK ids of its own in 104..231, above
 # start.sh's automatic ids (1..100: run_motion.sh's graphs), held by a lock file while the
 # process lives, so pytest-xdist workers and concurrent runs on one host never share an id.
-DOMAIN_BLOCK = 16
-DOMAIN_BLOCKS = range(104, 232, DOMAIN_BLOCK)
+DOMAIN_BLOCK = 20
+DOMAIN_BLOCKS = range(104, 232 - DOMAIN_BLOCK + 1, DOMAIN_BLOCK)
 # Each file's offset in the block: a file's graph never reuses an id a previous file's graph
 # (perhaps still exiting) had in this process.
 DOMAIN_OFFSETS = {'sim_graph': 0, 'sim_requests': 1, 'phase_manager': 2, 'fuzz': 3, 'wbic': 4,
                   'planner_service': 5, 'faults': 6, 'faults_other': 7, 'mpc_node': 8,
-                  'start_pose': 9, 'recording': 10}    # recording: 10..15, one per test
+                  'start_pose': 9, 'recording': 10}    # recording: 10..16, one per test
 _block = None
 
 
