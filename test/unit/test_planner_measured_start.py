@@ -1,5 +1,6 @@
 """Plans from a measured stance (Planner.plan(start=...)): the start moved into the planner's
-frame, checked, and solved from there with the stand pose's solution as the first guess."""
+frame, checked, and solved from there with the stand pose's solution (primal and dual values)
+as the first guess."""
 import math
 
 import numpy as np
@@ -179,3 +180,20 @@ def test_a_flip_the_stance_cannot_reach_is_refused_with_where_it_fails(planner):
     assert group == 'kinematics' and gap > 0.01 and knot == task.n_stance
     assert 'largest gap: kinematics' in plan.stats.solver_status
     assert 'the last stance knot' in plan.stats.solver_status
+
+
+def test_a_solutions_multipliers_are_laid_out_by_constraint_group():
+    """A measured start's problem has rows the stand pose's has not (the forearm floor): the
+    stand pose's multipliers warm start it group by group, the new rows at zero."""
+    from dataclasses import replace
+
+    from humanoid_planner.planner import Solution, group_multipliers
+    solution = Solution('m', {}, {}, np.zeros(1), np.zeros(1), np.arange(5.0),
+                        (('dynamics', 2), ('torque', 3)))
+    same = (('dynamics', 0, 2), ('torque', 2, 3))
+    assert group_multipliers(same, solution) is solution.lam_g
+    floor = (('dynamics', 0, 2), ('forearm_height', 2, 4), ('torque', 6, 3))
+    assert group_multipliers(floor, solution).tolist() == [0, 1, 0, 0, 0, 0, 2, 3, 4]
+    resized = (('dynamics', 0, 3), ('torque', 3, 3))
+    assert group_multipliers(resized, solution).tolist() == [0, 0, 0, 2, 3, 4]
+    assert not group_multipliers(floor, replace(solution, groups=())).any()

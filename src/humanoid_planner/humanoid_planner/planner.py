@@ -84,6 +84,7 @@ class Solution:
     x: np.ndarray
     lam_x: np.ndarray
     lam_g: np.ndarray
+    groups: tuple = ()    # ((name, rows), ...): lam_g's constraint groups, in g's order
 
 
 @dataclass
@@ -188,6 +189,27 @@ def actuator_limit_failure(mode, ratios, times):
         return ''
     return (f'exact check: {JOINT_NAMES[joint]} at {ratios[knot, joint]:.2f}x its actuator '
             f'limit at knot {knot} of {len(ratios) - 1} (t = {times[knot]:.3f} s)')
+
+
+def group_multipliers(groups, solution):
+    """A solution's constraint multipliers laid out for a problem's g: groups is the problem's
+    ((name, first row, rows), ...) in g's order. A group the solution has with the same rows
+    keeps its multipliers; one it lacks (a measured start's forearm floor) starts at zero."""
+    rows = sum(size for _, _, size in groups)
+    if tuple((name, size) for name, _, size in groups) == tuple(solution.groups):
+        return solution.lam_g
+    source, row = {}, 0
+    for name, size in solution.groups:
+        source[name] = (row, size)
+        row += size
+    if row != np.size(solution.lam_g):
+        return np.zeros(rows)     # a solution stored without its layout
+    lam_g = np.zeros(rows)
+    for name, first, size in groups:
+        if name in source and source[name][1] == size:
+            start = source[name][0]
+            lam_g[first:first + size] = solution.lam_g[start:start + size]
+    return lam_g
 
 
 class Planner:
@@ -650,12 +672,13 @@ class Planner:
         lbx, ubx, lbg, ubg = self.bounds(task, x0, problem)
         shape = self.problem_key(task, mode)
         values = self._parameter_vector(task)
-        # From a measured start the neighbour's primal values only, with a cold solve's
-        # barrier: its multipliers belong to another knot 0.
+        # From a measured start too, the stand pose's solution with its multipliers: knot 0
+        # moves, the rest of the problem is the one it solved (its lam_g is mapped onto this
+        # problem's constraint groups; the measured start's forearm floor starts at zero).
         measured = task.start_configuration is not None
         neighbour = (self._nearest(shape, task.motion, values, same=measured)
                      if self.warm_start else None)
-        multipliers = neighbour is not None and not measured
+        multipliers = neighbour is not None
         if multipliers:
             # Built once per problem on first use: a build, not part of this solve's time.
             build_time += problem.build_warm_solver()
@@ -670,14 +693,17 @@ class Planner:
             # cold solve that follows it the rest.
             problem.deadline.deadline = cpu_start + WARM_START_TIME_SHARE * float(time_limit_s)
             solver = problem.warm_solver
-            sol = solver(x0=neighbour.x, lam_x0=neighbour.lam_x, lam_g0=neighbour.lam_g,
+            # A measured start's bounds (its contact points) are not the neighbour's.
+            guess = np.clip(neighbour.x, lbx, ubx) if measured else neighbour.x
+            sol = solver(x0=guess, lam_x0=neighbour.lam_x,
+                         lam_g0=group_multipliers(problem.groups, neighbour),
                          p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             iterations = int(solver.stats().get('iter_count', 0))
             if solver.stats().get('success', False):
                 warm_from = neighbour.parameters
-            else:
+            elif not measured:
                 neighbour = None    # solved again from the reference, as a new request is
-        if neighbour is None or measured:
+        if warm_from is None:
             problem.deadline.deadline = deadline
             solver = problem.solver
             reference_guess = np.clip(problem._scale_knots(ref[1:]).ravel(), lbx, ubx)
@@ -700,7 +726,7 @@ class Planner:
         status, success = self._status(solver, time_limit_s)
         if success and task.start_configuration is None:
             # A measured start is one robot's one stance: not a neighbour worth keeping.
-            self._remember_solution(shape, task, values, sol)
+            self._remember_solution(shape, task, values, sol, problem)
         plan = self._plan_of(task, mode, problem, sol, params, lbg, ubg, x0, ref, weights)
         rounds = 0
         if success and mode == 'aakd' and self._knots_over(plan).size:
@@ -941,13 +967,14 @@ class Planner:
             self._neighbours[shape] = list(stored) if isinstance(stored, list) else []
         return self._neighbours[shape]
 
-    def _remember_solution(self, shape, task, values, sol):
+    def _remember_solution(self, shape, task, values, sol, problem):
         solutions = self._stored_solutions(shape)
         solutions[:] = [s for s in solutions
                         if not (s.motion == task.motion and s.values == values)]
         solutions.append(Solution(task.motion, dict(values), dict(task.parameters),
                                   np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel(),
-                                  np.array(sol['lam_g']).ravel()))
+                                  np.array(sol['lam_g']).ravel(),
+                                  tuple((name, size) for name, _, size in problem.groups)))
         del solutions[:-NEIGHBOURS_KEPT]
         if self.plan_cache is not None:
             self.plan_cache.store(self._neighbour_key(shape), solutions)
