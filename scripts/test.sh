@@ -3,8 +3,8 @@
 # (the campaign tier runs only with -m campaign; docs/testing.md). Prints the 25 slowest tests.
 # usage: scripts/test.sh [pytest args...]   e.g. scripts/test.sh -m unit, scripts/test.sh -x
 #   (any pytest option works; scripts/test.sh --pytest-help shows pytest's own help)
-#   With no argument (CI): the unit tier, then the graph and end-to-end tiers, on
-#   HUMANOID_TEST_WORKERS pytest-xdist workers (default: the CPUs); then the solo tests alone.
+#   With no argument (CI): the unit tier on HUMANOID_TEST_WORKERS pytest-xdist workers
+#   (default: the CPUs), then the graph and end-to-end tiers one test at a time.
 #   HUMANOID_PLAN_CACHE=DIR: the run's one plan cache (default build/plan_cache; empty: a
 #   fresh folder, every plan solved once, as on a fresh clone)
 set -euo pipefail
@@ -32,13 +32,11 @@ fi
 if [ $# -gt 0 ]; then
     exec python3 -m pytest -ra --durations=25 "$@"
 fi
-# Three passes, a test file per worker at a time (--dist loadfile: a file's tests share their
-# plans, NLP builds and graphs): the unit tier; then the graph and end-to-end tiers, each graph
-# on its own ROS domain ids (test/graph/graph_harness.py), reading the plans the unit tier
-# solved from the plan cache; then the solo tests (they time reactions in wall time) alone.
+# Unit tests in parallel, a test file per worker at a time (--dist loadfile: a file's tests
+# share their plans and their NLP builds); the graph and end-to-end tiers after them, alone on
+# the machine (a graph is a lock-step loop that needs both cores), reading the plans the unit
+# tier solved from the plan cache.
 status=0
-run() { python3 -m pytest -ra --durations=25 "$@" || { s=$?; [ "$status" -ne 0 ] || status=$s; }; }
-run -m unit -n "$workers" --dist loadfile
-run -m "(graph or e2e) and not solo" -n "$workers" --dist loadfile
-run -m "(graph or e2e) and solo"
+python3 -m pytest -ra --durations=25 -m unit -n "$workers" --dist loadfile || status=$?
+python3 -m pytest -ra --durations=25 -m "graph or e2e" || { s=$?; [ "$status" -ne 0 ] || status=$s; }
 exit "$status"

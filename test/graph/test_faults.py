@@ -43,9 +43,7 @@ from std_msgs.msg import Header
 from humanoid_description import graph
 from humanoid_description.parameters import yaml_parameters
 
-# solo: the phase manager's and the sim watchdog's bounds hold wall time (a test beside this
-# one on the two cores would stretch them).
-pytestmark = [pytest.mark.slow, pytest.mark.solo]
+pytestmark = pytest.mark.slow
 
 DOMAIN = domain_id_for('faults')
 MOTION = 'vertical_jump'
