@@ -13,7 +13,7 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 START = os.path.join(ROOT, 'scripts', 'start.sh')
 
 
-# A test process's ROS domain ids: a block of DOMAIN_BLOCK ids of its own in 104..231, above
+# A test process's ROS domain ids: a block of DOMAIN_BLOCK ids of its own in 104..223, above
 # start.sh's automatic ids (1..100: run_motion.sh's graphs), held by a lock file while the
 # process lives, so pytest-xdist workers and concurrent runs on one host never share an id.
 DOMAIN_BLOCK = 20
