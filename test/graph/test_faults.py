@@ -160,6 +160,19 @@ def wbic_damping_at(watch, after, reason=''):
     return None
 
 
+def damped_after(probe, watch, limit, window=0.1):
+    """Whether every WBIC command the probe heard stamped in (limit, limit + window] (sim s)
+    damps, and it heard some. The probe, behind its five 500 Hz streams, can miss commands,
+    the first damping one among them: the onset is checked by what follows the limit, not by
+    the first damping command heard. (The window ends before a later phase's commands.)"""
+    assert spin_until(probe, lambda: any(seconds(c.header.stamp) > limit + window
+                                         for c in watch.commands), 30.0), (
+        f'no command after {limit + window:.3f} s')
+    inside = [c for c in watch.commands if limit < seconds(c.header.stamp) <= limit + window]
+    assert inside, f'no command heard in ({limit:.3f}, {limit + window:.3f}] s'
+    return all(c.mode == JointCommand.MODE_DAMPING for c in inside)
+
+
 def heard_at(reason, stamps):
     """The stamp a damping reason names as the last message its node heard ('last heard: T s').
 
@@ -242,9 +255,9 @@ def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
                    c.mode == JointCommand.MODE_DAMPING and 'heartbeat' in c.source)
     # Counted from the last heartbeat the WBIC heard (a kill can cut its fan-out to this probe).
     last = heard_at(damping.source, [seconds(h.stamp) for h in watch.heartbeats])
-    detected = seconds(damping.header.stamp) - last
-    DETECTION['phase_manager'] = (detected, bound, 's sim')
-    assert detected <= bound, f'WBIC damped {detected:.3f} s after the last heartbeat it heard'
+    DETECTION['phase_manager'] = (seconds(damping.header.stamp) - last, bound, 's sim')
+    assert damped_after(probe, watch, last + bound), (
+        f'the WBIC still commanded more than {bound:.3f} s after the last heartbeat it heard')
     assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None or
                       all(c.mode == JointCommand.MODE_DAMPING for c in watch.commands[-20:]),
                       30.0)
@@ -272,9 +285,9 @@ def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
                    landing.phase_start_time and c.mode == JointCommand.MODE_DAMPING
                    and 'MPC' in c.source)
     last = max(heard_at(command.source, stamps), landing.phase_start_time)
-    damped = seconds(command.header.stamp) - last
-    assert damped <= WBIC['mpc_max_age_s'] + READING, (
-        f'WBIC damped {damped:.3f} s after the last MPC solution it heard: {command.source}')
+    assert damped_after(probe, watch, last + WBIC['mpc_max_age_s'] + READING), (
+        f'the WBIC still commanded more than {WBIC["mpc_max_age_s"] + READING:.3f} s after the '
+        f'last MPC solution it heard: {command.source}')
     bound = MANAGER['mpc_timeout_s'] + max(READING,
                                            MANAGER_REACTION_WALL_S * real_time_factor(watch))
     detected = damping.phase_start_time - max(heard_at(damping.cause, stamps),
