@@ -219,8 +219,6 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
             killed_sim = seconds(watch.states[-1].header.stamp)
             check = globals()[f'_check_{victim}']
             check(probe, watch, result, killed_sim, killed_wall, client)
-            detected, bound, unit = DETECTION.get(victim, (float('nan'), float('nan'), ''))
-            print(f'fault {victim}: noticed after {detected:.3f} (bound {bound:.3f}) {unit}')
             # The others are alive.
             alive = set(probe.get_node_names())
             for name in NODES:
@@ -232,6 +230,10 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
         assert count > 100, f'{count} states in the bag'
         if victim == 'recorder':
             assert bag.recovered
+        if victim == 'wbic':
+            _time_wbic_fault(tmp_path, killed_sim)
+        detected, bound, unit = DETECTION.get(victim, (float('nan'), float('nan'), ''))
+        print(f'fault {victim}: noticed after {detected:.3f} (bound {bound:.3f}) {unit}')
     finally:
         client.destroy()
         watch.close()
@@ -242,8 +244,26 @@ def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
     # In lock-step each tick without a command waits command_timeout_s of wall time.
     wait = 60.0 + bound / TICK * SIM['command_timeout_s']
     assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None, wait)
-    last = max(seconds(c.header.stamp) for c in watch.commands if c.source.startswith('wbic'))
-    detected = sim_damped_at(watch, killed_sim) - last
+
+
+def _time_wbic_fault(run_dir, killed_sim):
+    """The sim's damping onset after the WBIC's kill, timed from the run's bag once the graph
+    has stopped: the recorder keeps every message of the 500 Hz streams, where the probe,
+    behind them, can miss the last command or the first damped tick."""
+    from types import SimpleNamespace
+
+    from humanoid_recording.bag_reader import read_bag
+    topics = (graph.JOINT_COMMAND, graph.ACTUATOR_STATE, graph.JOINT_STATES)
+    series = read_bag(os.path.join(run_dir, 'bag'), topics=list(topics))
+    recorded = SimpleNamespace(commands=series[graph.JOINT_COMMAND].messages,
+                               actuators=series[graph.ACTUATOR_STATE].messages,
+                               joints=series[graph.JOINT_STATES].messages)
+    bound = SIM['no_command_damping_s'] + READING
+    onset = sim_damped_at(recorded, killed_sim)
+    assert onset is not None, 'the bag holds no damped tick after the kill'
+    last = max(seconds(c.header.stamp) for c in recorded.commands
+               if c.source.startswith('wbic'))
+    detected = onset - last
     DETECTION['wbic'] = (detected, bound, 's sim')
     assert detected <= bound, f'sim damped {detected:.3f} s after the last WBIC command'
 
