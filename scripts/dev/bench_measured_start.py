@@ -19,28 +19,30 @@ import sys
 import time
 
 FLAT = ('backflip', 'frontflip', 'spin180', 'forward_jump', 'lateral_jump', 'vertical_jump')
-SIM_TIME_LIMIT_S = 1e6     # stamps above this are wall-clock: the planner's own copy of a plan
 
 
 def stances(bag_path):
     """[(sim time, base position, base quaternion xyzw, joint positions)] of the bag."""
+    import numpy as np
+
     from humanoid_description import graph
+    from humanoid_description.robot_state import stamp_seconds, vec3
     from humanoid_recording.bag_reader import read_bag
     series = read_bag(bag_path, topics=[graph.ROBOT_STATE, graph.MOTION_PLAN])
-    states = series[graph.ROBOT_STATE].messages
+    states = series[graph.ROBOT_STATE]
+    times = states.publish_time_s
     found = []
     for plan in series[graph.MOTION_PLAN].messages:
-        stamp = plan.header.stamp.sec + 1e-9 * plan.header.stamp.nanosec
-        if stamp > SIM_TIME_LIMIT_S:
+        stamp = stamp_seconds(plan.header.stamp)
+        # The executed plans are stamped in sim time, inside the states' span; the planner's
+        # own copies carry its wall clock.
+        if not times.size or not times[0] <= stamp <= times[-1]:
             continue
-        before = [s for s in states if s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec
-                  <= stamp]
-        if not before:
-            continue
-        pose = before[-1].base_pose
-        found.append((stamp, [pose.position.x, pose.position.y, pose.position.z],
-                      [pose.orientation.x, pose.orientation.y, pose.orientation.z,
-                       pose.orientation.w], list(before[-1].joint_position)))
+        state = states.messages[int(np.searchsorted(times, stamp, side='right')) - 1]
+        orientation = state.base_pose.orientation
+        found.append((stamp, vec3(state.base_pose.position),
+                      [orientation.x, orientation.y, orientation.z, orientation.w],
+                      list(state.joint_position)))
     return found
 
 

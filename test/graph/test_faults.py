@@ -152,12 +152,15 @@ def sim_damped_at(watch, after):
     return None
 
 
+def first_damping(watch, after, reason=''):
+    """The first damping command heard stamped after `after` whose source holds reason."""
+    return next((c for c in watch.commands if seconds(c.header.stamp) > after and
+                 c.mode == JointCommand.MODE_DAMPING and reason in c.source), None)
+
+
 def wbic_damping_at(watch, after, reason=''):
-    for command in watch.commands:
-        t = seconds(command.header.stamp)
-        if t > after and command.mode == JointCommand.MODE_DAMPING and reason in command.source:
-            return t
-    return None
+    command = first_damping(watch, after, reason)
+    return None if command is None else seconds(command.header.stamp)
 
 
 def damped_after(probe, watch, limit, window=0.1):
@@ -271,8 +274,7 @@ def _time_wbic_fault(run_dir, killed_sim):
 def _check_phase_manager(probe, watch, result, killed_sim, killed_wall, client):
     bound = WBIC['phase_manager_timeout_s'] + READING
     assert spin_until(probe, lambda: wbic_damping_at(watch, killed_sim, 'heartbeat'), 120.0)
-    damping = next(c for c in watch.commands if seconds(c.header.stamp) > killed_sim and
-                   c.mode == JointCommand.MODE_DAMPING and 'heartbeat' in c.source)
+    damping = first_damping(watch, killed_sim, 'heartbeat')
     # Counted from the last heartbeat the WBIC heard (a kill can cut its fan-out to this probe).
     last = heard_at(damping.source, [seconds(h.stamp) for h in watch.heartbeats])
     DETECTION['phase_manager'] = (seconds(damping.header.stamp) - last, bound, 's sim')
@@ -301,9 +303,7 @@ def _check_mpc(probe, watch, result, killed_sim, killed_wall, client):
     # solution the WBIC heard (a kill can cut a solution's fan-out to this probe).
     assert spin_until(probe, lambda: wbic_damping_at(watch, landing.phase_start_time,
                                                      'MPC') is not None, 30.0)
-    command = next(c for c in watch.commands if seconds(c.header.stamp) >
-                   landing.phase_start_time and c.mode == JointCommand.MODE_DAMPING
-                   and 'MPC' in c.source)
+    command = first_damping(watch, landing.phase_start_time, 'MPC')
     last = max(heard_at(command.source, stamps), landing.phase_start_time)
     assert damped_after(probe, watch, last + WBIC['mpc_max_age_s'] + READING), (
         f'the WBIC still commanded more than {WBIC["mpc_max_age_s"] + READING:.3f} s after the '

@@ -189,7 +189,7 @@ def test_a_solutions_multipliers_are_laid_out_by_constraint_group():
 
     from humanoid_planner.planner import Solution, group_multipliers
     solution = Solution('m', {}, {}, np.zeros(1), np.zeros(1), np.arange(5.0),
-                        (('dynamics', 2), ('torque', 3)))
+                        (('dynamics', 0, 2), ('torque', 2, 3)))
     same = (('dynamics', 0, 2), ('torque', 2, 3))
     assert group_multipliers(same, solution) is solution.lam_g
     floor = (('dynamics', 0, 2), ('forearm_height', 2, 4), ('torque', 6, 3))

@@ -84,7 +84,7 @@ class Solution:
     x: np.ndarray
     lam_x: np.ndarray
     lam_g: np.ndarray
-    groups: tuple = ()    # ((name, rows), ...): lam_g's constraint groups, in g's order
+    groups: tuple = ()    # ((name, first row, rows), ...): lam_g's constraint groups
 
 
 @dataclass
@@ -195,16 +195,10 @@ def group_multipliers(groups, solution):
     """A solution's constraint multipliers laid out for a problem's g: groups is the problem's
     ((name, first row, rows), ...) in g's order. A group the solution has with the same rows
     keeps its multipliers; one it lacks (a measured start's forearm floor) starts at zero."""
-    rows = sum(size for _, _, size in groups)
-    if tuple((name, size) for name, _, size in groups) == tuple(solution.groups):
+    if tuple(groups) == tuple(solution.groups):
         return solution.lam_g
-    source, row = {}, 0
-    for name, size in solution.groups:
-        source[name] = (row, size)
-        row += size
-    if row != np.size(solution.lam_g):
-        return np.zeros(rows)     # a solution stored without its layout
-    lam_g = np.zeros(rows)
+    source = {name: (first, size) for name, first, size in solution.groups}
+    lam_g = np.zeros(sum(size for _, _, size in groups))
     for name, first, size in groups:
         if name in source and source[name][1] == size:
             start = source[name][0]
@@ -973,8 +967,7 @@ class Planner:
                         if not (s.motion == task.motion and s.values == values)]
         solutions.append(Solution(task.motion, dict(values), dict(task.parameters),
                                   np.array(sol['x']).ravel(), np.array(sol['lam_x']).ravel(),
-                                  np.array(sol['lam_g']).ravel(),
-                                  tuple((name, size) for name, _, size in problem.groups)))
+                                  np.array(sol['lam_g']).ravel(), tuple(problem.groups)))
         del solutions[:-NEIGHBOURS_KEPT]
         if self.plan_cache is not None:
             self.plan_cache.store(self._neighbour_key(shape), solutions)
