@@ -29,6 +29,9 @@ done
 export PYTHONPATH="${_msgs_py}${_src_py}${PYTHONPATH:+:$PYTHONPATH}"
 export LD_LIBRARY_PATH="$HUMANOID_ROOT/install/humanoid_msgs/lib:$HUMANOID_VENV/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS's participant defaults: discovery announcements that span a graph's start-up
+# (config/fastdds_profile.xml says why); a profile file of the user's own replaces it.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$HUMANOID_ROOT/config/fastdds_profile.xml}"
 # Localhost-only discovery unless a run opens it (start.sh --open-network).
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export MUJOCO_GL="${MUJOCO_GL:-egl}"

@@ -6,7 +6,8 @@
 #   (or $HUMANOID_VENV) with the ROS 2 Jazzy wheels pinned in requirements.txt, builds the
 #   colcon workspace (build/, install/, log/), the actuator plugin's C extension and the
 #   planner's compiled kernels (build/planner_kernels, ~2 min the first time). A second run
-#   takes about a second: each step is skipped when its inputs did not change.
+#   takes a tenth of a second when nothing changed; else each step is skipped when its
+#   inputs did not change.
 set -euo pipefail
 case "${1:-}" in
     -h|--help) sed -n 2,9p "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
@@ -23,6 +24,24 @@ if ! "$py" -c 'import sys; assert sys.version_info[:2] == (3, 11)' 2>/dev/null; 
     echo "error: the ROS 2 Jazzy wheels need CPython 3.11; '$py' is $("$py" --version 2>&1)" >&2
     exit 1
 fi
+# Everything below skipped at once when nothing it builds from changed since its last complete
+# run (the pinned packages, src/, the venv and kernel folders) and its products are in place:
+# run_motion.sh and campaign trials call this before every graph.
+sources="$( (echo "$venv"; cd "$root" && find src -type f ! -path '*/__pycache__/*' \
+    ! -name '*.pyc' ! -name '*.so' ! -path '*.egg-info/*' -print0 | sort -z \
+    | xargs -0 sha256sum) | sha256sum | cut -d' ' -f1)"
+setup_stamp="$root/build/.setup.complete"
+complete="$want $sources ${HUMANOID_KERNEL_CACHE-$root/build/planner_kernels}"
+if [ -x "$venv/bin/python" ] && [ -f "$setup_stamp" ] && [ "$(cat "$setup_stamp")" = "$complete" ] \
+    && [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] \
+    && [ "$(cat "$root/install/.sources.sha256" 2>/dev/null)" = "$sources" ] \
+    && { [ -z "${HUMANOID_KERNEL_CACHE-x}" ] \
+         || compgen -G "${HUMANOID_KERNEL_CACHE-$root/build/planner_kernels}/.complete-*" \
+            > /dev/null; }; then
+    echo "setup: up to date"
+    exit 0
+fi
+rm -f "$setup_stamp"
 if [ ! -x "$venv/bin/python" ]; then
     echo "setup: creating virtual environment $venv"
     "$py" -m venv "$venv"
@@ -57,9 +76,6 @@ cd "$root"
 # ("No such file ... PKG-INFO"; a graph trial was lost that way). So the build runs only when
 # the sources (or the venv) changed since the last good one, one package at a time.
 build_stamp="$root/install/.sources.sha256"
-sources="$( (echo "$venv"; find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \
-    ! -name '*.so' ! -path '*.egg-info/*' -print0 | sort -z | xargs -0 sha256sum) \
-    | sha256sum | cut -d' ' -f1)"
 if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$sources" ]; then
     echo "setup: colcon build up to date"
 else
@@ -104,4 +120,6 @@ if [ -n "$HUMANOID_KERNEL_CACHE" ]; then
     "$venv/bin/python" -m humanoid_planner.kernels --if-stale \
         || { echo "error: building the planner's kernels failed (see above)" >&2; exit 1; }
 fi
+mkdir -p "$root/build"
+echo "$complete" > "$setup_stamp"
 echo "setup: ready"
