@@ -74,7 +74,7 @@ cd "$root"
 # colcon re-runs every package's build steps each time, and its parallel workers raced: a
 # Python package's setup.py scanned install/humanoid_msgs while that was being re-installed
 # ("No such file ... PKG-INFO"; a graph trial was lost that way). So the build runs only when
-# the sources (or the venv) changed since the last good one, one package at a time.
+# the sources (or the venv) changed since the last good one, the messages first, alone.
 build_stamp="$root/install/.sources.sha256"
 if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$sources" ]; then
     echo "setup: colcon build up to date"
@@ -82,8 +82,10 @@ else
     echo "setup: colcon build"
     rm -f "$build_stamp"
     build() {
+        local executor="$1"
+        shift
         colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
-            --install-base "$root/install" --executor sequential \
+            --install-base "$root/install" --executor "$executor" \
             --event-handlers console_direct- summary+ \
             --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF "$@" \
             || { echo "error: colcon build failed; logs in $root/log/latest_build" >&2; exit 1; }
@@ -100,8 +102,12 @@ else
             rm -rf "${root:?}/build/$name" "${root:?}/install/$name"
         fi
     done
-    build --packages-select humanoid_msgs
-    build --packages-skip humanoid_msgs --symlink-install
+    # MAKEFLAGS with -j: colcon's own make flags add a load limit (-l, the CPU count), and the
+    # load average, which still counts the package installs before it, held make at one job.
+    MAKEFLAGS="${MAKEFLAGS:--j$(nproc 2>/dev/null || echo 2)}" build sequential \
+        --packages-select humanoid_msgs
+    # The Python packages at once: none of them writes what another one reads.
+    build parallel --packages-skip humanoid_msgs --symlink-install
     echo "$sources" > "$build_stamp"
 fi
 # The compiled actuator plugin, in place next to its source (src/ is on PYTHONPATH); skipped when

@@ -53,6 +53,7 @@ SIM = yaml_parameters('sim.yaml', 'sim_node')
 WBIC = yaml_parameters('wbic.yaml', 'wbic_node')
 MANAGER = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
 PLANNER_WAIT_S = 3.0
+WBIC_LOST_TICK_WALL_S = 0.1
 # s of wall time: a SIGKILLed planner's service stays discovered until Fast DDS's participant
 # lease (20 s by default) runs out, then the waiting goal fails; + 10 s for the announcements.
 PLANNER_LOST_S = 30.0
@@ -205,6 +206,11 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
     watch = Watch(probe)
     client = ActionClient(probe, ExecuteMotion, graph.EXECUTE_MOTION_ACTION)
     params = [f'phase_manager:planner_wait_s:={PLANNER_WAIT_S}']
+    if victim == 'wbic':
+        # Without its controller the lock-step sim waits command_timeout_s of wall time per
+        # tick: a tenth of a second, not config/sim.yaml's, takes the no_command_damping_s
+        # ticks to the damping in a few seconds (the bound is in sim time, so the same).
+        params.append(f'sim:command_timeout_s:={WBIC_LOST_TICK_WALL_S}')
     try:
         with running_graph(tmp_path, NODES, DOMAIN, params=params) as process:
             assert spin_until(probe, client.server_is_ready, 180.0), 'no /execute_motion'
@@ -245,7 +251,7 @@ def test_a_node_killed_in_flight_or_landing(probe, tmp_path, victim, phase):
 def _check_wbic(probe, watch, result, killed_sim, killed_wall, client):
     bound = SIM['no_command_damping_s'] + READING
     # In lock-step each tick without a command waits command_timeout_s of wall time.
-    wait = 60.0 + bound / TICK * SIM['command_timeout_s']
+    wait = 60.0 + bound / TICK * WBIC_LOST_TICK_WALL_S
     assert spin_until(probe, lambda: sim_damped_at(watch, killed_sim) is not None, wait)
 
 

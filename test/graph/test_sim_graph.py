@@ -97,7 +97,9 @@ def test_sim_answers_commands_and_stops_on_sigterm(probe, tmp_path):
 def test_bad_commands_are_logged_and_missing_commands_damp(probe, tmp_path):
     rec = Recorder(probe)
     pub = probe.create_publisher(JointCommand, graph.JOINT_COMMAND, graph.stream_qos())
-    with running_graph(tmp_path, ['sim'], DOMAIN):
+    # A tenth of a second of wall time per tick without a command, not config/sim.yaml's: the
+    # 30 ticks below take 3 s; the laws tested are the same.
+    with running_graph(tmp_path, ['sim'], DOMAIN, params=['sim:command_timeout_s:=0.1']):
         assert spin_until(probe, lambda: rec.states, 30.0)
         state = rec.states[-1]
         bad = [command_for(state, np.zeros(NUM_JOINTS - 1)),

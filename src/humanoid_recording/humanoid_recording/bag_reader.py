@@ -40,7 +40,7 @@ from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap_ros2.decoder import DecoderFactory as _McapRos2DecoderFactory
 
-from humanoid_recording.bag_writer import METADATA_FILE, qos_profiles_from_yaml
+from humanoid_recording.bag_writer import METADATA_FILE, YAML_LOADER, qos_profiles_from_yaml
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _VALID_NAME = re.compile(r'^[A-Z][A-Za-z0-9]*$')
@@ -222,7 +222,7 @@ class Bag:
         meta = p / METADATA_FILE
         if meta.is_file():
             try:
-                info = yaml.safe_load(meta.read_text(encoding='utf-8'))
+                info = yaml.load(meta.read_text(encoding='utf-8'), Loader=YAML_LOADER)
                 self.metadata = info['rosbag2_bagfile_information']
                 names = list(self.metadata.get('relative_file_paths') or [])
             except (yaml.YAMLError, KeyError, TypeError) as exc:

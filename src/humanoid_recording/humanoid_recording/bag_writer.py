@@ -30,6 +30,10 @@ from mcap.writer import CompressionType, Writer
 
 from humanoid_recording import message_definitions as defs
 
+# libyaml's loader where PyYAML has it (the same documents, parsed in C: a bag's metadata
+# holds a QoS string per topic, parsed whenever the bag is opened).
+YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
 METADATA_FILE = 'metadata.yaml'
 METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
@@ -104,7 +108,7 @@ def qos_profiles_from_yaml(text: str) -> list[dict[str, Any]]:
     """Parse an ``offered_qos_profiles`` string (or list) of a bag into a list of dicts."""
     if not text:
         return []
-    items = yaml.safe_load(text) if isinstance(text, str) else text
+    items = yaml.load(text, Loader=YAML_LOADER) if isinstance(text, str) else text
     return [dict(item) for item in items or [] if isinstance(item, dict)]
 
 
