@@ -59,7 +59,7 @@ class PdStandNode(Node):
 
 
 def main(args=None):
-    graph.run_node(PdStandNode, args)
+    graph.run_node(PdStandNode, args, executor_kind='events')
 
 
 if __name__ == '__main__':

@@ -24,6 +24,7 @@ from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
 from humanoid_description.model import SCENES, scene_surface_height
 from humanoid_description.parameters import ParameterSet, Spec
 from humanoid_description.poses import POSE_LEG_FLEXION
+from humanoid_sim.side_streams import SideStreamPublisher
 from humanoid_sim.simulator import (HumanoidSimulator, JointCommandArrays, Perturbation,
                                     damping_command)
 
@@ -66,10 +67,10 @@ class SimNode(Node):
         self._timeouts = 0
         self._commanded = False
 
-        # The messages of a tick, built once and filled again on every publish (every field
-        # that is set is set each time; a message costs 10-60 us to construct in rclpy).
-        self._messages = dict(state=RobotState(), joints=JointState(), odom=Odometry(),
-                              battery=BatteryState(), actuator=ActuatorState())
+        # The RobotState of a tick, built once and filled again on every publish (every field
+        # that is set is set each time; a message costs 10-60 us to construct in rclpy); the
+        # side streams' sets are pooled the same way (side_streams).
+        self._state_message = RobotState()
         stream = graph.stream_qos()
         self.clock_pub = self.create_publisher(Clock, graph.CLOCK, graph.clock_qos())
         self.state_pub = self.create_publisher(RobotState, graph.ROBOT_STATE, stream)
@@ -77,6 +78,12 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, graph.ODOM, stream)
         self.battery_pub = self.create_publisher(BatteryState, graph.BATTERY, stream)
         self.actuator_pub = self.create_publisher(ActuatorState, graph.ACTUATOR_STATE, stream)
+        self._side_streams = SideStreamPublisher(
+            {'joints': self.joint_state_pub, 'odom': self.odom_pub, 'battery': self.battery_pub,
+             'actuator': self.actuator_pub},
+            lambda: dict(joints=JointState(), odom=Odometry(), battery=BatteryState(),
+                         actuator=ActuatorState()),
+            self._on_side_stream_error)
         self.create_subscription(JointCommand, graph.JOINT_COMMAND, self._on_joint_command,
                                  stream)
         self.create_service(ResetSim, graph.RESET_SERVICE, self._on_reset)
@@ -92,6 +99,11 @@ class SimNode(Node):
             f'{p["control_rate_hz"]:.0f} Hz, {"lock-step" if p["lock_step"] else "free-run"}, '
             f'actuator plugin {"on" if p["actuator_plugin"] else "off"}')
         self._publish_state()
+
+    def destroy_node(self):
+        # The ticks published so far go out before the publishers do.
+        self._side_streams.close()
+        super().destroy_node()
 
     # ----------------------------------------------------------------- parameters
     def _apply_parameters(self, derived, values, changed):
@@ -230,10 +242,11 @@ class SimNode(Node):
         every = max(1, round(self._live['control_rate_hz'] / self._live['clock_rate_hz']))
         if sim.tick % every == 0 or not clear_counters or sim.tick == 0:
             self.clock_pub.publish(Clock(clock=stamp))
-        messages = self._messages
-        state = robot_state_message(sim, stamp, messages['state'])
+        state = robot_state_message(sim, stamp, self._state_message)
         self.state_pub.publish(state)
 
+        # The side streams: filled here, in the tick's state, published by their thread.
+        messages = self._side_streams.take()
         joints = messages['joints']
         joints.header.stamp = stamp
         joints.name = list(JOINT_NAMES)
@@ -241,18 +254,17 @@ class SimNode(Node):
         joints.position = state.joint_position
         joints.velocity = state.joint_velocity
         joints.effort = sim.tau_applied.tolist()
-        self.joint_state_pub.publish(joints)
 
         odom = messages['odom']
         odom.header.stamp = stamp
         odom.header.frame_id = 'world'
         odom.child_frame_id = 'base'
-        odom.pose.pose = state.base_pose
+        # Its own copy: the state's pose is refilled next tick, maybe before this goes out.
+        _fill_pose(odom.pose.pose, sim.base_position, sim.base_quaternion_wxyz)
         # nav_msgs/Odometry's twist is in child_frame_id (the base frame).
         rotation = sim.base_rotation
         _fill_vector(odom.twist.twist.linear, rotation.T @ sim.base_linear_velocity_world)
         _fill_vector(odom.twist.twist.angular, rotation.T @ sim.base_angular_velocity_world)
-        self.odom_pub.publish(odom)
 
         battery = messages['battery']
         battery.header.stamp = stamp
@@ -269,12 +281,15 @@ class SimNode(Node):
                                        else BatteryState.POWER_SUPPLY_HEALTH_GOOD)
         battery.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
         battery.present = True
-        self.battery_pub.publish(battery)
 
-        actuator = actuator_state_message(sim, stamp, messages['actuator'])
-        self.actuator_pub.publish(actuator)
+        actuator_state_message(sim, stamp, messages['actuator'])
+        self._side_streams.publish(messages)
         if clear_counters:
             sim.clear_step_counters()
+
+    def _on_side_stream_error(self, error):
+        self.get_logger().error(f'side stream publish failed: {error}',
+                                throttle_duration_sec=1.0)
 
 
 def parameter_specs():
