@@ -16,10 +16,10 @@ whose published state shows it):
   time at the run's RTF);
 - sim: sim time stops; the phase manager goes DAMPING sim_lost_wall_s of wall time after the
   last state (+ its 0.5 s check period), and the goal ends DAMPING;
-- planner, recorder: no one needs them in flight: the jump ends as it would, the next goal
-  that needs a plan fails PLAN_FAILED once DDS drops the killed planner (its lease, 20 s) for
-  the planner,
-  and the killed recorder's bag opens (it loses at most flush_period_s).
+- planner, recorder: no one needs them in flight: the jump ends as it would; for the planner,
+  the next goal that needs a plan fails PLAN_FAILED once DDS drops the killed planner (its
+  participant lease, config/fastdds_profile.xml), and the killed recorder's bag opens (it
+  loses at most flush_period_s).
 """
 import json
 import os
@@ -54,9 +54,22 @@ WBIC = yaml_parameters('wbic.yaml', 'wbic_node')
 MANAGER = yaml_parameters('phase_manager.yaml', 'phase_manager_node')
 PLANNER_WAIT_S = 3.0
 WBIC_LOST_TICK_WALL_S = 0.1
-# s of wall time: a SIGKILLed planner's service stays discovered until Fast DDS's participant
-# lease (20 s by default) runs out, then the waiting goal fails; + 10 s for the announcements.
-PLANNER_LOST_S = 30.0
+
+
+def participant_lease_s():
+    """The participant lease of config/fastdds_profile.xml (the graph's), s."""
+    import xml.etree.ElementTree as ElementTree
+    profile = os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') or os.path.join(
+        ROOT, 'config', 'fastdds_profile.xml')
+    lease = ElementTree.parse(profile).find('.//{http://www.eprosima.com}leaseDuration')
+    assert lease is not None, f'no leaseDuration in {profile}'
+    return sum(float(lease.findtext(f'{{http://www.eprosima.com}}{part}', '0')) * scale
+               for part, scale in (('sec', 1.0), ('nanosec', 1e-9)))
+
+
+# s of wall time: a SIGKILLed planner's service stays discovered until its participant lease
+# runs out, then the waiting goal fails; + 10 s for the announcements and the goal's own waits.
+PLANNER_LOST_S = participant_lease_s() + 10.0
 # (node killed, phase it is killed in)
 FAULTS = [('wbic', ControlPhase.FLIGHT), ('phase_manager', ControlPhase.FLIGHT),
           ('mpc', ControlPhase.LANDING), ('sim', ControlPhase.FLIGHT),
