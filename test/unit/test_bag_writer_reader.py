@@ -340,3 +340,20 @@ def test_header_stamp_in_both_endiannesses():
     body = struct.pack('>iI', 12, 345)
     assert header_stamp_ns(b'\x00\x00\x00\x00' + body + b'\x00' * 4) == 12_000_000_345
     assert header_stamp_ns(b'\x00\x01') is None
+
+
+@pytest.mark.parametrize('recovered', [False, True])
+def test_a_log_time_window_reads_only_the_messages_logged_in_it(tmp_path, recovered):
+    path = tmp_path / 'window'
+    w, written = _write_all(path, flush_every=5, close=not recovered)
+    if recovered:
+        w.abort()                            # no summary: the recovery scan's filter
+    start, end = T0 + 5 * 2_000_000, T0 + 12 * 2_000_000
+    for decode in (True, False):
+        series = read_bag(path, topics=['/robot_state', '/odom'], decode=decode,
+                          start_ns=start, end_ns=end)
+        for topic in ('/robot_state', '/odom'):
+            expected = [(t, d) for t, d in written[topic] if start <= t < end]
+            assert series[topic].log_time_ns.tolist() == [t for t, _ in expected]
+            assert series[topic].raw == [d for _, d in expected]
+            assert len(series[topic].messages) == (len(expected) if decode else 0)

@@ -377,3 +377,26 @@ def test_each_motion_of_a_sequence_is_judged_in_its_own_plans_frame(tmp_path, ac
     assert evaluate_bag(tmp_path / 'bag', actuators).figures['motion'] == 'backflip'
     with pytest.raises(ValueError):
         evaluate_bag(tmp_path / 'bag', actuators, motion_index=2)
+
+
+def test_the_log_window_of_a_sequences_motion_holds_it_with_a_margin():
+    from types import SimpleNamespace
+
+    from humanoid_description import graph
+    from humanoid_recording.evaluation import SEGMENT_READ_MARGIN_S, motion_log_window
+    margin = int(SEGMENT_READ_MARGIN_S * 1e9)
+    phases = [('STAND', 0.0), ('TAKEOFF', 1.0), ('FLIGHT', 1.5), ('STAND', 3.0),
+              ('TAKEOFF', 5.0), ('STAND', 7.0), ('TAKEOFF', 9.0)]
+    logs = [int(10e9 + 2e9 * i) for i in range(len(phases))]
+    series = SimpleNamespace(messages=[SimpleNamespace(phase_name=n, phase_start_time=t)
+                                       for n, t in phases], log_time_ns=logs)
+    data = {graph.CONTROL_PHASE: series}
+    assert motion_log_window(data, 0) == (logs[1] - margin, logs[4] + margin)
+    assert motion_log_window(data, 1) == (logs[4] - margin, logs[6] + margin)
+    assert motion_log_window(data, 2) == (logs[6] - margin, None)
+    assert motion_log_window(data, None) == (logs[6] - margin, None)
+    assert motion_log_window(data, 3) == (None, None)          # motion_segment refuses it
+    one = {graph.CONTROL_PHASE: SimpleNamespace(messages=series.messages[:3],
+                                                log_time_ns=logs[:3])}
+    assert motion_log_window(one, None) == (None, None)        # one motion: the whole bag
+    assert motion_log_window({}, None) == (None, None)

@@ -176,25 +176,27 @@ class Bag:
         return (min(starts), max(ends)) if starts else (0, 0)
 
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                 log_time_order: bool = True) -> Iterator[BagMessage]:
+                 log_time_order: bool = True, end_ns: int | None = None) -> Iterator[BagMessage]:
         """The messages (serialized), in log-time order (ties: file order), optionally only
-        some topics and from ``start_ns`` on."""
+        some topics and from ``start_ns`` on (and before ``end_ns``)."""
         wanted = set(topics) if topics is not None else None
         if wanted is not None and not wanted:
             return
-        for raw, schema, channel in self._iter_raw(wanted, start_ns, log_time_order):
+        for raw, schema, channel in self._iter_raw(wanted, start_ns, log_time_order, end_ns):
             yield BagMessage(channel.topic, schema.name if schema else
                              self._type_of(channel.topic), raw.log_time, raw.publish_time,
                              bytes(raw.data), raw.sequence)
 
-    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
-        """Like :meth:`messages`, with each message decoded from the bag's schema."""
+    def decoded(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
+                end_ns: int | None = None) -> Iterator[tuple[BagMessage, Any]]:
+        """Like :meth:`messages`, with each message decoded from the bag's schema; only those
+        logged in [start_ns, end_ns) when given."""
         factory = Ros2DecoderFactory()
         decoders: dict[int, Any] = {}
         wanted = set(topics) if topics is not None else None
         if wanted is not None and not wanted:
             return
-        for raw, schema, channel in self._iter_raw(wanted, None, True):
+        for raw, schema, channel in self._iter_raw(wanted, start_ns, True, end_ns):
             decoder = decoders.get(channel.id)
             if decoder is None:
                 try:
@@ -300,7 +302,8 @@ class Bag:
         return self._scan(path)[2]
 
     def _iter_raw(self, wanted: set[str] | None, start_ns: int | None,
-                  log_time_order: bool) -> Iterator[tuple[Message, Schema | None, Channel]]:
+                  log_time_order: bool, end_ns: int | None = None
+                  ) -> Iterator[tuple[Message, Schema | None, Channel]]:
         for p in self.files:
             schemas, channels = self._channels(p)
             if self._summaries[p] is not None:
@@ -308,7 +311,8 @@ class Bag:
                     reader = make_reader(f)
                     for schema, channel, msg in reader.iter_messages(
                             topics=sorted(wanted) if wanted is not None else None,
-                            start_time=start_ns, log_time_order=log_time_order):
+                            start_time=start_ns, end_time=end_ns,
+                            log_time_order=log_time_order):
                         yield msg, schema, channel
                 continue
             found = []
@@ -318,6 +322,8 @@ class Bag:
                     continue
                 if start_ns is not None and msg.log_time < start_ns:
                     continue
+                if end_ns is not None and msg.log_time >= end_ns:
+                    continue
                 found.append((msg, schemas.get(channel.schema_id), channel))
             if log_time_order:
                 found.sort(key=lambda item: item[0].log_time)  # stable: ties keep file order
@@ -325,10 +331,13 @@ class Bag:
 
 
 def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None,
-             decode: bool = True) -> dict[str, TopicSeries]:
+             decode: bool = True, start_ns: int | None = None,
+             end_ns: int | None = None) -> dict[str, TopicSeries]:
     """Load a bag into one :class:`TopicSeries` per topic (all topics, or ``topics``).
 
     :param decode: decode every message (slower); without it only times and bytes are read.
+    :param start_ns: only the messages logged at or after this time (ns), if given.
+    :param end_ns: only the messages logged before this time (ns), if given.
     :raises BagError: when the path is not a bag or a message does not decode.
     """
     bag = Bag(path)
@@ -337,7 +346,8 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None,
     if missing:
         raise BagError(f'{path}: no topic {missing} (topics: {sorted(bag.topics)})')
     cols: dict[str, tuple[list, list, list, list]] = {t: ([], [], [], []) for t in names}
-    source = bag.decoded(names) if decode else ((m, None) for m in bag.messages(names))
+    source = (bag.decoded(names, start_ns, end_ns) if decode else
+              ((m, None) for m in bag.messages(names, start_ns, end_ns=end_ns)))
     for msg, value in source:
         lt, pt, raw, decoded = cols[msg.topic]
         lt.append(msg.log_time_ns)

@@ -24,7 +24,7 @@ import numpy as np
 
 from humanoid_description import graph
 from humanoid_description.joints import JOINT_NAMES, NUM_JOINTS
-from humanoid_recording.bag_reader import BagError, read_bag
+from humanoid_recording.bag_reader import Bag, BagError, read_bag
 from humanoid_recording.torque_quality import (TorqueQualitySettings, matching_samples,
                                                torque_quality)
 
@@ -265,8 +265,28 @@ def take_offs(data):
             zip(series.messages, series.log_time_ns) if m.phase_name == 'TAKEOFF']
 
 
-def motion_segment(data, motion_index=None,
-                   topics=(graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.JOINT_STATES)):
+# The periodic topics a motion of a sequence is cut to (motion_segment).
+SEGMENT_TOPICS = (graph.ROBOT_STATE, graph.ACTUATOR_STATE, graph.JOINT_STATES)
+# s of log (wall) time read beyond a motion's take-offs: a take-off is logged after the state
+# it names (the phase manager's reaction, milliseconds; test_faults bounds it at 0.02 s), and
+# the cut itself is on the states' sim time (motion_segment).
+SEGMENT_READ_MARGIN_S = 2.0
+
+
+def motion_log_window(data, motion_index=None):
+    """(start_ns, end_ns) of log time that holds the motion_segment of motion_index (None:
+    the last) of data's /control_phase, with SEGMENT_READ_MARGIN_S either side; (None, None):
+    the whole bag (at most one take-off, or an index motion_segment refuses)."""
+    starts = take_offs(data)
+    index = len(starts) - 1 if motion_index is None else motion_index
+    if len(starts) <= 1 or not 0 <= index < len(starts):
+        return None, None
+    margin = int(SEGMENT_READ_MARGIN_S * 1e9)
+    end = starts[index + 1][1] + margin if index + 1 < len(starts) else None
+    return max(starts[index][1] - margin, 0), end
+
+
+def motion_segment(data, motion_index=None, topics=SEGMENT_TOPICS):
     """The part of a bag that holds one motion of a sequence -> (data, plan, count).
 
     A bag may hold several motions, one after the other without a reset (each from where the
@@ -348,14 +368,20 @@ def evaluate_bag(bag_path, actuator_model, window_s=2.0, motion_index=None,
     torque_settings: TorqueQualitySettings (None: config/evaluation.yaml's).
     The motion is judged against its recorded plan, in the plan's frame: the rotation about
     the plan's axes (turned by its start heading), the landing spot from where it started."""
-    available = read_bag(bag_path, decode=False)
+    available = Bag(bag_path).topics
     missing = [t for t in REQUIRED_TOPICS if t not in available]
     if graph.ROBOT_STATE in missing or graph.ACTUATOR_STATE in missing:
         return Evaluation({'error': 'the bag lacks /robot_state or /actuator_state'}, {},
                           missing)
     topics = [t for t in REQUIRED_TOPICS if t in available] + (
         [graph.JOINT_STATES] if graph.JOINT_STATES in available else [])
-    data = read_bag(bag_path, topics)
+    # The phases and plans first; the 500 Hz streams then only around the motion judged (in a
+    # sequence's bag, a third of it for each of three motions: most of the reading is their
+    # decoding).
+    data = read_bag(bag_path, [t for t in topics if t not in SEGMENT_TOPICS])
+    start_ns, end_ns = motion_log_window(data, motion_index)
+    data.update(read_bag(bag_path, [t for t in topics if t in SEGMENT_TOPICS],
+                         start_ns=start_ns, end_ns=end_ns))
     figures, checks = {}, {}
     data, plan, count = motion_segment(data, motion_index)
     state = data[graph.ROBOT_STATE]
