@@ -311,7 +311,7 @@ class Bag:
                     reader = make_reader(f)
                     for schema, channel, msg in reader.iter_messages(
                             topics=sorted(wanted) if wanted is not None else None,
-                            start_time=start_ns, end_time=end_ns,
+                            starting_at=start_ns, ending_before=end_ns,
                             log_time_order=log_time_order):
                         yield msg, schema, channel
                 continue
