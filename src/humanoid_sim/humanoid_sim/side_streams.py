@@ -39,6 +39,8 @@ class SideStreamPublisher:
     on with the next set).
     """
 
+    # 64 sets: 0.13 s of 500 Hz ticks, far beyond what the other CPU's nodes hold a thread
+    # for (an MPC solve or a recorder flush takes milliseconds).
     def __init__(self, publishers, make, on_error, depth=64):
         if depth < 1:
             raise ValueError(f'depth must be >= 1, not {depth}')
